@@ -1,0 +1,36 @@
+"""Recording fts_control runs as rosbag2-compatible MCAP files: write, read, recover.
+
+Plain library classes; a ROS node only drives them. See docs/recording.md.
+"""
+
+from fts_control.recording.errors import (
+    LogError,
+    MessageDefinitionError,
+    MissingTopicError,
+    NotMcapError,
+    RecorderError,
+    RecordingError,
+    RecoveryError,
+    TruncatedLogError,
+    WrongTypeError,
+)
+from fts_control.recording.message_definitions import MessageDefinition, MessageDefinitionSource
+from fts_control.recording.rosbag2_metadata import OfferedQos, offered_qos_yaml
+from fts_control.recording.writer import McapRecorder
+
+__all__ = [
+    "LogError",
+    "McapRecorder",
+    "MessageDefinition",
+    "MessageDefinitionError",
+    "MessageDefinitionSource",
+    "MissingTopicError",
+    "NotMcapError",
+    "OfferedQos",
+    "RecorderError",
+    "RecordingError",
+    "RecoveryError",
+    "TruncatedLogError",
+    "WrongTypeError",
+    "offered_qos_yaml",
+]
