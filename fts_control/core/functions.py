@@ -1,0 +1,66 @@
+"""Elementary functions of Section 2.2 (eq 8, 11-15), element-wise on float64 arrays."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import kernel
+
+
+@kernel
+def sig(x, power):
+    """sig^a(x) = |x|^a sign(x), element-wise (eq 8). Real for negative x, 0 at 0."""
+    return np.abs(x) ** power * np.sign(x)
+
+
+@kernel
+def saturate(command, limit):
+    """sat(tau) per joint (eq 11): clip to [-limit, limit]; ``limit`` > 0, ``inf`` means none.
+
+    A NaN command saturates to 0 N m: whatever comes in, the result is within the limit.
+    """
+    clipped = np.minimum(np.maximum(command, -limit), limit)
+    return np.where(np.isnan(clipped), 0.0, clipped)
+
+
+@kernel
+def surface_alphas(delta):
+    """alpha_1, alpha_2 of eq 13, and mu_1, mu_2 of eq 12, for delta in (0, 1/e).
+
+    These constants make h (eq 12) continuous with a continuous derivative at |theta| = delta.
+    """
+    mu2 = 1.0 - delta
+    mu1 = mu2 + 1.0
+    alpha1 = (-1.0 - math.log(delta)) / (mu2 - delta * math.log(delta))
+    alpha2 = alpha1 * delta ** (2.0 * (mu2 - 1.0)) / (-1.0 - math.log(delta))
+    return alpha1, alpha2, mu1, mu2
+
+
+@kernel
+def nonsingular_h(theta, delta):
+    """Z(theta) = [h(theta_i)] (eq 12-13), with the factor theta of eq 31 in the inner branch.
+
+    Eq 12 prints ``alpha_2 delta^|theta|`` without the factor theta; eq 14 (its derivative) and
+    eq 31 have it, and only with it is h odd and continuous at |theta| = delta.
+    """
+    alpha1, alpha2, mu1, mu2 = surface_alphas(delta)
+    magnitude = np.abs(theta)
+    inner = alpha1 * sig(theta, mu1) + alpha2 * delta**magnitude * theta
+    outer = sig(theta, mu2)
+    return np.where(magnitude < delta, inner, outer)
+
+
+@kernel
+def nonsingular_h_derivative(theta, delta):
+    """The diagonal of H = diag(dh/dtheta_i) (eq 14-15); finite everywhere (the point of eq 12)."""
+    alpha1, alpha2, mu1, mu2 = surface_alphas(delta)
+    magnitude = np.abs(theta)
+    inner = alpha1 * mu1 * magnitude ** (mu1 - 1.0) + alpha2 * delta**magnitude * (
+        magnitude * math.log(delta) + 1.0
+    )
+    # The outer branch is only used where |theta| >= delta > 0, so the negative power is finite;
+    # np.maximum keeps the unused branch finite too.
+    outer = mu2 * np.maximum(magnitude, delta) ** (mu2 - 1.0)
+    return np.where(magnitude < delta, inner, outer)

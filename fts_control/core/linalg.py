@@ -1,0 +1,51 @@
+"""Small dense linear algebra that numba compiles without SciPy's LAPACK."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import kernel
+
+
+@kernel
+def solve_spd(matrix, rhs):
+    """x with matrix @ x = rhs, for a symmetric positive-definite matrix (Cholesky, n x n)."""
+    n = rhs.shape[0]
+    lower = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            total = matrix[i, j]
+            for k in range(j):
+                total -= lower[i, k] * lower[j, k]
+            if i == j:
+                lower[i, i] = math.sqrt(total)
+            else:
+                lower[i, j] = total / lower[j, j]
+    forward = np.zeros(n)
+    for i in range(n):
+        total = rhs[i]
+        for k in range(i):
+            total -= lower[i, k] * forward[k]
+        forward[i] = total / lower[i, i]
+    solution = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        total = forward[i]
+        for k in range(i + 1, n):
+            total -= lower[k, i] * solution[k]
+        solution[i] = total / lower[i, i]
+    return solution
+
+
+@kernel
+def matvec(matrix, vector):
+    """matrix @ vector as an explicit loop: the same summation order in every caller."""
+    n = matrix.shape[0]
+    result = np.zeros(n)
+    for i in range(n):
+        total = 0.0
+        for j in range(vector.shape[0]):
+            total += matrix[i, j] * vector[j]
+        result[i] = total
+    return result

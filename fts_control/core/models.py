@@ -1,0 +1,74 @@
+"""Manipulator models behind one interface (eq 16-18): M(q), C(q, dq), G(q) and forward dynamics.
+
+A model is a kernel ``terms(params, q, dq, coriolis_form) -> (M, C, G)`` in its own file (the
+2-link arm of eq 53 is :mod:`fts_control.core.two_link`); :func:`manipulator_terms` dispatches on
+the model's id. The true plant is the printed model; the controller's nominal model follows eq 17,
+M0 = M - dM with dM = u_M M (and likewise C, G), unless ``nominal_inertia_identity`` > 0.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from .jit import kernel
+from .linalg import matvec, solve_spd
+from .two_link import TWO_LINK, two_link_terms
+
+# coriolis_form: which C(q, dq) a model returns.
+CORIOLIS_CHRISTOFFEL = 0  # textbook Christoffel symbols: satisfies Property 2.3.2
+CORIOLIS_PRINTED = 1  # eq 53 as printed: violates Property 2.3.2
+
+ArmModel = namedtuple(
+    "ArmModel", "model_id params coriolis_form uncertainty nominal_inertia_identity"
+)
+ArmModel.__doc__ = """A manipulator model and its uncertainty.
+
+model_id: which model kernel; params: float64 array of its physical parameters;
+coriolis_form: CORIOLIS_*; uncertainty: [u_M, u_C, u_G], the fractions dM/M, dC/C, dG/G (eq 17);
+nominal_inertia_identity: if > 0, M0 = this * I (the paper's printed "M0 = 0.65I") instead of
+(1 - u_M) M.
+"""
+
+MODEL_NAMES = {"two_link": TWO_LINK}
+
+
+@kernel
+def manipulator_terms(model, q, dq):
+    """True M(q), C(q, dq), G(q) of the plant (eq 16)."""
+    # One branch per model file; numba resolves it at run time at no measurable cost.
+    if model.model_id == TWO_LINK:
+        return two_link_terms(model.params, q, dq, model.coriolis_form)
+    raise ValueError("unknown model id")
+
+
+@kernel
+def nominal_terms(model, q, dq):
+    """Nominal M0, C0, G0 of eq 17, known to the controller and the observer."""
+    inertia, coriolis, gravity = manipulator_terms(model, q, dq)
+    if model.nominal_inertia_identity > 0.0:
+        nominal_inertia = model.nominal_inertia_identity * np.eye(q.shape[0])
+    else:
+        nominal_inertia = (1.0 - model.uncertainty[0]) * inertia
+    return (
+        nominal_inertia,
+        (1.0 - model.uncertainty[1]) * coriolis,
+        (1.0 - model.uncertainty[2]) * gravity,
+    )
+
+
+@kernel
+def forward_dynamics(model, q, dq, torque):
+    """ddq = M^-1 (tau + tau_d - C dq - G) (eq 16); ``torque`` includes the disturbance."""
+    inertia, coriolis, gravity = manipulator_terms(model, q, dq)
+    return solve_spd(inertia, torque - matvec(coriolis, dq) - gravity)
+
+
+@kernel
+def lumped_disturbance(model, q, dq, ddq, applied_torque):
+    """d of eq 18, from the true acceleration: d = ddq - M0^-1 (tau - C0 dq - G0)."""
+    nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
+    return ddq - solve_spd(
+        nominal_inertia, applied_torque - matvec(nominal_coriolis, dq) - nominal_gravity
+    )

@@ -1,0 +1,83 @@
+"""The adaptive fixed-time sliding-mode disturbance observer, AFSMDO (eq 19-23).
+
+The observer's sliding variable is s1 = d - d_hat (eq 21). The paper defines it as s1 = dchi/dt
+with chi = dq - q0 (eq 19-20), which needs the joint acceleration; read literally as s1 = chi the
+observer is an undamped oscillator. Here s1 is measured once per control period from the
+finite-difference acceleration (dq_k - dq_{k-1}) / dt minus the nominal acceleration (eq 20)
+predicted over that period with the torque that was applied. See docs/paper-gaps.md.
+
+The comparison observers of controllers 2 and 3 are this observer with the adaptation off
+(epsilon4 = 0) and, for the finite-time observer of controller 3, without the high-power term
+(epsilon1 = 0).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from .functions import sig
+from .jit import kernel
+from .linalg import matvec, solve_spd
+from .models import nominal_terms
+
+ObserverGains = namedtuple("ObserverGains", "epsilon1 epsilon2 a1 a2 epsilon4 boundary_layer")
+ObserverGains.__doc__ = """Gains of eq 22-23: epsilon1, epsilon2 > 0, a1 > 1, 0 < a2 < 1, epsilon4 >= 0.
+
+boundary_layer: 0 for sign(s1) as printed; > 0 replaces sign by the saturation sat(s1 / width)
+(a chattering-reduction option, not in the paper).
+"""
+
+
+
+@kernel
+def switching(value, boundary_layer):
+    """sign(value), or its boundary-layer approximation sat(value / width) when width > 0."""
+    if boundary_layer > 0.0:
+        return np.minimum(np.maximum(value / boundary_layer, -1.0), 1.0)
+    return np.sign(value)
+
+
+@kernel
+def nominal_acceleration(model, q, dq, torque, disturbance_estimate):
+    """dq0/dt = M0^-1 (tau - C0 dq - G0) + d_hat (eq 20)."""
+    nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
+    return (
+        solve_spd(nominal_inertia, torque - matvec(nominal_coriolis, dq) - nominal_gravity)
+        + disturbance_estimate
+    )
+
+
+@kernel
+def observer_sliding_variable(measured_acceleration, predicted_acceleration):
+    """s1 = ddq - dq0/dt = d - d_hat (eq 19, 21)."""
+    return measured_acceleration - predicted_acceleration
+
+
+@kernel
+def disturbance_estimate_rate(s1, epsilon3_estimate, gains):
+    """dd_hat/dt = eps1 sig^a1(s1) + eps2 sig^a2(s1) + eps3_hat sign(s1) (eq 22)."""
+    return (
+        gains.epsilon1 * sig(s1, gains.a1)
+        + gains.epsilon2 * sig(s1, gains.a2)
+        + epsilon3_estimate * switching(s1, gains.boundary_layer)
+    )
+
+
+@kernel
+def epsilon3_rate(s1, gains):
+    """deps3_hat/dt = eps4 |s1| (eq 23), per joint."""
+    return gains.epsilon4 * np.abs(s1)
+
+
+@kernel
+def observer_update(model, gains, disturbance_estimate, epsilon3_estimate,
+                    previous_q, previous_dq, applied_torque, dq, dt):
+    """One observer period: from the state at t_{k-1}, the torque applied over [t_{k-1}, t_k]
+    and the velocity at t_k, return (d_hat_k, eps3_hat_k, s1_k). Explicit Euler on eq 22-23."""
+    predicted = nominal_acceleration(model, previous_q, previous_dq, applied_torque, disturbance_estimate)
+    s1 = observer_sliding_variable((dq - previous_dq) / dt, predicted)
+    new_estimate = disturbance_estimate + dt * disturbance_estimate_rate(s1, epsilon3_estimate, gains)
+    new_epsilon3 = epsilon3_estimate + dt * epsilon3_rate(s1, gains)
+    return new_estimate, new_epsilon3, s1

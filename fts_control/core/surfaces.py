@@ -1,0 +1,67 @@
+"""Sliding surfaces: the nonsingular fixed-time surface (eq 30-32) and the NFTSM of controller 4."""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+
+from .functions import nonsingular_h, nonsingular_h_derivative, sig
+from .jit import kernel
+
+FIXED_TIME_SURFACE = 0  # eq 31 (controllers 1, 2; controller 3 with C2 = 0)
+NFTSM_SURFACE = 1  # controller 4 (eq 56)
+
+SurfaceGains = namedtuple("SurfaceGains", "kind c1 c2 delta mu3 l1 l2 k1 k2")
+SurfaceGains.__doc__ = """Surface parameters. kind: *_SURFACE.
+
+Eq 31: c1, c2 (per joint, > 0), delta in (0, 1/e), mu3 > 1.
+NFTSM (controller 4): s = e + k1 sig^l1(e) + k2 sig^l2(de), l1 > l2, 1 < l2 < 2.
+"""
+
+
+@kernel
+def tracking_error(q, dq, desired_position, desired_velocity):
+    """e = q - q_d and de (eq 30)."""
+    return q - desired_position, dq - desired_velocity
+
+
+@kernel
+def fixed_time_surface(error, error_rate, gains):
+    """s = de + C1 Z(e) + C2 Sig^mu3(e) (eq 31)."""
+    return error_rate + gains.c1 * nonsingular_h(error, gains.delta) + gains.c2 * sig(error, gains.mu3)
+
+
+@kernel
+def fixed_time_surface_drift(error, error_rate, gains):
+    """C1 H de + C2 D de, the part of ds/dt that is not ddq - ddq_d (eq 32)."""
+    h_slope = nonsingular_h_derivative(error, gains.delta)
+    d_slope = gains.mu3 * np.abs(error) ** (gains.mu3 - 1.0)
+    return gains.c1 * h_slope * error_rate + gains.c2 * d_slope * error_rate
+
+
+@kernel
+def nftsm_surface(error, error_rate, gains):
+    """s = e + k1 sig^l1(e) + k2 sig^l2(de): the nonsingular fast terminal surface of controller 4."""
+    return error + gains.k1 * sig(error, gains.l1) + gains.k2 * sig(error_rate, gains.l2)
+
+
+@kernel
+def nftsm_surface_drift(error, error_rate, gains):
+    """(k1 l1 |e|^(l1-1) de + de) / (k2 l2 |de|^(l2-1)) of eq 56, written as
+    (1 + k1 l1 |e|^(l1-1)) sig^(2-l2)(de) / (k2 l2): finite at de = 0.
+
+    Eq 56 prints |e|^(l2-1) in the denominator, which is singular at e = 0 and does not follow
+    from the surface; the NFTSM equivalent control divides by k2 l2 |de|^(l2-1).
+    """
+    return (1.0 + gains.k1 * gains.l1 * np.abs(error) ** (gains.l1 - 1.0)) * sig(
+        error_rate, 2.0 - gains.l2
+    ) / (gains.k2 * gains.l2)
+
+
+@kernel
+def sliding_surface(error, error_rate, gains):
+    """(s, drift) of the configured surface."""
+    if gains.kind == NFTSM_SURFACE:
+        return nftsm_surface(error, error_rate, gains), nftsm_surface_drift(error, error_rate, gains)
+    return fixed_time_surface(error, error_rate, gains), fixed_time_surface_drift(error, error_rate, gains)

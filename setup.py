@@ -1,0 +1,34 @@
+"""ament_python package fts_control; also installs with plain pip (see README)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "fts_control"
+NODES = ("plant_node", "trajectory_node", "observer_node", "controller_node", "recorder_node", "replay_node")
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    package_data={PACKAGE: ["config/*.yaml"]},
+    # ROS packages (rclpy, sensor_msgs, std_msgs) come from the ROS install or from the pinned
+    # wheels in requirements/; they are deliberately not install_requires (see README).
+    install_requires=["numpy", "PyYAML"],
+    zip_safe=True,
+    maintainer="fts_control maintainers",
+    maintainer_email="fts-control@example.com",
+    description="Fixed-time sliding-mode control of saturated uncertain manipulators (Nie et al. 2023) for ROS 2.",
+    license="Apache-2.0",
+    extras_require={"test": ["pytest"]},
+    entry_points={
+        "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES]
+        + ["fts-control = fts_control.cli:main"],
+    },
+)
