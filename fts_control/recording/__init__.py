@@ -15,10 +15,18 @@ from fts_control.recording.errors import (
     WrongTypeError,
 )
 from fts_control.recording.message_definitions import MessageDefinition, MessageDefinitionSource
+from fts_control.recording.reader import Attachment, LoggedMessage, McapLog, TopicInfo
+from fts_control.recording.recover import RecoveryReport, recover
 from fts_control.recording.rosbag2_metadata import OfferedQos, offered_qos_yaml
 from fts_control.recording.writer import McapRecorder
 
 __all__ = [
+    "Attachment",
+    "LoggedMessage",
+    "McapLog",
+    "RecoveryReport",
+    "TopicInfo",
+    "recover",
     "LogError",
     "McapRecorder",
     "MessageDefinition",
