@@ -1,0 +1,322 @@
+"""Claims about fts_control.recording: rosbag2-compatible MCAP files, refusals, crash recovery."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import pytest
+import rclpy
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from fts_control.recording import (
+    LogError,
+    McapLog,
+    McapRecorder,
+    MessageDefinitionSource,
+    MissingTopicError,
+    NotMcapError,
+    RecorderError,
+    RecoveryError,
+    TruncatedLogError,
+    WrongTypeError,
+    recover,
+)
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+JOINT_STATE = "sensor_msgs/msg/JointState"
+FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"
+MESSAGES_PER_TOPIC = 40
+T0_NS = 1_700_000_000_000_000_000
+PERIOD_NS = 1_000_000  # 1 kHz
+TRANSPORT_DELAY_NS = 50_000
+
+
+class WireMessage(NamedTuple):
+    """A message and its CDR bytes as a subscriber receives them."""
+
+    topic: str
+    type_name: str
+    message: Any
+    cdr: bytes
+    log_time_ns: int
+    publish_time_ns: int
+
+
+def _joint_state(i: int) -> JointState:
+    message = JointState(name=["joint_1", "joint_2"])
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(T0_NS + i * PERIOD_NS, 10**9)
+    message.position = [0.001 * i, -0.002 * i]
+    message.velocity = [1.0 + i, 2.0 - i]
+    message.effort = [0.5 * i, 3.25]
+    return message
+
+
+def _torque(i: int) -> Float64MultiArray:
+    return Float64MultiArray(data=[float(i), -0.5 * i, 1e-3])
+
+
+def _fields(message: Any) -> tuple:
+    """The values that must survive a recording, from an rclpy, mcap_ros2 or rosbags message."""
+    if hasattr(message, "header"):
+        stamp = message.header.stamp
+        return (stamp.sec, stamp.nanosec, list(message.name), *(
+            [float(x) for x in values]
+            for values in (message.position, message.velocity, message.effort)
+        ))
+    return ([float(x) for x in message.data],)
+
+
+@pytest.fixture(scope="module")
+def wire_messages() -> list[WireMessage]:
+    """Messages published by rclpy and taken back raw by a subscriber, as a recorder gets them.
+
+    Not ``rclpy.serialization.serialize_message``: with rmw_fastrtps it reports the estimated
+    size, e.g. 76 bytes for a JointState whose CDR is 68, and rosbags refuses the extra bytes.
+    """
+    context = rclpy.Context()
+    context.init()
+    node = rclpy.create_node("recording_test", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    received: list[WireMessage] = []
+    try:
+        for topic, type_name, message_type, make in (
+            ("/joint_states", JOINT_STATE, JointState, _joint_state),
+            ("/torque", FLOAT_ARRAY, Float64MultiArray, _torque),
+        ):
+            raw: list[bytes] = []
+            node.create_subscription(message_type, topic, raw.append, QoSProfile(depth=100),
+                                     raw=True)
+            publisher = node.create_publisher(message_type, topic, QoSProfile(depth=100))
+            for i in range(MESSAGES_PER_TOPIC):
+                publisher.publish(make(i))
+                deadline = time.monotonic() + 5.0
+                while len(raw) <= i and time.monotonic() < deadline:
+                    executor.spin_once(timeout_sec=0.01)
+                log_time = T0_NS + i * PERIOD_NS
+                received.append(WireMessage(topic, type_name, make(i), raw[i], log_time,
+                                            log_time - TRANSPORT_DELAY_NS))
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+    return received
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory, wire_messages: list[WireMessage]) -> Path:
+    path = tmp_path_factory.mktemp("recording") / "run.mcap"
+    with McapRecorder(path, metadata={"controller": "FTSC", "seed": "7"}) as recorder:
+        recorder.add_topic("/joint_states", JOINT_STATE)
+        recorder.add_topic("/torque", FLOAT_ARRAY)
+        recorder.add_metadata("parameters", {"k1": "2.5"})
+        recorder.add_attachment("parameters.yaml", "text/yaml", b"k1: 2.5\n")
+        for wire in sorted(wire_messages, key=lambda wire: wire.log_time_ns):
+            recorder.write(wire.topic, wire.cdr, wire.log_time_ns, wire.publish_time_ns)
+    return path
+
+
+def test_mcap_ros2_decodes_every_message_with_its_fields_and_times(
+    recording: Path, wire_messages: list[WireMessage]
+) -> None:
+    decoded = [
+        (item.channel.topic, item.log_time_ns, item.publish_time_ns, _fields(item.ros_msg))
+        for item in read_ros2_messages(recording)
+    ]
+    expected = [
+        (wire.topic, wire.log_time_ns, wire.publish_time_ns, _fields(wire.message))
+        for wire in wire_messages
+    ]
+    assert sorted(decoded) == sorted(expected)
+
+
+def test_rosbags_reads_the_same_topics_counts_times_and_messages(
+    recording: Path, wire_messages: list[WireMessage]
+) -> None:
+    with AnyReader([recording]) as reader:
+        assert {(c.topic, c.msgtype, c.msgcount) for c in reader.connections} == {
+            ("/joint_states", JOINT_STATE, MESSAGES_PER_TOPIC),
+            ("/torque", FLOAT_ARRAY, MESSAGES_PER_TOPIC),
+        }
+        read = sorted(
+            (c.topic, t, _fields(reader.deserialize(raw, c.msgtype)))
+            for c, t, raw in reader.messages()
+        )
+    assert read == sorted((w.topic, w.log_time_ns, _fields(w.message)) for w in wire_messages)
+
+
+def test_layout_is_rosbag2_jazzy_mcap(recording: Path) -> None:
+    with recording.open("rb") as file:
+        reader = make_reader(file)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None
+        assert {s.name: s.encoding for s in summary.schemas.values()} == {
+            JOINT_STATE: "ros2msg", FLOAT_ARRAY: "ros2msg",
+        }
+        for channel in summary.channels.values():
+            assert channel.message_encoding == "cdr"
+            qos = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+            assert qos[0]["reliability"] == "reliable"
+            assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+        bag_records = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+    assert len(bag_records) == 2, "written at open and at close"
+    final = yaml.safe_load(bag_records[-1].metadata["serialized_metadata"])
+    assert final["version"] == 9
+    assert final["storage_identifier"] == "mcap"
+    assert final["message_count"] == 2 * MESSAGES_PER_TOPIC
+    assert {t["topic_metadata"]["name"]: t["message_count"]
+            for t in final["topics_with_message_count"]} == {
+        "/joint_states": MESSAGES_PER_TOPIC, "/torque": MESSAGES_PER_TOPIC,
+    }
+    assert final["starting_time"]["nanoseconds_since_epoch"] == T0_NS
+    assert final["duration"]["nanoseconds"] == (MESSAGES_PER_TOPIC - 1) * PERIOD_NS
+    assert final["custom_data"] == {"controller": "FTSC", "seed": "7"}
+
+
+def test_schema_text_is_the_root_definition_then_each_dependency() -> None:
+    text = MessageDefinitionSource().definition(JOINT_STATE).text
+    sections = text.split("\n" + "=" * 80 + "\n")
+    assert "std_msgs/Header header" in sections[0]
+    assert [section.splitlines()[0] for section in sections[1:]] == [
+        "MSG: std_msgs/Header", "MSG: builtin_interfaces/Time",
+    ]
+
+
+def test_mcap_log_lists_topics_metadata_attachments_and_filters(recording: Path) -> None:
+    with McapLog(recording, required_topics={"/torque": FLOAT_ARRAY}) as log:
+        assert {name: t.message_count for name, t in log.topics.items()} == {
+            "/joint_states": MESSAGES_PER_TOPIC, "/torque": MESSAGES_PER_TOPIC,
+        }
+        assert log.custom_data == {"controller": "FTSC", "seed": "7"}
+        assert log.metadata("parameters") == {"k1": "2.5"}
+        assert [(a.name, a.data) for a in log.attachments()] == [
+            ("parameters.yaml", b"k1: 2.5\n")
+        ]
+        torques = list(log.messages(topics=["/torque"]))
+    assert len(torques) == MESSAGES_PER_TOPIC
+    assert {message.topic for message in torques} == {"/torque"}
+    assert torques[3].message.data == [3.0, -1.5, 1e-3]
+
+
+def test_mcap_log_names_a_missing_topic_and_a_wrong_type(recording: Path) -> None:
+    with pytest.raises(MissingTopicError, match=r"'/observer' is not in .*run\.mcap"):
+        McapLog(recording, required_topics={"/observer": FLOAT_ARRAY})
+    with pytest.raises(WrongTypeError, match=r"'/torque' .* has type 'std_msgs/msg/Float64Mu"):
+        McapLog(recording, required_topics={"/torque": JOINT_STATE})
+
+
+def test_recorder_and_recover_refuse_to_overwrite(tmp_path: Path, recording: Path) -> None:
+    existing = tmp_path / "existing.mcap"
+    existing.write_bytes(b"keep me")
+    with pytest.raises(RecorderError, match=f"overwrite the existing file {existing}"):
+        McapRecorder(existing)
+    with pytest.raises(RecoveryError, match=f"overwrite the existing file {existing}"):
+        recover(recording, existing)
+    assert existing.read_bytes() == b"keep me"
+
+
+@pytest.mark.parametrize(
+    ("content", "error", "says"),
+    [
+        (os.urandom(4096), NotMcapError, "does not start with the MCAP magic"),
+        (b"", NotMcapError, "is empty"),
+        (None, TruncatedLogError, "truncated .*`fts-control recover "),
+    ],
+    ids=["random bytes", "empty file", "cut in the header"],
+)
+def test_corrupt_files_raise_one_clear_log_error(
+    tmp_path: Path, recording: Path, content: bytes | None, error: type[LogError], says: str
+) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(recording.read_bytes()[:12] if content is None else content)
+    with pytest.raises(error, match=says) as raised:
+        McapLog(bad)
+    message = str(raised.value)
+    assert str(bad) in message and message.endswith(".") and "\n" not in message
+
+
+_CHILD = """
+import os, sys, time
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from fts_control.recording import McapRecorder
+
+path, count_path, rate = sys.argv[1], sys.argv[2], float(sys.argv[3])
+state = JointState(name=["joint_1", "joint_2"], position=[0.1, 0.2], velocity=[0.3, 0.4],
+                   effort=[0.5, 0.6])
+vector = Float64MultiArray(data=[1.0, 2.0])
+topics = [(f"/state_{i}", "sensor_msgs/msg/JointState", serialize_message(state))
+          for i in range(4)]
+topics += [(f"/vector_{i}", "std_msgs/msg/Float64MultiArray", serialize_message(vector))
+           for i in range(4)]
+count_fd = os.open(count_path, os.O_WRONLY | os.O_CREAT)
+with McapRecorder(path) as recorder:
+    for name, type_name, _ in topics:
+        recorder.add_topic(name, type_name)
+    start, written = time.monotonic(), 0
+    while True:
+        due = int((time.monotonic() - start) * rate)
+        while written < due:
+            name, _, data = topics[written % len(topics)]
+            now = time.time_ns()
+            recorder.write(name, data, now, now)
+            written += 1
+        os.pwrite(count_fd, b"%20d" % written, 0)
+        time.sleep(0.0005)
+"""
+KILL_RATE = 8000  # messages/s: 8 topics at 1 kHz
+
+
+def _written(count_path: Path) -> int:
+    text = count_path.read_bytes().strip() if count_path.exists() else b""
+    return int(text) if text else 0
+
+
+def test_sigkill_loses_at_most_one_second_and_recover_repairs_the_file(tmp_path: Path) -> None:
+    script, path, count_path = tmp_path / "child.py", tmp_path / "killed.mcap", tmp_path / "n"
+    script.write_text(_CHILD)
+    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+    child = subprocess.Popen([sys.executable, str(script), str(path), str(count_path),
+                              str(KILL_RATE)], env=env)
+    try:
+        deadline = time.monotonic() + 20.0
+        while _written(count_path) == 0:
+            assert child.poll() is None and time.monotonic() < deadline, "child did not start"
+            time.sleep(0.01)
+        started, first = time.monotonic(), _written(count_path)
+        time.sleep(2.0)
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+    written = _written(count_path)
+    assert (written - first) / (time.monotonic() - started) >= 5000, "child recorded too slowly"
+
+    with pytest.raises(TruncatedLogError, match="truncated .*`fts-control recover "):
+        McapLog(path)
+    report = recover(path, tmp_path / "fixed.mcap")
+
+    assert report.truncated
+    lost = written - report.message_count
+    print(f"SIGKILL at {written} messages: recovered {report.message_count}, lost {lost}")
+    assert 0 <= lost <= KILL_RATE * 1.0
+    with McapLog(report.fixed_path) as log:
+        assert log.message_count == report.message_count
+        assert {n: t.message_count for n, t in log.topics.items()} == report.messages_per_topic
+    assert sum(1 for _ in read_ros2_messages(report.fixed_path)) == report.message_count
+    with AnyReader([report.fixed_path]) as reader:
+        assert sum(1 for _ in reader.messages()) == report.message_count
