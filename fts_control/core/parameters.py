@@ -129,6 +129,8 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("metrics.settling_band", "double", 0.01, "|e_i| band [rad] that defines the settling time.", POSITIVE),
     Parameter("safety.input_timeout", "double", 0.005, "Inputs older than this [s] make the controller publish the safe command.", POSITIVE, read_only=False),
     Parameter("safety.stale_action", "string", "zero", "Safe command on stale input: 'zero' torque or 'gravity' hold G0(q), saturated.", ("zero", "gravity"), read_only=False),
+    # Options beyond the paper (docs/study.md); the defaults are the paper's scheme.
+    Parameter("surface.velocity_limit", "double", math.inf, "Saturation option: v [rad/s] bounds the far field of eq 31, s = de + sat_v(C1 Z(e) + C2 Sig^mu3(e)); .inf (default) is eq 31 as printed.", POSITIVE),
 )
 
 PARAMETERS: dict[str, Parameter] = {parameter.name: parameter for parameter in SCHEMA}
@@ -293,7 +295,7 @@ def build(values: Mapping[str, Any]) -> SystemConfig:
         _array(v, "surface.c1"),
         zeros.copy() if variant == 3 else _array(v, "surface.c2"),
         v["surface.delta"], v["surface.mu3"], v["nftsm.l1"], v["nftsm.l2"],
-        _array(v, "nftsm.k1"), _array(v, "nftsm.k2"),
+        _array(v, "nftsm.k1"), _array(v, "nftsm.k2"), v["surface.velocity_limit"],
     )
     reaching = ReachingGains(
         zeros.copy() if variant == 3 else _array(v, "reaching.k1"),

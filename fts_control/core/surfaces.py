@@ -12,11 +12,15 @@ from .jit import kernel
 FIXED_TIME_SURFACE = 0  # eq 31 (controllers 1, 2; controller 3 with C2 = 0)
 NFTSM_SURFACE = 1  # controller 4 (eq 56)
 
-SurfaceGains = namedtuple("SurfaceGains", "kind c1 c2 delta mu3 l1 l2 k1 k2")
+SurfaceGains = namedtuple(
+    "SurfaceGains", "kind c1 c2 delta mu3 l1 l2 k1 k2 velocity_limit", defaults=(np.inf,)
+)
 SurfaceGains.__doc__ = """Surface parameters. kind: *_SURFACE.
 
 Eq 31: c1, c2 (per joint, > 0), delta in (0, 1/e), mu3 > 1.
 NFTSM (controller 4): s = e + k1 sig^l1(e) + k2 sig^l2(de), l1 > l2, 1 < l2 < 2.
+velocity_limit: v > 0 [rad/s] bounds the far-field part of eq 31 (saturation option, not in the
+paper): s = de + sat_v(C1 Z(e) + C2 Sig^mu3(e)); inf (the default) is eq 31 as printed.
 """
 
 
@@ -27,17 +31,34 @@ def tracking_error(q, dq, desired_position, desired_velocity):
 
 
 @kernel
+def fixed_time_surface_shape(error, gains):
+    """C1 Z(e) + C2 Sig^mu3(e), the position part of eq 31 [rad/s]."""
+    return gains.c1 * nonsingular_h(error, gains.delta) + gains.c2 * sig(error, gains.mu3)
+
+
+@kernel
 def fixed_time_surface(error, error_rate, gains):
-    """s = de + C1 Z(e) + C2 Sig^mu3(e) (eq 31)."""
-    return error_rate + gains.c1 * nonsingular_h(error, gains.delta) + gains.c2 * sig(error, gains.mu3)
+    """s = de + C1 Z(e) + C2 Sig^mu3(e) (eq 31), or de + sat_v(...) with a finite velocity_limit.
+
+    The saturated far field (not in the paper) makes s = 0 ask for |de| <= v: from far away the
+    error closes at the constant rate v, a motion the actuator can follow within tau_max, instead
+    of the printed surface's de = -C2 |e|^mu3 (20 000 rad/s at e = 80 rad).
+    """
+    shape = fixed_time_surface_shape(error, gains)
+    return error_rate + np.minimum(np.maximum(shape, -gains.velocity_limit), gains.velocity_limit)
 
 
 @kernel
 def fixed_time_surface_drift(error, error_rate, gains):
-    """C1 H de + C2 D de, the part of ds/dt that is not ddq - ddq_d (eq 32)."""
+    """C1 H de + C2 D de, the part of ds/dt that is not ddq - ddq_d (eq 32); 0 where the far
+    field is saturated (|C1 Z(e) + C2 Sig^mu3(e)| >= velocity_limit)."""
     h_slope = nonsingular_h_derivative(error, gains.delta)
     d_slope = gains.mu3 * np.abs(error) ** (gains.mu3 - 1.0)
-    return gains.c1 * h_slope * error_rate + gains.c2 * d_slope * error_rate
+    drift = gains.c1 * h_slope * error_rate + gains.c2 * d_slope * error_rate
+    if gains.velocity_limit < np.inf:
+        shape = fixed_time_surface_shape(error, gains)
+        drift = np.where(np.abs(shape) < gains.velocity_limit, drift, 0.0)
+    return drift
 
 
 @kernel
