@@ -17,7 +17,6 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
-    package_data={PACKAGE: ["config/*.yaml"]},
     # ROS packages (rclpy, sensor_msgs, std_msgs) come from the ROS install or from the pinned
     # wheels in requirements/; they are deliberately not install_requires (see README).
     install_requires=["numpy", "PyYAML"],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -299,7 +300,7 @@ def test_sigkill_loses_at_most_one_second_and_recover_repairs_the_file(tmp_path:
             assert child.poll() is None and time.monotonic() < deadline, "child did not start"
             time.sleep(0.01)
         started, first = time.monotonic(), _written(count_path)
-        time.sleep(2.0)
+        time.sleep(2.0 + random.uniform(0.0, 0.2))  # ~2 s, at any phase of a chunk
     finally:
         child.send_signal(signal.SIGKILL)
         child.wait()

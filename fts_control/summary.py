@@ -1,0 +1,69 @@
+"""The run summary that `simulate`, `bringup` and `analyze` all print and write as JSON."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .core.parameters import SystemConfig
+from .metrics import performance_metrics, settling_time
+
+
+def _finite_or_none(values) -> list[float | None]:
+    """JSON has no inf/NaN: a missing limit is written as null."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=float)]
+
+
+def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
+    """Settling time, eq 57-61 metrics, torque extremes, divergence and the full parameter set."""
+    band = config.values["metrics.settling_band"]
+    summary: dict[str, Any] = {
+        "fts_control_version": __version__,
+        "steps": int(trace.time.shape[0]),
+        "duration_s": float(trace.time.shape[0] * config.control_period),
+        "settling_band_rad": band,
+        "tau_max": _finite_or_none(config.torque_limit),
+        "parameters": config.values,
+    }
+    if trace.diverged:
+        summary.update(diverged=trace.diverged_state | {"step": trace.diverged_step},
+                       settling_time_s=None, metrics=None, max_abs_applied_torque=None,
+                       max_abs_commanded_torque=None)
+        return summary
+    summary.update(
+        diverged=None,
+        settling_time_s=settling_time(trace.time, trace.error, band),
+        metrics=performance_metrics(trace.error, trace.applied_torque),
+        max_abs_applied_torque=np.max(np.abs(trace.applied_torque), axis=0).tolist(),
+        max_abs_commanded_torque=_finite_or_none(np.max(np.abs(trace.command), axis=0)),
+        final_abs_error_rad=np.abs(trace.error[-1]).tolist(),
+    )
+    return summary
+
+
+def format_summary(summary: dict[str, Any], joint_names: tuple[str, ...]) -> str:
+    """A one-screen text rendering of :func:`run_summary`."""
+    lines = [f"steps {summary['steps']}  ({summary['duration_s']:.3f} s simulated)"]
+    if summary["diverged"]:
+        d = summary["diverged"]
+        lines.append(
+            f"DIVERGED at step {d['step']} (t = {d['time_s']:.4f} s): last finite q = {d['last_finite_position']}, "
+            f"dq = {d['last_finite_velocity']}, command = {d['last_command']}"
+        )
+        return "\n".join(lines)
+    width = max(len(name) for name in joint_names)
+    settle = summary["settling_time_s"]
+    lines.append(f"{'joint':<{width}}  {'settle[s]':>9} {'IAE':>11} {'AAE':>10} {'ECI':>11} {'AECI':>9} {'AICE':>9} {'max|tau|':>9} {'tau_max':>8}")
+    m = summary["metrics"]
+    for j, name in enumerate(joint_names):
+        s = "never" if settle[j] is None else f"{settle[j]:.3f}"
+        limit = summary["tau_max"][j]
+        lines.append(
+            f"{name:<{width}}  {s:>9} {m['IAE'][j]:>11.4g} {m['AAE'][j]:>10.4g} {m['ECI'][j]:>11.4g} "
+            f"{m['AECI'][j]:>9.4g} {m['AICE'][j]:>9.4g} {summary['max_abs_applied_torque'][j]:>9.4g} "
+            f"{'none' if limit is None else f'{limit:g}':>8}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,213 @@
+"""Claims of the paper's mathematics, checked on the pure-numpy core and the in-process loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fts_control.config_files import scenario_file
+from fts_control.core.compensator import PRINTED_LAW
+from fts_control.core.functions import nonsingular_h, nonsingular_h_derivative, saturate, sig, surface_alphas
+from fts_control.core.models import manipulator_terms
+from fts_control.core.parameters import ParameterError, build, load_parameter_file
+from fts_control.metrics import settling_time
+from fts_control.simulation import simulate, simulate_stepwise
+
+BAND = 0.01
+
+
+def scenario(number: int, **overrides):
+    values = load_parameter_file(scenario_file(number))
+    values.update(overrides)
+    return build(values)
+
+
+def settle(trace) -> list[float | None]:
+    return settling_time(trace.time, trace.error, BAND)
+
+
+# Section 2.2 ---------------------------------------------------------------------------------
+
+def test_sig_of_a_negative_number_is_real_and_odd():
+    x = np.array([-8.0, -0.5, 0.0, 0.5, 8.0])
+    value = sig(x, 1.0 / 3.0)
+    assert np.isrealobj(value) and np.all(np.isfinite(value))
+    np.testing.assert_allclose(value, np.cbrt(x))
+
+
+def test_h_is_continuous_with_continuous_slope_at_delta():
+    delta = 0.3
+    eps = 1e-9
+    for edge in (delta, -delta):
+        inside, outside = np.array([edge * (1 - eps)]), np.array([edge * (1 + eps)])
+        assert abs(nonsingular_h(inside, delta)[0] - nonsingular_h(outside, delta)[0]) < 1e-8
+        assert abs(nonsingular_h_derivative(inside, delta)[0] - nonsingular_h_derivative(outside, delta)[0]) < 1e-7
+
+
+def test_h_slope_is_finite_at_zero_unlike_sig_mu2():
+    # The reason for eq 12: d/de sig^mu2(e) is infinite at 0; H stays bounded.
+    slope = nonsingular_h_derivative(np.array([0.0, 1e-12, -1e-12]), 0.3)
+    assert np.all(np.isfinite(slope)) and np.all(slope < 10.0)
+
+
+def test_alphas_of_eq_13_for_the_paper_delta():
+    alpha1, alpha2, mu1, mu2 = surface_alphas(0.3)
+    assert (mu1, mu2) == pytest.approx((1.7, 0.7))
+    assert alpha1 == pytest.approx((-1 - math.log(0.3)) / (0.7 - 0.3 * math.log(0.3)))
+
+
+def test_saturation_bounds_every_input_including_nan_and_inf():
+    limit = np.array([200.0, 50.0])
+    command = np.array([[1e9, -1e9], [np.inf, -np.inf], [np.nan, 10.0], [-30.0, 49.0]])
+    for row in command:
+        out = saturate(row, limit)
+        assert np.all(np.abs(out) <= limit)
+    assert saturate(np.array([np.nan, 1.0]), limit)[0] == 0.0
+
+
+# Section 2.3, eq 53 --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("coriolis", ["christoffel", "printed"])
+def test_inertia_is_symmetric_positive_definite(coriolis):
+    model = build({"arm.coriolis": coriolis}).model
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q = rng.uniform(-10, 10, 2)
+        inertia, _, _ = manipulator_terms(model, q, rng.normal(size=2))
+        np.testing.assert_array_equal(inertia, inertia.T)
+        assert np.linalg.eigvalsh(inertia).min() > 0
+
+
+def _skew_residual(coriolis_form: str) -> float:
+    """max |x^T (Mdot - 2C) x| over random states (Property 2.3.2), Mdot by central difference."""
+    model = build({"arm.coriolis": coriolis_form}).model
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(100):
+        q, dq, x = rng.uniform(-3, 3, 2), rng.normal(size=2), rng.normal(size=2)
+        h = 1e-6
+        m_plus, _, _ = manipulator_terms(model, q + h * dq, dq)
+        m_minus, _, _ = manipulator_terms(model, q - h * dq, dq)
+        _, coriolis, _ = manipulator_terms(model, q, dq)
+        worst = max(worst, abs(x @ ((m_plus - m_minus) / (2 * h) - 2 * coriolis) @ x))
+    return worst
+
+
+def test_christoffel_coriolis_satisfies_property_2_3_2_and_the_printed_one_does_not():
+    assert _skew_residual("christoffel") < 1e-6
+    assert _skew_residual("printed") > 1e-1
+
+
+# Section 5 claims ----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("q0", [[1.0, 2.0], [10.0, 10.0]])
+def test_controller_1_tracks_scenario_1_within_the_torque_limit(q0):
+    config = scenario(1, initial_position=q0)
+    trace = simulate(config)
+    assert not trace.diverged
+    settled = settle(trace)
+    assert None not in settled, f"never entered the {BAND} rad band from {q0}"
+    assert max(settled) < config.steps * config.control_period - 1.0
+    assert np.all(np.abs(trace.applied_torque) <= config.torque_limit)
+    assert np.abs(trace.error[-1000:]).max() < BAND
+
+
+def test_controller_1_settles_within_1_s_in_scenario_2_and_faster_than_controller_4():
+    proposed = settle(simulate(scenario(2, duration=5.0)))
+    conventional = settle(simulate(scenario(2, duration=5.0, **{"controller.variant": 4})))
+    assert None not in proposed and max(proposed) < 1.0
+    assert None in conventional or max(proposed) < max(conventional)
+
+
+def test_observer_estimate_converges_to_the_true_lumped_disturbance():
+    trace = simulate(scenario(1))
+    late = slice(2000, None)  # after 2 s
+    error = trace.disturbance_estimate[late] - trace.true_disturbance[late]
+    rms_error = np.sqrt(np.mean(error**2, axis=0))
+    rms_disturbance = np.sqrt(np.mean(trace.true_disturbance[late] ** 2, axis=0))
+    # d itself chatters with the sign terms of the torque (through dM ddq), which no estimate
+    # can follow sample by sample: hence 15 %, not less.
+    assert np.all(rms_error < 0.15 * rms_disturbance), (rms_error, rms_disturbance)
+    initial_error = np.abs(trace.disturbance_estimate[1] - trace.true_disturbance[1])
+    assert np.all(rms_error < 0.1 * initial_error), (rms_error, initial_error)
+
+
+def test_no_applied_torque_exceeds_tau_max_even_when_commands_are_huge():
+    config = scenario(1, initial_position=[80.0, 80.0], tau_max=[150.0, 60.0], duration=2.0)
+    trace = simulate(config)
+    assert np.abs(trace.command).max() > 1e3  # the law asks for far more than the actuator has
+    assert np.all(np.abs(trace.applied_torque) <= config.torque_limit)
+
+
+def test_compensator_state_moves_when_the_command_saturates():
+    trace = simulate(scenario(2, duration=1.0))
+    saturated = np.any(np.abs(trace.command) > trace.applied_torque.__abs__() + 1e-12, axis=1)
+    assert saturated.any()
+    assert np.abs(trace.eta).max() > 1e-3
+
+
+def test_printed_compensator_law_never_moves_eta_from_zero():
+    config = scenario(2, duration=1.0, **{"compensator.law": "printed"})
+    assert config.controller.compensator.law == PRINTED_LAW
+    trace = simulate(config)
+    assert np.abs(trace.command).max() > config.torque_limit.max()  # it does saturate
+    assert np.all(trace.eta == 0.0)
+
+
+def test_same_parameters_give_bit_identical_runs():
+    config = scenario(2, duration=2.0)
+    first, second = simulate(config), simulate(config)
+    for name in ("position", "velocity", "command", "disturbance_estimate", "eta"):
+        assert np.array_equal(getattr(first, name), getattr(second, name))
+
+
+@pytest.mark.parametrize("variant", [1, 2, 3, 4])
+def test_node_facing_components_compute_exactly_what_the_compiled_loop_computes(variant):
+    config = scenario(2, duration=0.5, **{"controller.variant": variant})
+    compiled, stepwise = simulate(config), simulate_stepwise(config)
+    for name in ("position", "velocity", "command", "applied_torque", "disturbance_estimate", "eta", "surface"):
+        assert np.array_equal(getattr(compiled, name), getattr(stepwise, name)), name
+
+
+def test_a_diverging_run_is_detected_with_its_time_and_state():
+    # An explicit-Euler observer with a 0.1 s period and epsilon1 = 80 is unstable.
+    config = scenario(1, control_period=0.05, duration=20.0, tau_max=[math.inf, math.inf])
+    trace = simulate(config)
+    assert trace.diverged
+    assert trace.diverged_state["time_s"] > 0
+    assert len(trace.time) == trace.diverged_step
+
+
+# Parameters ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    "name, value, fragment",
+    [
+        ("surface.delta", 0.5, "(0, 0.367879)"),
+        ("surface.delta", 0.0, "(0, 0.367879)"),
+        ("observer.a1", 1.0, "(1, inf)"),
+        ("observer.a2", 1.0, "(0, 1)"),
+        ("reaching.omega1", 0.9, "(1, inf)"),
+        ("reaching.omega2", 1.5, "(0, 1)"),
+        ("surface.mu3", 1.0, "(1, inf)"),
+        ("reaching.k1", [5.0, -1.0], "(0, inf)"),
+        ("tau_max", [0.0, 10.0], "(0, inf)"),
+        ("tau_max", [10.0], "expected 2"),
+        ("surface.c1", [1.0, 2.0, 3.0], "expected 2"),
+        ("controller.variant", 7, "one of"),
+        ("tau_max", "big", "type double_array"),
+        ("no.such.parameter", 1, "unknown parameter"),
+    ],
+)
+def test_invalid_parameters_are_refused_naming_parameter_value_and_range(name, value, fragment):
+    with pytest.raises(ParameterError) as caught:
+        build({name: value})
+    message = str(caught.value)
+    assert f"'{name}'" in message and fragment in message and "\n" not in message
+
+
+def test_nan_parameter_is_refused():
+    with pytest.raises(ParameterError, match="surface.c1"):
+        build({"surface.c1": [float("nan"), 1.0]})
