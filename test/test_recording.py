@@ -107,6 +107,7 @@ def wire_messages() -> list[WireMessage]:
                 deadline = time.monotonic() + 5.0
                 while len(raw) <= i and time.monotonic() < deadline:
                     executor.spin_once(timeout_sec=0.01)
+                assert len(raw) > i, f"message {i} on {topic} did not arrive within 5 s"
                 log_time = T0_NS + i * PERIOD_NS
                 received.append(WireMessage(topic, type_name, make(i), raw[i], log_time,
                                             log_time - TRANSPORT_DELAY_NS))

@@ -132,7 +132,9 @@ class McapLog:
         try:
             return parse_bag_metadata(records[-1][METADATA_RECORD_KEY])
         except yaml.YAMLError as err:
-            raise LogError(f"{self._path} has a rosbag2 metadata record that is not YAML: {err}.")
+            raise LogError(
+                f"{self._path} has a rosbag2 metadata record that is not YAML ({err})."
+            ) from None
 
     @property
     def custom_data(self) -> dict[str, str]:

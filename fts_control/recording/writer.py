@@ -155,9 +155,7 @@ class McapRecorder:
             known_type = self._channels[name][1].type_name
             raise RecorderError(f"Topic {name!r} was already added, with type {known_type!r}.")
         definition = definition or self._definitions.definition(type_name)
-        qos = qos_profiles_yaml if qos_profiles_yaml is not None else offered_qos_yaml(
-            [OfferedQos()]
-        )
+        qos = offered_qos_yaml([OfferedQos()]) if qos_profiles_yaml is None else qos_profiles_yaml
         channel_id = self._writer.register_channel(
             topic=name,
             message_encoding=SERIALIZATION_FORMAT,
