@@ -1,16 +1,44 @@
 """Optional ahead-of-use compilation of the numerical kernels.
 
-numba compiles each kernel once per machine (cached next to the source). Without numba, or with
-``NUMBA_DISABLE_JIT=1``, the very same functions run as plain numpy; results agree to rounding,
-and the simulator is about two orders of magnitude slower.
+numba compiles each kernel once per machine and caches it on disk. Without numba, or with
+``NUMBA_DISABLE_JIT=1``, the very same functions run as plain numpy (about 30 times slower).
+
+numba's cache is keyed by each function's own source file, not by the files of the kernels it
+calls and inlines: after an edit of ``two_link.py`` a cached simulator loop would still run the
+old dynamics. So the cache lives in a directory named by a hash of every kernel source (the core and
+the simulator loop), and any edit starts a fresh one.
 """
 
 from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
 
 try:
     import numba
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
+
+_CORE = Path(__file__).resolve().parent
+# Every file that defines kernels: the core and the simulator loop.
+_KERNEL_SOURCES = (*sorted(_CORE.glob("*.py")), _CORE.parent / "simulation.py")
+
+
+def _source_digest() -> str:
+    digest = hashlib.sha256()
+    for path in _KERNEL_SOURCES:
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_directory() -> Path:
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return base / "fts_control" / f"numba-{_source_digest()}"
+
+
+if numba is not None and not os.environ.get("NUMBA_CACHE_DIR"):
+    numba.config.CACHE_DIR = str(_cache_directory())
 
 
 def kernel(function):

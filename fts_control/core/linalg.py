@@ -13,7 +13,16 @@ from .jit import kernel
 def solve_spd(matrix, rhs):
     """x with matrix @ x = rhs, for a symmetric positive-definite matrix (Cholesky, n x n)."""
     n = rhs.shape[0]
-    lower = np.zeros((n, n))
+    solution = np.empty(n)
+    solve_spd_into(matrix, rhs, np.empty((n, n)), np.empty(n), solution)
+    return solution
+
+
+@kernel
+def solve_spd_into(matrix, rhs, lower, forward, solution):
+    """:func:`solve_spd` writing into ``solution``, with scratch arrays ``lower`` (n x n) and
+    ``forward`` (n)."""
+    n = rhs.shape[0]
     for i in range(n):
         for j in range(i + 1):
             total = matrix[i, j]
@@ -23,19 +32,16 @@ def solve_spd(matrix, rhs):
                 lower[i, i] = math.sqrt(total)
             else:
                 lower[i, j] = total / lower[j, j]
-    forward = np.zeros(n)
     for i in range(n):
         total = rhs[i]
         for k in range(i):
             total -= lower[i, k] * forward[k]
         forward[i] = total / lower[i, i]
-    solution = np.zeros(n)
     for i in range(n - 1, -1, -1):
         total = forward[i]
         for k in range(i + 1, n):
             total -= lower[k, i] * solution[k]
         solution[i] = total / lower[i, i]
-    return solution
 
 
 @kernel

@@ -1,6 +1,6 @@
 """Manipulator models behind one interface (eq 16-18): M(q), C(q, dq), G(q) and forward dynamics.
 
-A model is a kernel ``terms(params, q, dq, coriolis_form) -> (M, C, G)`` in its own file (the
+A model is a kernel ``terms(params, q, dq, coriolis_form, M, C, G)`` filling M, C, G, in its own file (the
 2-link arm of eq 53 is :mod:`fts_control.core.two_link`); :func:`manipulator_terms` dispatches on
 the model's id. The true plant is the printed model; the controller's nominal model follows eq 17,
 M0 = M - dM with dM = u_M M (and likewise C, G), unless ``nominal_inertia_identity`` > 0.
@@ -13,7 +13,7 @@ from collections import namedtuple
 import numpy as np
 
 from .jit import kernel
-from .linalg import matvec, solve_spd
+from .linalg import matvec, solve_spd, solve_spd_into
 from .two_link import TWO_LINK, two_link_terms
 
 # coriolis_form: which C(q, dq) a model returns.
@@ -35,12 +35,22 @@ MODEL_NAMES = {"two_link": TWO_LINK}
 
 
 @kernel
-def manipulator_terms(model, q, dq):
-    """True M(q), C(q, dq), G(q) of the plant (eq 16)."""
+def manipulator_terms_into(model, q, dq, inertia, coriolis, gravity):
+    """Write the true M(q), C(q, dq), G(q) of the plant (eq 16) into the given arrays."""
     # One branch per model file; numba resolves it at run time at no measurable cost.
     if model.model_id == TWO_LINK:
-        return two_link_terms(model.params, q, dq, model.coriolis_form)
-    raise ValueError("unknown model id")
+        two_link_terms(model.params, q, dq, model.coriolis_form, inertia, coriolis, gravity)
+    else:
+        raise ValueError("unknown model id")
+
+
+@kernel
+def manipulator_terms(model, q, dq):
+    """True M(q), C(q, dq), G(q) of the plant (eq 16)."""
+    n = q.shape[0]
+    inertia, coriolis, gravity = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    manipulator_terms_into(model, q, dq, inertia, coriolis, gravity)
+    return inertia, coriolis, gravity
 
 
 @kernel
@@ -61,8 +71,30 @@ def nominal_terms(model, q, dq):
 @kernel
 def forward_dynamics(model, q, dq, torque):
     """ddq = M^-1 (tau + tau_d - C dq - G) (eq 16); ``torque`` includes the disturbance."""
-    inertia, coriolis, gravity = manipulator_terms(model, q, dq)
-    return solve_spd(inertia, torque - matvec(coriolis, dq) - gravity)
+    n = q.shape[0]
+    acceleration = np.empty(n)
+    forward_dynamics_into(model, q, dq, torque, dynamics_workspace(n), acceleration)
+    return acceleration
+
+
+@kernel
+def dynamics_workspace(n):
+    """Scratch arrays of :func:`forward_dynamics_into`, allocated once per integration step."""
+    return (np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n)), np.empty(n))
+
+
+@kernel
+def forward_dynamics_into(model, q, dq, torque, workspace, acceleration):
+    """Allocation-free :func:`forward_dynamics`: writes ddq into ``acceleration``."""
+    inertia, coriolis, gravity, residual, lower, forward = workspace
+    manipulator_terms_into(model, q, dq, inertia, coriolis, gravity)
+    n = q.shape[0]
+    for i in range(n):
+        total = torque[i] - gravity[i]
+        for j in range(n):
+            total -= coriolis[i, j] * dq[j]
+        residual[i] = total
+    solve_spd_into(inertia, residual, lower, forward, acceleration)
 
 
 @kernel

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .jit import kernel
 
 TWO_LINK = 0
@@ -16,17 +14,17 @@ TWO_LINK_PARAMETER_NAMES = ("m1", "m2", "r1", "r2", "J1", "J2", "g")
 
 
 @kernel
-def two_link_terms(params, q, dq, coriolis_form):
-    """M, C, G of eq 53. coriolis_form 0: Christoffel C (skew Mdot - 2C); 1: C as printed."""
+def two_link_terms(params, q, dq, coriolis_form, inertia, coriolis, gravity):
+    """Write M, C, G of eq 53 into the given arrays (the plant's RK4 calls this 16 times a
+    period, so it allocates nothing). coriolis_form 0: Christoffel C (skew Mdot - 2C); 1: C as
+    printed."""
     m1, m2, r1, r2, j1, j2, g = params[0], params[1], params[2], params[3], params[4], params[5], params[6]
     cos2 = math.cos(q[1])
     coupling = m2 * r1 * r2 * math.sin(q[1])
-    inertia = np.empty((2, 2))
     inertia[0, 0] = (m1 + m2) * r1**2 + m2 * r2**2 + j1 + 2.0 * m2 * r1 * r2 * cos2
     inertia[0, 1] = m2 * r2**2 + m2 * r1 * r2 * cos2
     inertia[1, 0] = inertia[0, 1]
     inertia[1, 1] = m2 * r2**2 + j2
-    coriolis = np.empty((2, 2))
     if coriolis_form == 0:
         coriolis[0, 0] = -coupling * dq[1]
         coriolis[0, 1] = -coupling * (dq[0] + dq[1])
@@ -37,7 +35,5 @@ def two_link_terms(params, q, dq, coriolis_form):
         coriolis[0, 1] = -2.0 * coupling * dq[0]
         coriolis[1, 0] = 0.0
         coriolis[1, 1] = coupling * dq[1]
-    gravity = np.empty(2)
     gravity[0] = (m1 + m2) * r1 * g * math.cos(q[0]) + m2 * r2 * g * math.cos(q[0] + q[1])
     gravity[1] = m2 * r2 * g * math.cos(q[0] + q[1])
-    return inertia, coriolis, gravity
