@@ -6,7 +6,7 @@ import numpy as np
 
 from .jit import kernel
 from .models import dynamics_workspace, forward_dynamics, forward_dynamics_into
-from .references import external_disturbance
+from .references import external_disturbance, external_disturbance_into
 
 # Classical RK4: where each stage is evaluated (fraction of h) and how the stages are weighted.
 _STAGE_OFFSET = (0.0, 0.5, 0.5, 1.0)
@@ -30,7 +30,7 @@ def plant_step(model, scenario, t, q, dq, applied_torque, dt, substeps):
     n = q.shape[0]
     workspace = dynamics_workspace(n)
     q, dq = q.copy(), dq.copy()
-    stage_q, stage_dq, torque = np.empty(n), np.empty(n), np.empty(n)
+    stage_q, stage_dq, torque, disturbance = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     velocity_slopes, acceleration_slopes = np.empty((4, n)), np.empty((4, n))
     h = dt / substeps
     for i in range(substeps):
@@ -44,7 +44,7 @@ def plant_step(model, scenario, t, q, dq, applied_torque, dt, substeps):
                     stage_q[j] = q[j] + step * velocity_slopes[stage - 1, j]
                     stage_dq[j] = dq[j] + step * acceleration_slopes[stage - 1, j]
                 velocity_slopes[stage, j] = stage_dq[j]
-            disturbance = external_disturbance(scenario, ts + step)
+            external_disturbance_into(scenario, ts + step, disturbance)
             for j in range(n):
                 torque[j] = applied_torque[j] + disturbance[j]
             forward_dynamics_into(model, stage_q, stage_dq, torque, workspace, acceleration_slopes[stage])

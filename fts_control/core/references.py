@@ -40,10 +40,16 @@ def desired_trajectory(scenario, t):
 def external_disturbance(scenario, t):
     """tau_d(t) in N m."""
     torque = np.empty(2)
+    external_disturbance_into(scenario, t, torque)
+    return torque
+
+
+@kernel
+def external_disturbance_into(scenario, t, torque):
+    """:func:`external_disturbance` written into ``torque`` (the plant's RK4 stages call it)."""
     if scenario == 1:
         torque[0] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
         torque[1] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
     else:  # eq 62
         torque[0] = 2.0 * math.sin(t) + 0.5 * math.sin(200 * math.pi * t)
         torque[1] = math.cos(2.0 * t) + 0.5 * math.sin(200 * math.pi * t)
-    return torque
