@@ -12,6 +12,8 @@ import sys
 
 COMMAND_MODULES = (
     "fts_control.commands.simulate",
+    "fts_control.commands.params",
+    "fts_control.commands.study",
 )
 
 
