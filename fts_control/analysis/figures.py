@@ -78,6 +78,13 @@ def _group_figure(plt, result: StudyResult, group: str, quantity: str, path: Pat
 
 def _bar_figure(plt, result: StudyResult, group: str, names: tuple[str, ...], path: Path) -> Path:
     cases = [c for c in result.cases if c.group == group and not result.run(c.key).diverged]
+    if not cases:  # every run of the group diverged: nothing to draw, say so
+        figure, axis = plt.subplots(figsize=(4, 2))
+        axis.text(0.5, 0.5, f"{GROUPS[group]}: every run diverged", ha="center", va="center", fontsize=8)
+        axis.set_axis_off()
+        figure.savefig(path, dpi=110)
+        plt.close(figure)
+        return path
     figure, axes = plt.subplots(1, len(names), figsize=(3.4 * len(names), 3.6), squeeze=False)
     for axis, name in zip(axes[0], names):
         for joint in range(2):
@@ -86,10 +93,8 @@ def _bar_figure(plt, result: StudyResult, group: str, names: tuple[str, ...], pa
             axis.bar(range(len(cases)), heights, bottom=bottoms, label=f"joint {joint + 1}", color=f"C{joint}")
         axis.set_xticks(range(len(cases)))
         axis.set_xticklabels([c.label.replace(" + ", "\n+ ").replace(" without", "\nwithout") for c in cases],
-                             fontsize=6, rotation=0)
+                             fontsize=6, rotation=30, ha="right")
         axis.set_title(name, fontsize=9)
-        if max(sum(result.run(c.key).metrics[name]) for c in cases) > 1e3:
-            axis.set_yscale("log")
         axis.grid(True, axis="y", linewidth=0.3)
     axes[0][0].legend(fontsize=7)
     figure.suptitle(f"{GROUPS[group]}, tau_max = {DEFAULT_TAU_MAX:g} N m (stacked: joint 1 + joint 2)", fontsize=9)

@@ -301,8 +301,8 @@ def evaluate_claims(result: StudyResult, tau_max: float = DEFAULT_TAU_MAX) -> li
                 continue
             parts.append(f"{'[1, 2]' if group == 's1-q12' else '[80, 80]'} c{v}: {max(x.peak_command):.4g} N m")
             holds = holds and max(x.peak_command) <= tau_max
-    claims.append(Claim("torque-within", f"The initial torques of controllers 1 and 2 are within what the "
-                        f"actuator can bear (peak unsaturated command <= tau_max = {_tau(tau_max)})",
+    claims.append(Claim("torque-within", "The initial torques of controllers 1 and 2 are within what the "
+                        "actuator can bear (peak unsaturated command <= tau_max)",
                         "Sec. 5, Fig. 7", "; ".join(parts), holds))
 
     c1, c3 = r("s1-q12-c1"), r("s1-q12-c3")
