@@ -13,7 +13,6 @@ import sys
 COMMAND_MODULES = (
     "fts_control.commands.simulate",
     "fts_control.commands.params",
-    "fts_control.commands.study",
 )
 
 

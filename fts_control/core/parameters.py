@@ -171,15 +171,13 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
         raise ParameterError(f"cannot read parameter file {path}: {error}") from error
     if not isinstance(document, Mapping):
         raise ParameterError(f"parameter file {path} is not a mapping of node names to ros__parameters")
-    merged: dict[str, Any] = {}
-    sections = ["/**"] + ([node_name, f"/{node_name}"] if node_name else [])
-    for section in sections:
-        body = document.get(section)
-        if body is None:
-            continue
+    for section, body in document.items():
         if not isinstance(body, Mapping) or "ros__parameters" not in body:
             raise ParameterError(f"section '{section}' of {path} has no 'ros__parameters'")
-        merged.update(flatten(body["ros__parameters"] or {}))
+    merged: dict[str, Any] = {}
+    for section in ["/**"] + ([node_name, f"/{node_name}"] if node_name else []):
+        if section in document:
+            merged.update(flatten(document[section]["ros__parameters"] or {}))
     if not merged and document:
         raise ParameterError(f"parameter file {path} has no '/**' section{' or ' + repr(node_name) if node_name else ''}")
     return merged
