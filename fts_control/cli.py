@@ -13,6 +13,7 @@ import sys
 COMMAND_MODULES = (
     "fts_control.commands.simulate",
     "fts_control.commands.params",
+    "fts_control.commands.study",
 )
 
 
