@@ -1,0 +1,343 @@
+"""A recorded run as a :class:`~fts_control.simulation.Trace` and its :class:`SystemConfig`.
+
+A recording is self-describing: the metadata record ``fts_control`` holds the run's full
+parameter set (``parameters``, JSON of the schema values), the package ``version`` and the
+``mode`` (lockstep or realtime). :func:`load_run` rebuilds from the file alone the trace that
+``fts-control simulate`` computes in-process, step by step (docs/topics.md):
+
+=====================  ========================  =====================================
+Trace field            topic                     field
+=====================  ========================  =====================================
+position, velocity     /joint_states             position, velocity of step k
+desired_position/vel.  /desired_trajectory       q_d, dq_d
+disturbance_estimate   /disturbance_estimate     d_hat (epsilon3_estimate: epsilon3_hat)
+command                /controller/internals     tau (unsaturated); surface: s; eta: eta
+applied_torque         /controller/command_stamped  command = sat(tau_k), non-safe
+true_disturbance       (not published)           eq 18 recomputed from q, dq, sat(tau)
+=====================  ========================  =====================================
+
+Only steps for which all five topics arrived are used; the rest are counted. Messages are
+read as raw CDR (:mod:`fts_control.recording.cdr`); the first message of each layout is also
+decoded by :mod:`fts_control.messages` and must agree, so the joint-name contract has one home.
+
+:func:`write_lockstep_log` writes the log a lockstep graph run of ``config`` produces, from an
+in-process trace, for tests and benchmarks.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+
+from .. import __version__
+from ..core.components import DisturbanceObserver, TrajectoryGenerator
+from ..core.parameters import ParameterError, SystemConfig, build
+from ..messages import (
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
+    EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, TOPICS, JointIndex, MessageError, Topic,
+    command_message, joint_sample, joint_state_message, stamped_array, stamped_array_message,
+)
+from ..simulation import DIVERGENCE_LIMIT, TRACE_NAMES, Trace, _true_disturbance
+from .cdr import CdrError, Float64MultiArrayReader, JointStateReader, float64_multi_array_cdr, joint_state_cdr
+from .errors import LogError
+from .reader import McapLog
+from .writer import McapRecorder
+from .rosbag2_metadata import OfferedQos, offered_qos_yaml
+
+METADATA_NAME = "fts_control"  # metadata record: parameters (JSON), version, mode
+RECORDER_METADATA_NAME = "fts_control_recorder"  # written at close: counts and drops (JSON)
+
+#: The topics a run's trace is rebuilt from, with their types.
+TRACE_TOPICS: dict[str, str] = {
+    topic.name: topic.type_name
+    for topic in (JOINT_STATES, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)
+}
+
+
+def step_time_ns(step: int, period: float) -> int:
+    """t_k in ns, as the plant stamps it (messages.time_message)."""
+    return int(round(step * period * NANOSECONDS))
+
+
+def run_metadata(values: Mapping[str, Any], mode: str) -> dict[str, str]:
+    """The ``fts_control`` metadata record of a run."""
+    return {"parameters": json.dumps(dict(values), sort_keys=True), "version": __version__, "mode": mode}
+
+
+def topic_qos_yaml(topic: Topic) -> str:
+    """The offered QoS of ``topic``'s publisher as rosbag2 records it (history unknown, depth 0:
+    the graph does not report them)."""
+    qos = topic.qos
+    return offered_qos_yaml([OfferedQos(reliability=qos.reliability.name.lower(),
+                                        durability=qos.durability.name.lower())])
+
+
+class LogContentError(LogError):
+    """The file is a valid MCAP recording but not a usable fts_control run; the text says why."""
+
+
+@dataclass
+class RecordedRun:
+    """A run read back: its parameters, trace and what the file held beyond the trace."""
+
+    config: SystemConfig
+    trace: Trace
+    mode: str
+    version: str
+    topic_counts: dict[str, int]
+    duplicates: dict[str, int] = field(default_factory=dict)
+    incomplete_steps: int = 0
+    recorder: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return int(self.trace.time.shape[0])
+
+
+# --------------------------------------------------------------------------------------------
+# Reading
+# --------------------------------------------------------------------------------------------
+
+def load_config(log: McapLog) -> tuple[SystemConfig, dict[str, str]]:
+    """The run's SystemConfig from the ``fts_control`` metadata record."""
+    try:
+        record = log.metadata(METADATA_NAME)
+    except LogError:
+        raise LogContentError(
+            f"{log.path} has no '{METADATA_NAME}' metadata record with the run's parameters; "
+            f"it was not written by fts_control's recorder (metadata: {log.metadata_names})."
+        ) from None
+    try:
+        values = json.loads(record["parameters"])
+        return build(values), record
+    except (KeyError, json.JSONDecodeError, ParameterError) as error:
+        raise LogContentError(f"{log.path}: the recorded parameters are unusable: {error}") from None
+
+
+class _StampedColumns:
+    """Collects one step-stamped topic as (steps,), (steps, fields, n) arrays."""
+
+    def __init__(self, topic: Topic, joints: JointIndex, path: Path):
+        self.topic, self.joints, self.path = topic, joints, path
+        self.layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int]] = {}
+        self.rows: list[np.ndarray] = []
+        self.layout_of_row: list[tuple] = []
+        self.reader = Float64MultiArrayReader()
+
+    def add(self, raw: bytes) -> None:
+        array = self.reader.read(raw)
+        key = (array.dims, array.data_offset)
+        if key not in self.layouts:
+            self.layouts[key] = self._layout(raw, array)
+        self.rows.append(array.data)
+        self.layout_of_row.append(key)
+
+    def _layout(self, raw: bytes, array) -> tuple[np.ndarray, np.ndarray, int]:
+        """Field and joint columns of a new layout, checked against messages.stamped_array."""
+        message = deserialize_message(raw, self.topic.type)
+        try:
+            reference = stamped_array(message, self.topic, self.joints)
+        except MessageError as error:
+            raise LogContentError(f"{self.path}: {error}") from None
+        fields = array.dims[0][0].split(",")
+        names = array.dims[1][0].split(",")
+        field_index = np.array([fields.index(name) for name in self.topic.fields])
+        joint_index = self.joints.index(names)
+        width = len(fields) * len(names)
+        table = array.data[2:].reshape(len(fields), len(names))[field_index][:, joint_index]
+        expected = np.stack([reference[name] for name in self.topic.fields])
+        if not np.array_equal(table, expected):
+            raise LogContentError(f"{self.path}: {self.topic.name} decodes differently from messages.py")
+        return field_index, joint_index, width
+
+    def columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Steps (count,) and values (count, fields, n), rows in file order."""
+        n, f = len(self.joints), len(self.topic.fields)
+        steps = np.empty(len(self.rows), dtype=np.int64)
+        values = np.empty((len(self.rows), f, n))
+        for key, (field_index, joint_index, width) in self.layouts.items():
+            selected = [i for i, k in enumerate(self.layout_of_row) if k == key] if len(self.layouts) > 1 \
+                else range(len(self.rows))
+            rows = [self.rows[i] for i in selected]
+            bad = next((i for i, row in zip(selected, rows) if row.size != 2 + width), None)
+            if bad is not None:
+                raise LogContentError(f"{self.path}: {self.topic.name} message {bad} has {self.rows[bad].size} values")
+            block = np.stack(rows) if rows else np.zeros((0, 2 + width))
+            fields_count = width // len(joint_index)
+            table = block[:, 2:].reshape(-1, fields_count, len(joint_index))[:, field_index][:, :, joint_index]
+            index = np.fromiter(selected, dtype=np.int64, count=len(rows))
+            steps[index] = block[:, 0].astype(np.int64)
+            values[index] = table
+        return steps, values
+
+
+def _first_per_step(steps: np.ndarray, keep: np.ndarray | None = None) -> tuple[dict[int, int], int]:
+    """Row of the first message of each step (among ``keep``); the number of duplicates."""
+    rows: dict[int, int] = {}
+    duplicates = 0
+    for row, step in enumerate(steps.tolist()):
+        if keep is not None and not keep[row]:
+            continue
+        if step in rows:
+            duplicates += 1
+        else:
+            rows[step] = row
+    return rows, duplicates
+
+
+def load_run(path: str | Path) -> RecordedRun:
+    """Read ``path`` (a recording of the graph) back into a trace; LogError subclasses on faults."""
+    path = Path(path)
+    with McapLog(path, required_topics=TRACE_TOPICS) as log:
+        config, record = load_config(log)
+        topic_counts = {name: info.message_count for name, info in log.topics.items()}
+        recorder = {}
+        if RECORDER_METADATA_NAME in log.metadata_names:
+            recorder = json.loads(log.metadata(RECORDER_METADATA_NAME).get("report", "{}"))
+    joints = JointIndex(config.joint_names)
+    stamped = {topic.name: _StampedColumns(topic, joints, path)
+               for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
+    state_steps: list[int] = []
+    state_rows: list[tuple[np.ndarray, np.ndarray]] = []
+    checked_names: set[tuple[str, ...]] = set()
+    state_reader = JointStateReader()
+    try:
+        with path.open("rb") as file:
+            for _, channel, message in make_reader(file).iter_messages(topics=list(TRACE_TOPICS), log_time_order=False):
+                if channel.topic == JOINT_STATES.name:
+                    state = state_reader.read(message.data)
+                    if state.names not in checked_names:  # the contract's decoder, once per joint list
+                        try:
+                            joint_sample(deserialize_message(message.data, JOINT_STATES.type), joints, config.control_period)
+                        except MessageError as error:
+                            raise LogContentError(f"{path}: {error}") from None
+                        checked_names.add(state.names)
+                    index = joints.index(state.names)
+                    state_steps.append(int(round(state.stamp_ns / (config.control_period * NANOSECONDS))))
+                    state_rows.append((state.position[index], state.velocity[index]))
+                else:
+                    stamped[channel.topic].add(message.data)
+    except (McapError, CdrError) as error:
+        raise LogError(f"{path} is damaged and cannot be read on: {error}.") from None
+
+    state_first, state_duplicates = _first_per_step(np.asarray(state_steps, dtype=np.int64))
+    columns = {name: collector.columns() for name, collector in stamped.items()}
+    command_steps, command_values = columns[COMMAND_STAMPED.name]
+    not_safe = command_values[:, 1, 0] == 0.0 if len(command_steps) else np.zeros(0, dtype=bool)
+    firsts = {JOINT_STATES.name: (state_first, state_duplicates)}
+    for name, (steps, _) in columns.items():
+        firsts[name] = _first_per_step(steps, not_safe if name == COMMAND_STAMPED.name else None)
+    complete = sorted(set.intersection(*(set(rows) for rows, _ in firsts.values())))
+    every = set().union(*(set(rows) for rows, _ in firsts.values()))
+    if not complete:
+        raise LogContentError(f"{path} holds no step for which all of {sorted(TRACE_TOPICS)} were recorded.")
+
+    def take(name: str) -> np.ndarray:
+        rows, _ = firsts[name]
+        return columns[name][1][[rows[k] for k in complete]]
+
+    states = [state_rows[state_first[k]] for k in complete]
+    position = np.array([row[0] for row in states])
+    velocity = np.array([row[1] for row in states])
+    trajectory, estimate = take(DESIRED_TRAJECTORY.name), take(DISTURBANCE_ESTIMATE.name)
+    command, internals = take(COMMAND_STAMPED.name), take(CONTROLLER_INTERNALS.name)
+    steps_array = np.asarray(complete, dtype=np.int64)
+    time = steps_array * config.control_period
+    applied = command[:, 0]
+    truth = np.array([
+        _true_disturbance(config.model, config.scenario, t, q, dq, u)
+        for t, q, dq, u in zip(time, position, velocity, applied)
+    ])
+    trace = Trace(time, position, velocity, trajectory[:, 0], trajectory[:, 1], internals[:, 0], applied,
+                  estimate[:, 0], truth, estimate[:, 1], internals[:, 2], internals[:, 1])
+    trace = _mark_divergence(trace, config)
+    return RecordedRun(
+        config=config, trace=trace, mode=record.get("mode", "unknown"), version=record.get("version", "unknown"),
+        topic_counts=topic_counts,
+        duplicates={name: duplicates for name, (_, duplicates) in firsts.items() if duplicates},
+        incomplete_steps=len(every) - len(complete), recorder=recorder,
+    )
+
+
+def _mark_divergence(trace: Trace, config: SystemConfig) -> Trace:
+    """Cut the trace where the simulator would have declared divergence (simulation.py)."""
+    bad = ~(np.all(np.abs(trace.position) < DIVERGENCE_LIMIT, axis=1)
+            & np.all(np.abs(trace.velocity) < DIVERGENCE_LIMIT, axis=1))
+    if not bad.any():
+        return trace
+    k = int(np.argmax(bad))
+    last = max(k - 1, 0)
+    cut = trace.truncated(k)
+    cut.diverged_step = k
+    cut.diverged_state = {
+        "time_s": k * config.control_period,
+        "last_finite_position": trace.position[last].tolist(),
+        "last_finite_velocity": trace.velocity[last].tolist(),
+        "last_command": trace.command[last].tolist(),
+    }
+    return cut
+
+
+# --------------------------------------------------------------------------------------------
+# Writing the log a lockstep run implies (tests, benchmarks)
+# --------------------------------------------------------------------------------------------
+
+def lockstep_messages(trace: Trace, config: SystemConfig):
+    """Yield (topic, cdr, time_ns) of every message a lockstep graph run publishes, step order.
+
+    Built with the contract's converters from ``trace`` (the observer's s1, which the trace does
+    not keep, and ddq_d are recomputed by the same components).
+    """
+    names, dt = config.joint_names, config.control_period
+    trajectory, observer = TrajectoryGenerator(config), DisturbanceObserver(config)
+    previous_applied = np.zeros(len(names))
+    zeros = np.zeros(len(names))
+    for k in range(trace.time.shape[0]):
+        t_ns = step_time_ns(k, dt)
+        q, dq, applied = trace.position[k], trace.velocity[k], trace.applied_torque[k]
+        observer.update(q, dq, previous_applied)
+        _, _, ddq_d = trajectory.sample(k)
+        yield JOINT_STATES.name, joint_state_cdr(joint_state_message(names, k, dt, q, dq, previous_applied)), t_ns
+        yield DESIRED_TRAJECTORY.name, float64_multi_array_cdr(stamped_array_message(
+            DESIRED_TRAJECTORY, names, k, dt, (trace.desired_position[k], trace.desired_velocity[k], ddq_d))), t_ns
+        yield DISTURBANCE_ESTIMATE.name, float64_multi_array_cdr(stamped_array_message(
+            DISTURBANCE_ESTIMATE, names, k, dt,
+            (trace.disturbance_estimate[k], trace.epsilon3_estimate[k], observer.sliding_variable))), t_ns
+        yield EFFORT_COMMAND.name, float64_multi_array_cdr(command_message(applied)), t_ns
+        yield COMMAND_STAMPED.name, float64_multi_array_cdr(stamped_array_message(
+            COMMAND_STAMPED, names, k, dt, (applied, zeros))), t_ns
+        yield CONTROLLER_INTERNALS.name, float64_multi_array_cdr(stamped_array_message(
+            CONTROLLER_INTERNALS, names, k, dt,
+            (trace.command[k], trace.surface[k], trace.eta[k], trace.command[k] - applied))), t_ns
+        previous_applied = applied
+
+
+def write_lockstep_log(path: str | Path, trace: Trace, config: SystemConfig) -> dict[str, int]:
+    """Write the recording of a lockstep run of ``config`` whose in-process trace is ``trace``.
+
+    Every topic of the contract is declared (status gets no message); log and publish time are
+    t_k. Returns the messages written per topic.
+    """
+    counts = {name: 0 for name in TOPICS}
+    with McapRecorder(path, metadata={"fts_control_mode": "lockstep"}) as recorder:
+        for topic in TOPICS.values():
+            recorder.add_topic(topic.name, topic.type_name, topic_qos_yaml(topic))
+        recorder.add_metadata(METADATA_NAME, run_metadata(config.values, "lockstep"))
+        for name, cdr, t_ns in lockstep_messages(trace, config):
+            recorder.write(name, cdr, t_ns, t_ns)
+            counts[name] += 1
+    return counts
+
+
+__all__ = [
+    "LogContentError", "METADATA_NAME", "RECORDER_METADATA_NAME", "RecordedRun", "TRACE_NAMES", "TRACE_TOPICS",
+    "load_config", "load_run", "lockstep_messages", "run_metadata", "step_time_ns", "topic_qos_yaml",
+    "write_lockstep_log",
+]
