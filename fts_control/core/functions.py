@@ -1,4 +1,7 @@
-"""Elementary functions of Section 2.2 (eq 8, 11-15), element-wise on float64 arrays."""
+"""Elementary functions of Section 2.2 (eq 8, 11-15), element-wise on float64 arrays.
+
+Written as loops over joints where that avoids temporary arrays: they run every period.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +14,7 @@ from .jit import kernel
 
 @kernel
 def sig(x, power):
-    """sig^a(x) = |x|^a sign(x), element-wise (eq 8). Real for negative x, 0 at 0."""
+    """sig^a(x) = |x|^a sign(x) of a scalar or element-wise (eq 8). Real for negative x, 0 at 0."""
     return np.abs(x) ** power * np.sign(x)
 
 
@@ -21,8 +24,11 @@ def saturate(command, limit):
 
     A NaN command saturates to 0 N m: whatever comes in, the result is within the limit.
     """
-    clipped = np.minimum(np.maximum(command, -limit), limit)
-    return np.where(np.isnan(clipped), 0.0, clipped)
+    saturated = np.empty_like(command)
+    for i in range(command.shape[0]):
+        value = command[i]
+        saturated[i] = 0.0 if np.isnan(value) else min(max(value, -limit[i]), limit[i])
+    return saturated
 
 
 @kernel
@@ -46,21 +52,27 @@ def nonsingular_h(theta, delta):
     eq 31 have it, and only with it is h odd and continuous at |theta| = delta.
     """
     alpha1, alpha2, mu1, mu2 = surface_alphas(delta)
-    magnitude = np.abs(theta)
-    inner = alpha1 * sig(theta, mu1) + alpha2 * delta**magnitude * theta
-    outer = sig(theta, mu2)
-    return np.where(magnitude < delta, inner, outer)
+    values = np.empty_like(theta)
+    for i in range(theta.shape[0]):
+        magnitude = abs(theta[i])
+        if magnitude < delta:
+            values[i] = alpha1 * sig(theta[i], mu1) + alpha2 * delta**magnitude * theta[i]
+        else:
+            values[i] = sig(theta[i], mu2)
+    return values
 
 
 @kernel
 def nonsingular_h_derivative(theta, delta):
     """The diagonal of H = diag(dh/dtheta_i) (eq 14-15); finite everywhere (the point of eq 12)."""
     alpha1, alpha2, mu1, mu2 = surface_alphas(delta)
-    magnitude = np.abs(theta)
-    inner = alpha1 * mu1 * magnitude ** (mu1 - 1.0) + alpha2 * delta**magnitude * (
-        magnitude * math.log(delta) + 1.0
-    )
-    # The outer branch is only used where |theta| >= delta > 0, so the negative power is finite;
-    # np.maximum keeps the unused branch finite too.
-    outer = mu2 * np.maximum(magnitude, delta) ** (mu2 - 1.0)
-    return np.where(magnitude < delta, inner, outer)
+    slopes = np.empty_like(theta)
+    for i in range(theta.shape[0]):
+        magnitude = abs(theta[i])
+        if magnitude < delta:
+            slopes[i] = alpha1 * mu1 * magnitude ** (mu1 - 1.0) + alpha2 * delta**magnitude * (
+                magnitude * math.log(delta) + 1.0
+            )
+        else:  # |theta| >= delta > 0: the negative power is finite
+            slopes[i] = mu2 * magnitude ** (mu2 - 1.0)
+    return slopes

@@ -33,7 +33,8 @@ boundary_layer: 0 for sign(s1) as printed; > 0 replaces sign by the saturation s
 
 @kernel
 def switching(value, boundary_layer):
-    """sign(value), or its boundary-layer approximation sat(value / width) when width > 0."""
+    """sign(value), or its boundary-layer approximation sat(value / width) when width > 0
+    (scalar or element-wise)."""
     if boundary_layer > 0.0:
         return np.minimum(np.maximum(value / boundary_layer, -1.0), 1.0)
     return np.sign(value)
