@@ -14,6 +14,7 @@ COMMAND_MODULES = (
     "fts_control.commands.simulate",
     "fts_control.commands.params",
     "fts_control.commands.study",
+    "fts_control.commands.record_tools",
 )
 
 

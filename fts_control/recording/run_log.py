@@ -95,6 +95,8 @@ class RecordedRun:
     duplicates: dict[str, int] = field(default_factory=dict)
     incomplete_steps: int = 0
     recorder: dict[str, Any] = field(default_factory=dict)
+    desired_acceleration: np.ndarray | None = None  # ddq_d of each trace step (not in Trace)
+    steps_recorded: np.ndarray | None = None  # the step index k of each trace row
 
     @property
     def steps(self) -> int:
@@ -263,6 +265,7 @@ def load_run(path: str | Path) -> RecordedRun:
         topic_counts=topic_counts,
         duplicates={name: duplicates for name, (_, duplicates) in firsts.items() if duplicates},
         incomplete_steps=len(every) - len(complete), recorder=recorder,
+        desired_acceleration=trajectory[: trace.time.shape[0], 2], steps_recorded=steps_array[: trace.time.shape[0]],
     )
 
 
