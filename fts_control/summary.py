@@ -10,6 +10,7 @@ import numpy as np
 from . import __version__
 from .core.parameters import SystemConfig
 from .metrics import performance_metrics, settling_time
+from .theory import fixed_time_bounds
 
 
 def _finite_or_none(values) -> list[float | None]:
@@ -27,6 +28,7 @@ def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
         "settling_band_rad": band,
         "tau_max": _finite_or_none(config.torque_limit),
         "parameters": config.values,
+        "theory_bounds_s": {k: (v if math.isfinite(v) else None) for k, v in fixed_time_bounds(config).as_dict().items()},
     }
     if trace.diverged:
         summary.update(diverged=trace.diverged_state | {"step": trace.diverged_step},
@@ -47,6 +49,11 @@ def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
 def format_summary(summary: dict[str, Any], joint_names: tuple[str, ...]) -> str:
     """A one-screen text rendering of :func:`run_summary`."""
     lines = [f"steps {summary['steps']}  ({summary['duration_s']:.3f} s simulated)"]
+    bounds = summary["theory_bounds_s"]
+    lines.append(
+        "fixed-time bounds [s]: T_DO {observer} + T_a {compensator} + T_r {reaching} + T_s {sliding} = T {total}"
+        " (Theorem 3; docs/study.md)".format(**{k: "inf" if v is None else f"{v:.3g}" for k, v in bounds.items()})
+    )
     if summary["diverged"]:
         d = summary["diverged"]
         lines.append(

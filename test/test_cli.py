@@ -24,7 +24,7 @@ def test_simulate_writes_json_with_the_documented_keys_and_plots(tmp_path):
     result = fts_control("simulate", "--duration", "2", "--json", str(tmp_path / "run.json"), "--plots", str(tmp_path / "plots"))
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "run.json").read_text())
-    for key in ("settling_time_s", "metrics", "max_abs_applied_torque", "tau_max", "parameters"):
+    for key in ("settling_time_s", "metrics", "max_abs_applied_torque", "tau_max", "parameters", "theory_bounds_s"):
         assert key in summary
     assert set(summary["metrics"]) == {"IAE", "AAE", "ECI", "AECI", "AICE"}
     assert all(len(values) == 2 for values in summary["metrics"].values())
