@@ -63,12 +63,13 @@ MONITOR_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Node status (JSON in std_msgs/String, a few per second); latched so a late listener sees it.
+#: Node status (JSON in std_msgs/String, a few per second); latched (transient local, the
+#: newest per node) so a late listener sees the last one.
 STATUS_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=10,
+    depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 
 

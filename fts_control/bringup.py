@@ -1,0 +1,462 @@
+"""Bring-up without ros2cli or launch: the four node processes, a monitor, a summary.
+
+:func:`run_graph` starts each node as its own process (own process group) with
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a private ``ROS_DOMAIN_ID``, listens to the graph
+in-process with :class:`GraphMonitor`, waits until every node reports, runs until the plant has
+done ``duration / control_period`` steps, stops the processes with SIGTERM to their groups
+(SIGKILL after a grace period) and returns a :class:`GraphRun`. :func:`summarize` turns it into
+the keys of ``fts-control simulate --json`` plus per-node rates and the state->command latency.
+
+Extra processes (the recorder) join through ``extra_commands``: a list of :class:`NodeCommand`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .core.parameters import SystemConfig, build, load_parameter_file
+from .messages import (
+    COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MONITOR_QOS, STATUS,
+    JointIndex, MessageError, joint_sample, stamped_array,
+)
+from .metrics import performance_metrics, settling_time
+
+NODE_NAMES = ("plant_node", "trajectory_node", "observer_node", "controller_node")
+MODES = ("lockstep", "realtime")
+START_TIMEOUT = 120.0  # s for every node to report (a first numba compile takes ~15 s)
+STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
+STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
+DRAIN_TIME = 1.0  # s to collect the last samples and statuses after the plant is done
+REALTIME_MIN_RATE = 0.99  # fraction of 1 / control_period every node must reach in realtime
+REALTIME_MAX_LATE = 0.01  # fraction of steps whose command may miss its period in realtime
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+
+class BringupError(RuntimeError):
+    """The graph could not be run: a node died, did not start or stalled; the text says which."""
+
+
+@dataclass(frozen=True)
+class NodeCommand:
+    """One process to start: a name for the logs, its argv, and whether it subscribes to
+    /joint_states (then the plant waits for it before step 0)."""
+
+    name: str
+    argv: tuple[str, ...]
+    listens: bool = False
+
+
+def node_command(name: str, mode: str, params_file: str | Path | None = None,
+                 overrides: Mapping[str, Any] | None = None, listeners: int = 0) -> NodeCommand:
+    """``python -m fts_control.nodes.<name> --mode M --ros-args [--params-file F] [-p k:=v]...``.
+
+    ``listeners``: processes beside the graph that subscribe to /joint_states (the monitor, a
+    recorder); the plant starts only when all of them and the three graph nodes are there.
+    """
+    argv = [sys.executable, "-m", f"fts_control.nodes.{name}", "--mode", mode]
+    if name == "plant_node":
+        argv += ["--subscribers", str(3 + listeners)]
+    argv += ["--ros-args"]
+    if params_file is not None:
+        argv += ["--params-file", str(params_file)]
+    for key, value in (overrides or {}).items():
+        argv += ["-p", f"{key}:={json.dumps(value)}"]
+    return NodeCommand(name, tuple(argv))
+
+
+def recorder_command(path: str | Path, params_file: str | Path | None = None) -> NodeCommand:
+    """The hook for ``--record PATH``: the recorder node, started beside the graph."""
+    argv = [sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(path), "--ros-args"]
+    if params_file is not None:
+        argv += ["--params-file", str(params_file)]
+    return NodeCommand("recorder_node", tuple(argv), listens=True)
+
+
+def default_domain_id() -> int:
+    """A domain id in 1..100 derived from the pid, so concurrent runs do not hear each other."""
+    return os.getpid() % 100 + 1
+
+
+def graph_environment(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """The environment of the children: localhost discovery, a private domain, this package."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(PACKAGE_ROOT), env.get("PYTHONPATH")]))
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+class NodeProcess:
+    """One child in its own process group, its output in ``log_path``."""
+
+    def __init__(self, command: NodeCommand, env: Mapping[str, str], log_dir: Path):
+        self.command = command
+        self.log_path = log_dir / f"{command.name}.log"
+        self._log = open(self.log_path, "wb")
+        self.process = subprocess.Popen(command.argv, env=dict(env), stdout=self._log,
+                                        stderr=subprocess.STDOUT, start_new_session=True)
+
+    @property
+    def name(self) -> str:
+        return self.command.name
+
+    def poll(self) -> int | None:
+        return self.process.poll()
+
+    def stop(self, grace: float = STOP_GRACE) -> int:
+        """SIGTERM to the group, SIGKILL after ``grace`` seconds; the exit status."""
+        if self.process.poll() is None:
+            self._signal(signal.SIGTERM)
+            try:
+                self.process.wait(grace)
+            except subprocess.TimeoutExpired:
+                self._signal(signal.SIGKILL)
+                self.process.wait()
+        self._signal(signal.SIGKILL)  # anything the node left behind in its group
+        self._log.close()
+        return self.process.returncode
+
+    def _signal(self, signum: int) -> None:
+        try:
+            os.killpg(self.process.pid, signum)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+    def log_tail(self, lines: int = 5) -> str:
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+
+def start_processes(commands: Iterable[NodeCommand], env: Mapping[str, str], log_dir: Path) -> list[NodeProcess]:
+    started: list[NodeProcess] = []
+    try:
+        for command in commands:
+            started.append(NodeProcess(command, env, log_dir))
+    except BaseException:
+        stop_processes(started)
+        raise
+    return started
+
+
+def stop_processes(processes: Sequence[NodeProcess]) -> dict[str, int]:
+    """Stop every process (each its group); their exit statuses by name."""
+    for process in processes:
+        if process.poll() is None:
+            process._signal(signal.SIGTERM)
+    return {process.name: process.stop() for process in processes}
+
+
+class GraphMonitor:
+    """An in-process rclpy listener of the graph: per-step arrays and each node's newest status.
+
+    Arrays have ``steps + 1`` rows (state k = steps is the final one) and are NaN where no sample
+    arrived. ``trace=False`` listens to the status only (for benchmarks). It subscribes to
+    /joint_states last, once it sees the publishers of its other topics: the plant (started
+    with one more ``--subscribers``) does not start before the monitor hears everything.
+    """
+
+    def __init__(self, config: SystemConfig, domain_id: int, trace: bool = True):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.experimental import EventsExecutor
+
+        self.config = config
+        self.joints = JointIndex(config.joint_names)
+        rows, n = config.steps + 1, len(config.joint_names)
+        self.position, self.velocity, self.effort, self.desired_position, self.command, \
+            self.disturbance_estimate = (np.full((rows, n), np.nan) for _ in range(6))
+        self.safe = np.zeros(rows, dtype=bool)
+        self.statuses: dict[str, dict[str, Any]] = {}
+        self._lock = threading.Lock()
+        self._context = Context()
+        rclpy.init(context=self._context, domain_id=domain_id)
+        self._node = rclpy.create_node("fts_control_bringup_monitor", context=self._context)
+        self._node.create_subscription(STATUS.type, STATUS.name, self._on_status, STATUS.qos)
+        self.trace = trace
+        self._state_subscription = None
+        if trace:
+            for topic, handler in ((DESIRED_TRAJECTORY, self._on_trajectory),
+                                   (DISTURBANCE_ESTIMATE, self._on_estimate),
+                                   (COMMAND_STAMPED, self._on_command)):
+                self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler), MONITOR_QOS)
+        self._executor = EventsExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._running = True
+        self._thread = threading.Thread(target=self._spin, name="graph-monitor", daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self._running and self._context.ok():
+            self._executor.spin_once(timeout_sec=0.05)
+            if self.trace and self._state_subscription is None and self._hears_graph():
+                self._state_subscription = self._node.create_subscription(
+                    JOINT_STATES.type, JOINT_STATES.name, self._on_state, MONITOR_QOS)
+
+    def _hears_graph(self) -> bool:
+        topics = (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED)
+        return all(self._node.count_publishers(topic.name) >= 1 for topic in topics)
+
+    @property
+    def listeners(self) -> int:
+        """Subscriptions to /joint_states this monitor adds to the graph."""
+        return 1 if self.trace else 0
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join(timeout=5.0)
+        self._executor.shutdown()
+        self._node.destroy_node()
+        self._context.try_shutdown()
+
+    def __enter__(self) -> "GraphMonitor":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- callbacks -------------------------------------------------------------------------
+    def _row(self, step: int) -> int | None:
+        return step if 0 <= step < self.position.shape[0] else None
+
+    def _on_status(self, message) -> None:
+        status = json.loads(message.data)
+        with self._lock:
+            self.statuses[status.get("node", "?")] = status
+
+    def _on_state(self, message) -> None:
+        try:
+            sample = joint_sample(message, self.joints, self.config.control_period)
+        except MessageError:
+            return
+        row = self._row(sample.step)
+        if row is not None:
+            self.position[row], self.velocity[row], self.effort[row] = sample.position, sample.velocity, sample.effort
+
+    def _wrap(self, topic, handler):
+        def receive(message) -> None:
+            try:
+                sample = stamped_array(message, topic, self.joints)
+            except MessageError:
+                return
+            row = self._row(sample.step)
+            if row is not None:
+                handler(row, sample)
+        return receive
+
+    def _on_trajectory(self, row: int, sample) -> None:
+        self.desired_position[row] = sample["q_d"]
+
+    def _on_estimate(self, row: int, sample) -> None:
+        self.disturbance_estimate[row] = sample["d_hat"]
+
+    def _on_command(self, row: int, sample) -> None:
+        safe = bool(sample["safe"][0])
+        if not safe or np.isnan(self.command[row, 0]):
+            self.command[row] = sample["command"]
+        self.safe[row] |= safe
+
+    # ---- queries ---------------------------------------------------------------------------
+    def status(self, node: str) -> dict[str, Any] | None:
+        with self._lock:
+            return self.statuses.get(node)
+
+    def all_reported(self, names: Iterable[str]) -> bool:
+        with self._lock:
+            return all(name in self.statuses for name in names)
+
+
+@dataclass
+class GraphRun:
+    """What one bring-up produced."""
+
+    config: SystemConfig
+    mode: str
+    monitor: GraphMonitor
+    statuses: dict[str, dict[str, Any]]
+    exit_codes: dict[str, int]
+    wall_time_s: float
+    log_dir: Path
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.failures
+
+
+def config_for(params_file: str | Path | None, duration: float | None) -> SystemConfig:
+    """The configuration the nodes will build: the file's ``/**`` section and the duration."""
+    values = load_parameter_file(params_file, "plant_node") if params_file else {}
+    if duration is not None:
+        values["duration"] = float(duration)
+    return build(values)
+
+
+def _check_alive(processes: Sequence[NodeProcess]) -> None:
+    for process in processes:
+        code = process.poll()
+        if code is not None:
+            raise BringupError(f"{process.name} exited with status {code} before the run ended "
+                               f"(log {process.log_path}):\n{process.log_tail()}")
+
+
+def _wait_started(monitor: GraphMonitor, processes: Sequence[NodeProcess], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while not monitor.all_reported(NODE_NAMES):
+        _check_alive(processes)
+        if time.monotonic() > deadline:
+            missing = [name for name in NODE_NAMES if monitor.status(name) is None]
+            raise BringupError(f"no status from {missing} within {timeout:.0f} s")
+        time.sleep(0.05)
+
+
+def _wait_done(monitor: GraphMonitor, processes: Sequence[NodeProcess], mode: str, config: SystemConfig) -> None:
+    progress, last_change = -2, time.monotonic()
+    while True:
+        _check_alive(processes)
+        plant = monitor.status("plant_node") or {}
+        if plant.get("done"):
+            return
+        if plant.get("step", -1) != progress:
+            progress, last_change = plant.get("step", -1), time.monotonic()
+        elif time.monotonic() - last_change > STALL_TIMEOUT:
+            raise BringupError(f"the graph stalled at step {progress} of {config.steps} ({mode}): "
+                               f"no progress for {STALL_TIMEOUT:.0f} s")
+        time.sleep(0.05)
+
+
+def run_graph(config: SystemConfig, mode: str = "lockstep", params_file: str | Path | None = None,
+              domain_id: int | None = None, extra_commands: Sequence[NodeCommand] = (),
+              trace: bool = True, log_dir: str | Path | None = None,
+              start_timeout: float = START_TIMEOUT) -> GraphRun:
+    """Start the graph, run ``config.steps`` steps, stop it. Raises BringupError on failure
+    (processes are stopped either way, also on KeyboardInterrupt)."""
+    if mode not in MODES:
+        raise ValueError(f"mode {mode!r} is not one of {MODES}")
+    domain_id = default_domain_id() if domain_id is None else domain_id
+    env = graph_environment(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the in-process monitor
+    log_path = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="fts_control_bringup_"))
+    log_path.mkdir(parents=True, exist_ok=True)
+    overrides = {"duration": config.values["duration"]}
+    monitor = GraphMonitor(config, domain_id, trace=trace)
+    listeners = monitor.listeners + sum(command.listens for command in extra_commands)
+    commands = [node_command(name, mode, params_file, overrides, listeners) for name in NODE_NAMES]
+    commands += list(extra_commands)
+    processes: list[NodeProcess] = []
+    started = time.monotonic()
+    try:
+        processes = start_processes(commands, env, log_path)
+        _wait_started(monitor, processes, start_timeout)
+        _wait_done(monitor, processes, mode, config)
+        time.sleep(DRAIN_TIME)
+        _check_alive(processes)
+    except BaseException:
+        stop_processes(processes)
+        monitor.close()
+        raise
+    exit_codes = stop_processes(processes)
+    with monitor._lock:
+        statuses = {name: dict(status) for name, status in monitor.statuses.items()}
+    run = GraphRun(config, mode, monitor, statuses, exit_codes, time.monotonic() - started, log_path)
+    run.failures = _failures(run)
+    return run
+
+
+def _failures(run: GraphRun) -> list[str]:
+    """A node that exited with an error, or (realtime) fell behind."""
+    failures = [f"{name} exited with status {code}" for name, code in run.exit_codes.items()
+                if code not in (0, -signal.SIGTERM)]
+    if run.mode != "realtime":
+        return failures
+    target = 1.0 / run.config.control_period
+    for name in NODE_NAMES:
+        rate = run.statuses.get(name, {}).get("rate_hz", 0.0)
+        if rate < REALTIME_MIN_RATE * target:
+            failures.append(f"{name} fell behind: {rate:.1f} Hz < {REALTIME_MIN_RATE * target:.0f} Hz")
+    plant = run.statuses.get("plant_node", {})
+    late = plant.get("counters", {}).get("late_commands", 0)
+    if late > REALTIME_MAX_LATE * run.config.steps:
+        failures.append(f"plant_node: {late} of {run.config.steps} commands missed their period")
+    return failures
+
+
+def summarize(run: GraphRun) -> dict[str, Any]:
+    """The keys of ``fts-control simulate --json`` plus the graph's figures."""
+    config, monitor = run.config, run.monitor
+    steps = config.steps
+    error = monitor.position[:steps] - monitor.desired_position[:steps]
+    applied = monitor.effort[1:steps + 1]  # effort of state k+1 = torque held over [t_k, t_{k+1}]
+    complete = np.all(np.isfinite(error), axis=1) & np.all(np.isfinite(applied), axis=1)
+    time_s = np.arange(steps) * config.control_period
+    plant = run.statuses.get("plant_node", {})
+    result: dict[str, Any] = {
+        "mode": run.mode,
+        "steps": int(plant.get("step", 0)),
+        "steps_target": steps,
+        "samples_missing": int(steps - complete.sum()),
+        "wall_time_s": run.wall_time_s,
+        "steps_per_s": plant.get("steps_per_s", 0.0),
+        "settling_time_s": settling_time(time_s[complete], error[complete], config.values["metrics.settling_band"])
+        if complete.any() else None,
+        "metrics": performance_metrics(error[complete], applied[complete]) if complete.any() else None,
+        "max_abs_applied_torque": np.nanmax(np.abs(applied), axis=0).tolist() if complete.any() else None,
+        "tau_max": config.torque_limit.tolist(),
+        "parameters": config.values,
+        "rate_hz": {name: run.statuses.get(name, {}).get("rate_hz", 0.0) for name in NODE_NAMES},
+        "latency_ms": plant.get("latency_ms", {}),
+        "safe_commands": int(monitor.safe[:steps].sum()),
+        "counters": {name: run.statuses.get(name, {}).get("counters", {}) for name in NODE_NAMES},
+        "exit_codes": run.exit_codes,
+        "failures": run.failures,
+        "logs": str(run.log_dir),
+    }
+    return result
+
+
+def _joint_list(values: Sequence[float | None] | None, unit: str) -> str:
+    if values is None:
+        return "n/a"
+    return ", ".join("never" if v is None else f"{v:.4g}{unit}" for v in values)
+
+
+def format_summary(summary: Mapping[str, Any]) -> str:
+    """One screen of text."""
+    latency = summary["latency_ms"] or {}
+    lines = [
+        f"fts_control graph, {summary['mode']} mode: {summary['steps']} of {summary['steps_target']} steps "
+        f"in {summary['wall_time_s']:.1f} s wall ({summary['steps_per_s']:.0f} steps/s), "
+        f"{summary['samples_missing']} samples missing at the monitor",
+        "rates [Hz]: " + ", ".join(f"{name} {rate:.1f}" for name, rate in summary["rate_hz"].items()),
+        "state->command latency [ms]: " + (
+            f"p50 {latency['p50']:.3f}, p90 {latency['p90']:.3f}, p99 {latency['p99']:.3f}, max {latency['max']:.3f} "
+            f"({latency['count']} steps)" if latency.get("count") else "n/a"),
+        f"settling time: {_joint_list(summary['settling_time_s'], ' s')}",
+    ]
+    if summary["metrics"]:
+        for name, values in summary["metrics"].items():
+            lines.append(f"  {name:5s} {_joint_list(values, '')}")
+    lines.append(f"max |applied torque| [N m]: {_joint_list(summary['max_abs_applied_torque'], '')} "
+                 f"(tau_max {_joint_list(summary['tau_max'], '')})")
+    lines.append(f"safe commands: {summary['safe_commands']}")
+    for name, counters in summary["counters"].items():
+        interesting = {k: v for k, v in counters.items() if v}
+        if interesting:
+            lines.append(f"  {name}: {interesting}")
+    lines.append(f"logs: {summary['logs']}")
+    lines += [f"FAILED: {failure}" for failure in summary["failures"]] or ["OK"]
+    return "\n".join(lines)

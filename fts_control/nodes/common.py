@@ -1,0 +1,273 @@
+"""Plumbing shared by the four nodes: arguments, the parameter schema, status, counters, spin.
+
+A node file holds one small class (its publishers, subscriptions and one callback per input)
+and ``main()``; everything ROS-generic lives here and every computation lives in
+:mod:`fts_control.core.components`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import enum
+import json
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.utilities import remove_ros_args
+from std_msgs.msg import String
+
+from ..core.parameters import SCHEMA, ParameterError, SystemConfig, build, validate
+from ..messages import (
+    JOINT_STATES, STATUS, JointIndex, JointSample, MessageError, StampedArray, Topic,
+    joint_sample, stamped_array, stamped_array_message,
+)
+
+MODES = ("lockstep", "realtime")
+STATUS_PERIOD = 0.5  # s between two status messages of a node
+WARNING_THROTTLE = 1.0  # s between two warnings about dropped inputs
+EXIT_PARAMETER_ERROR = 2
+
+_PARAMETER_TYPES = {
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "integer": ParameterType.PARAMETER_INTEGER,
+    "bool": ParameterType.PARAMETER_BOOL,
+    "string": ParameterType.PARAMETER_STRING,
+    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """The node's own command-line arguments (those outside ``--ros-args``)."""
+
+    mode: str = "lockstep"
+    subscribers: int = 3
+    ros_args: tuple[str, ...] = ()
+
+
+def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
+    """``[--mode lockstep|realtime]`` before ``--ros-args``; the full argv goes to rclpy."""
+    parser = argparse.ArgumentParser(add_help=True)
+    parser.add_argument("--mode", choices=MODES, default="lockstep",
+                        help="lockstep: the plant waits for each command (simulation time); "
+                             "realtime: the plant steps on a wall-clock timer")
+    parser.add_argument("--subscribers", type=int, default=3,
+                        help="plant_node: start once /joint_states has this many subscribers "
+                             "(3 graph nodes plus any listener such as a monitor or recorder)")
+    own = remove_ros_args(list(argv))[1:]
+    arguments = parser.parse_args(own)
+    return NodeOptions(arguments.mode, arguments.subscribers, tuple(argv))
+
+
+def declare_schema_parameters(node: Node) -> dict[str, Any]:
+    """Declare every parameter of the schema (type, description, read-only) and read them."""
+    values: dict[str, Any] = {}
+    for parameter in SCHEMA:
+        descriptor = ParameterDescriptor(
+            name=parameter.name,
+            type=_PARAMETER_TYPES[parameter.kind],
+            description=parameter.description,
+            read_only=parameter.read_only,
+        )
+        try:
+            declared = node.declare_parameter(parameter.name, parameter.default, descriptor)
+        except InvalidParameterTypeException as error:
+            raise ParameterError(
+                f"parameter '{parameter.name}' is not of type {parameter.kind} ({error.args[0] if error.args else error}); "
+                f"write doubles with a decimal point, e.g. 200.0"
+            ) from error
+        values[parameter.name] = declared.value
+    return values
+
+
+def load_config(node: Node) -> SystemConfig:
+    """The node's parameters, validated by the schema; ParameterError (one line) if invalid."""
+    values = declare_schema_parameters(node)
+    return build({name: list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
+                  for name, value in values.items()})
+
+
+class StepOrder(enum.Enum):
+    """How a sample's step index relates to the newest one seen on the same input."""
+
+    FIRST = "first"
+    NEXT = "next"
+    GAP = "gaps"
+    DUPLICATE = "duplicates"
+    LATE = "late"
+
+
+class StepTracker:
+    """Classifies the step indices of one input stream (see docs/topics.md)."""
+
+    def __init__(self) -> None:
+        self.newest: int | None = None
+
+    def classify(self, step: int) -> StepOrder:
+        newest = self.newest
+        if newest is None:
+            order = StepOrder.FIRST
+        elif step == newest + 1:
+            order = StepOrder.NEXT
+        elif step > newest + 1:
+            order = StepOrder.GAP
+        elif step == newest:
+            return StepOrder.DUPLICATE
+        else:
+            return StepOrder.LATE
+        self.newest = step
+        return order
+
+
+class RateMeter:
+    """Counts events and gives the mean rate between the first and the newest."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._first = 0.0
+        self._newest = 0.0
+
+    def tick(self, now: float | None = None) -> None:
+        now = time.monotonic() if now is None else now
+        if self.count == 0:
+            self._first = now
+        self._newest = now
+        self.count += 1
+
+    @property
+    def rate_hz(self) -> float:
+        elapsed = self._newest - self._first
+        return (self.count - 1) / elapsed if self.count > 1 and elapsed > 0 else 0.0
+
+
+def latency_summary(latencies_s: np.ndarray) -> dict[str, float]:
+    """Percentiles of latencies given in seconds, in milliseconds."""
+    if latencies_s.size == 0:
+        return {"count": 0}
+    p50, p90, p99 = np.percentile(latencies_s, [50, 90, 99]) * 1e3
+    return {"count": int(latencies_s.size), "p50": float(p50), "p90": float(p90),
+            "p99": float(p99), "max": float(latencies_s.max() * 1e3)}
+
+
+class GraphNode(Node):
+    """Base of the four nodes: parameters, joint index, counters, status, input decoding."""
+
+    def __init__(self, name: str, options: NodeOptions):
+        super().__init__(name)
+        self.options = options
+        self.config = load_config(self)
+        self.joints = JointIndex(self.config.joint_names)
+        self.period = self.config.control_period
+        self.counters: dict[str, int] = {"invalid": 0}
+        self.output_rate = RateMeter()
+        self.step = -1
+        self.done = False
+        self._last_warning = -float("inf")
+        self.live: dict[str, Any] = dict(self.config.values)  # tracks the writable parameters
+        self.add_on_set_parameters_callback(self._validate_change)
+        self._status_publisher = self.create_publisher(STATUS.type, STATUS.name, STATUS.qos)
+        self.create_timer(STATUS_PERIOD, self.publish_status)
+
+    def _validate_change(self, parameters) -> SetParametersResult:
+        """Accept a change of a writable parameter only if the schema accepts the result."""
+        changed = dict(self.live)
+        changed.update({parameter.name: parameter.value for parameter in parameters})
+        try:
+            self.live = validate(changed)
+        except ParameterError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    # ---- publishing ------------------------------------------------------------------------
+    def create_graph_publisher(self, topic: Topic) -> Publisher:
+        return self.create_publisher(topic.type, topic.name, topic.qos)
+
+    def publish_stamped(self, publisher: Publisher, topic: Topic, step: int,
+                        rows: Sequence[np.ndarray]) -> None:
+        publisher.publish(stamped_array_message(topic, self.config.joint_names, step, self.period, rows))
+
+    def count(self, counter: str, amount: int = 1) -> None:
+        self.counters[counter] = self.counters.get(counter, 0) + amount
+
+    def status(self) -> dict[str, Any]:
+        """What the node reports on /fts_control/status; nodes extend it."""
+        return {"node": self.get_name(), "mode": self.options.mode, "step": self.step,
+                "outputs": self.output_rate.count, "rate_hz": self.output_rate.rate_hz,
+                "counters": dict(self.counters), "done": self.done}
+
+    def publish_status(self) -> None:
+        self._status_publisher.publish(String(data=json.dumps(self.status())))
+
+    # ---- inputs ----------------------------------------------------------------------------
+    def subscribe_joint_states(self, callback: Callable[[JointSample], None]) -> None:
+        def receive(message) -> None:
+            try:
+                sample = joint_sample(message, self.joints, self.period)
+            except MessageError as error:
+                self.drop_input(JOINT_STATES.name, error)
+                return
+            callback(sample)
+
+        self.create_subscription(JOINT_STATES.type, JOINT_STATES.name, receive, JOINT_STATES.qos)
+
+    def subscribe_stamped(self, topic: Topic, callback: Callable[[StampedArray], None]) -> None:
+        def receive(message) -> None:
+            try:
+                sample = stamped_array(message, topic, self.joints)
+            except MessageError as error:
+                self.drop_input(topic.name, error)
+                return
+            callback(sample)
+
+        self.create_subscription(topic.type, topic.name, receive, topic.qos)
+
+    def drop_input(self, topic: str, error: Exception) -> None:
+        """Count a rejected message and warn, at most once per WARNING_THROTTLE seconds."""
+        self.count("invalid")
+        now = time.monotonic()
+        if now - self._last_warning >= WARNING_THROTTLE:
+            self._last_warning = now
+            self.get_logger().warning(
+                f"dropped input on {topic}: {error} ({self.counters['invalid']} dropped so far)"
+            )
+
+
+def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Sequence[str] | None = None) -> int:
+    """``main()`` of every node: init, build the node, spin an EventsExecutor, shut down.
+
+    Exits 2 with the one-line message when the parameters are invalid; 0 on SIGINT/SIGTERM.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    options = parse_node_arguments(argv)
+    rclpy.init(args=argv)
+    try:
+        try:
+            node = factory(options)
+        except ParameterError as error:
+            rclpy.logging.get_logger(name).fatal(str(error))
+            return EXIT_PARAMETER_ERROR
+        executor = EventsExecutor()
+        executor.add_node(node)
+        try:
+            # EventsExecutor.spin() of rclpy 7.1.6 blocks signals and timers here: loop spin_once.
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,145 @@
+"""controller_node: NFSMC + FTSC + saturation (eq 31-35, 41, 11) with the safety rules of docs/topics.md."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from ..core.components import SaturatedController
+from ..core.functions import saturate
+from ..messages import (
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
+    JointSample, StampedArray, command_message,
+)
+from .common import GraphNode, NodeOptions, run_node
+
+NAME = "controller_node"
+INPUTS = ("state", "trajectory", "estimate")
+MAX_PENDING = 32  # incomplete steps kept while waiting for their other inputs
+
+
+class ControllerNode(GraphNode):
+    """Computes step k once state k, trajectory k and estimate k are all in, whatever their order."""
+
+    def __init__(self, options: NodeOptions):
+        super().__init__(NAME, options)
+        self.controller = SaturatedController(self.config)
+        self._warm_up()
+        self.command_publisher = self.create_graph_publisher(EFFORT_COMMAND)
+        self.stamped_publisher = self.create_graph_publisher(COMMAND_STAMPED)
+        self.internals_publisher = self.create_graph_publisher(CONTROLLER_INTERNALS)
+        self.pending: dict[int, dict[str, JointSample | StampedArray]] = {}
+        self.last_command = np.zeros(len(self.joints))
+        self.newest_state: JointSample | None = None
+        self.arrival: dict[str, float] = {}
+        self.stale = False
+        self.subscribe_joint_states(self.on_state)
+        self.subscribe_stamped(DESIRED_TRAJECTORY, lambda sample: self.on_input("trajectory", sample))
+        self.subscribe_stamped(DISTURBANCE_ESTIMATE, lambda sample: self.on_input("estimate", sample))
+        if options.mode == "realtime":
+            self.create_timer(self.period, self.check_inputs)
+
+    def _warm_up(self) -> None:
+        """Load the compiled kernels now rather than at the first step."""
+        n = len(self.joints)
+        SaturatedController(self.config).step(self.config.initial_position, self.config.initial_velocity,
+                                              *(np.zeros(n) for _ in range(4)))
+
+    # ---- inputs ----------------------------------------------------------------------------
+    def on_state(self, state: JointSample) -> None:
+        if self.newest_state is None or state.step >= self.newest_state.step:
+            self.newest_state = state
+        if state.step == self.step and not self.stale:
+            self.count("duplicates")  # the plant resends a state whose command it did not get
+            self.publish_command(self.step, self.last_command, safe=False)
+            return
+        self.on_input("state", state)
+
+    def on_input(self, kind: str, sample: JointSample | StampedArray) -> None:
+        if sample.step <= self.step:
+            self.count("duplicates" if sample.step == self.step else "late")
+            return
+        self.arrival[kind] = time.monotonic()
+        inputs = self.pending.setdefault(sample.step, {})
+        if kind in inputs:
+            self.count("duplicates")
+        inputs[kind] = sample
+        if len(inputs) == len(INPUTS):
+            self.compute(sample.step, inputs)
+        elif len(self.pending) > MAX_PENDING:
+            del self.pending[min(self.pending)]
+            self.count("incomplete")
+
+    def check_inputs(self) -> None:
+        """Realtime watchdog, every period: the safe command while any input is stale."""
+        if not self.arrival:
+            return  # nothing received yet: nothing to be stale about
+        oldest = min(self.arrival.get(kind, -np.inf) for kind in INPUTS)
+        if time.monotonic() - oldest <= self.live["safety.input_timeout"]:
+            return
+        if not self.stale:
+            self.stale = True
+            self.get_logger().warning(
+                f"input older than safety.input_timeout = {self.live['safety.input_timeout']} s: "
+                f"publishing the safe command ({self.live['safety.stale_action']})"
+            )
+        self.count("safe_commands")
+        self.publish_safe_command()
+
+    # ---- outputs ---------------------------------------------------------------------------
+    def compute(self, step: int, inputs: dict) -> None:
+        for older in [k for k in self.pending if k <= step]:
+            del self.pending[older]
+            if older < step:
+                self.count("incomplete")
+        state, trajectory, estimate = (inputs[kind] for kind in INPUTS)
+        out = self.controller.step(state.position, state.velocity, trajectory["q_d"], trajectory["dq_d"],
+                                   trajectory["ddq_d"], estimate["d_hat"])
+        self.step = step
+        if not np.all(np.isfinite(self.controller.eta)):
+            self.count("compensator_resets")  # an absurd input made eta non-finite: start afresh
+            self.controller.eta = np.zeros(len(self.joints))
+        if self.stale:
+            self.stale = False
+            self.get_logger().info(f"fresh input again at step {step}: control resumed")
+        if not self.publish_command(step, out.saturated, safe=False):
+            return
+        self.publish_stamped(self.internals_publisher, CONTROLLER_INTERNALS, step,
+                             (out.command, out.surface, out.eta, out.excess))
+
+    def publish_safe_command(self) -> None:
+        position = self.newest_state.position if self.newest_state is not None else None
+        step = self.newest_state.step if self.newest_state is not None else 0
+        command = self.controller.safe_command(position, self.live["safety.stale_action"])
+        self.publish_command(step, command, safe=True)
+
+    def publish_command(self, step: int, command: np.ndarray, safe: bool) -> bool:
+        """Publish sat(command) on both command topics; a non-finite command becomes the safe one.
+
+        Returns False when the safe command was published instead.
+        """
+        command = saturate(np.asarray(command, dtype=np.float64), self.config.torque_limit)
+        if not np.all(np.isfinite(command)):
+            self.count("nonfinite_outputs")
+            if safe:  # a safe command that is not finite: zero torque
+                command = np.zeros(len(self.joints))
+            else:
+                self.publish_safe_command()
+                return False
+        if not safe:
+            self.last_command = command
+        self.command_publisher.publish(command_message(command))
+        flag = np.full(len(self.joints), 1.0 if safe else 0.0)
+        self.publish_stamped(self.stamped_publisher, COMMAND_STAMPED, step, (command, flag))
+        self.output_rate.tick()
+        return True
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ControllerNode, NAME, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""plant_node: the true arm (saturation, disturbance, RK4) stepping in lockstep or on a 1 kHz timer."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from ..core.components import ManipulatorPlant
+from ..messages import COMMAND_STAMPED, JOINT_STATES, StampedArray, joint_state_message
+from .common import GraphNode, NodeOptions, latency_summary, run_node
+
+NAME = "plant_node"
+START_CHECK_PERIOD = 0.01  # s between two checks that the graph is connected
+RESEND_INTERVAL = 0.2  # s without the command of the current step before lockstep resends the state
+
+
+class PlantNode(GraphNode):
+    """Publishes state k, applies the command of step k over [t_k, t_{k+1}], publishes k+1."""
+
+    def __init__(self, options: NodeOptions):
+        super().__init__(NAME, options)
+        ManipulatorPlant(self.config).apply(np.zeros(len(self.joints)))  # load the kernels now
+        self.plant = ManipulatorPlant(self.config)
+        self.lockstep = options.mode == "lockstep"
+        self.publisher = self.create_graph_publisher(JOINT_STATES)
+        self.subscribe_stamped(COMMAND_STAMPED, self.on_command)
+        steps = self.config.steps
+        self.published_at = np.full(steps + 1, np.nan)  # monotonic time state k was first sent
+        self.latency = np.full(steps + 1, np.nan)  # state k sent -> command k received [s]
+        self.newest_command: StampedArray | None = None
+        self.started_at = self.finished_at = None
+        self.last_sent = 0.0
+        self.start_timer = self.create_timer(START_CHECK_PERIOD, self.start_when_connected)
+        self.step_timer = None
+
+    def start_when_connected(self) -> None:
+        if (self.count_subscribers(JOINT_STATES.name) < self.options.subscribers
+                or self.count_publishers(COMMAND_STAMPED.name) < 1):
+            return
+        self.destroy_timer(self.start_timer)
+        self.started_at = time.monotonic()
+        self.get_logger().info(f"graph connected: running {self.config.steps} steps in {self.options.mode} mode")
+        self.publish_state()
+        if self.lockstep:
+            self.step_timer = self.create_timer(RESEND_INTERVAL / 2, self.resend_if_waiting)
+        else:
+            self.step_timer = self.create_timer(self.period, self.tick)
+
+    # ---- state -----------------------------------------------------------------------------
+    def publish_state(self) -> None:
+        plant, k = self.plant, self.plant.step_index
+        message = joint_state_message(self.config.joint_names, k, self.period, plant.position,
+                                      plant.velocity, plant.applied_torque)
+        self.last_sent = time.monotonic()
+        if np.isnan(self.published_at[k]):
+            self.published_at[k] = self.last_sent
+        self.publisher.publish(message)
+
+    def resend_if_waiting(self) -> None:
+        """Lockstep: a state whose command has not come back in RESEND_INTERVAL is sent again."""
+        if not self.done and time.monotonic() - self.last_sent > RESEND_INTERVAL:
+            self.count("resends")
+            self.publish_state()
+
+    def advance(self, torque: np.ndarray) -> None:
+        self.plant.apply(torque)
+        self.step = self.plant.step_index
+        self.output_rate.tick()
+        self.publish_state()  # the final state (k = steps) carries the torque of the last step
+        if self.step >= self.config.steps:
+            self.done = True
+            self.finished_at = time.monotonic()
+            self.destroy_timer(self.step_timer)
+            self.get_logger().info(f"done: {self.step} steps")
+            self.publish_status()
+
+    # ---- commands --------------------------------------------------------------------------
+    def on_command(self, command: StampedArray) -> None:
+        k = command.step
+        if k < self.latency.size and np.isnan(self.latency[k]) and not np.isnan(self.published_at[k]):
+            self.latency[k] = time.monotonic() - self.published_at[k]
+        if self.done:
+            return
+        if not self.lockstep:
+            self.newest_command = command
+            return
+        if k != self.plant.step_index:
+            self.count("duplicates" if k < self.plant.step_index else "unexpected")
+            return
+        self.advance(command["command"])
+
+    def tick(self) -> None:
+        """Realtime: hold the newest command over the period that ends now."""
+        newest = self.newest_command
+        if newest is None or newest.step != self.plant.step_index:
+            self.count("late_commands")
+        self.advance(np.zeros(len(self.joints)) if newest is None else newest["command"])
+
+    def status(self) -> dict:
+        status = super().status()
+        finished = self.finished_at if self.finished_at is not None else time.monotonic()
+        elapsed = finished - self.started_at if self.started_at is not None else 0.0
+        status.update({
+            "steps_target": self.config.steps,
+            "elapsed_s": elapsed,
+            "steps_per_s": self.step / elapsed if elapsed > 0 and self.step > 0 else 0.0,
+            "latency_ms": latency_summary(self.latency[np.isfinite(self.latency)]),
+        })
+        return status
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(PlantNode, NAME, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

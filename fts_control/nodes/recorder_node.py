@@ -1,0 +1,101 @@
+"""recorder_node: every topic of the graph into one MCAP file (fts_control.recording.run_recorder).
+
+    recorder_node --output RUN.mcap [--mode lockstep|realtime] --ros-args [--params-file F] [-p k:=v]
+
+(or ``-p output:=RUN.mcap``). The schema parameters are declared like every node's, so the file
+stores the run's full parameter set. SIGINT/SIGTERM close the file (summary and index written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+from ..core.parameters import ParameterError, build
+from ..messages import MONITOR_QOS, TOPICS
+from ..recording.errors import RecorderError
+from ..recording.run_recorder import MODES, RunRecorder
+from .common import declare_schema_parameters
+
+NAME = "recorder_node"
+EXIT_ERROR = 2
+
+
+class RecorderNode(Node):
+    """Raw subscriptions to every topic of the contract, handed to a RunRecorder."""
+
+    def __init__(self, output: str | None, mode: str):
+        super().__init__(NAME)
+        values = declare_schema_parameters(self)
+        output = self.declare_parameter("output", output or "").value
+        if not output:
+            raise ParameterError("recorder_node needs the output file: --output RUN.mcap or -p output:=RUN.mcap")
+        config = build({k: list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v
+                        for k, v in values.items()})
+        self.recorder = RunRecorder(output, config.values, mode)
+        for topic in TOPICS.values():
+            qos = topic.qos if topic.qos.durability != MONITOR_QOS.durability else MONITOR_QOS
+            self.create_subscription(
+                topic.type, topic.name, self._receiver(topic.name), qos, raw=True,
+                event_callbacks=SubscriptionEventCallbacks(message_lost=self._loss_counter(topic.name)),
+            )
+        self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
+
+    def _receiver(self, name: str):
+        record, clock = self.recorder.record, time.time_ns
+        return lambda data: record(name, data, clock())
+
+    def _loss_counter(self, name: str):
+        return lambda event: self.recorder.message_lost(name, int(event.total_count_change))
+
+    def close(self) -> None:
+        report = self.recorder.close()
+        self.get_logger().info(f"closed {self.recorder.path}: written {report['written']}, dropped {report['dropped']} "
+                               f"(missing steps {report['missing_steps']}, lost {report['lost']})")
+
+
+def parse_arguments(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
+    parser.add_argument("--output", metavar="RUN.mcap", help="the file to create (it must not exist)")
+    parser.add_argument("--mode", choices=MODES, default="lockstep",
+                        help="lockstep: log simulation time t_k; realtime: log receive time")
+    return parser.parse_args(remove_ros_args(argv)[1:])
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    options = parse_arguments(argv)
+    rclpy.init(args=argv)
+    node = None
+    try:
+        try:
+            node = RecorderNode(options.output, options.mode)
+        except (ParameterError, RecorderError) as error:
+            rclpy.logging.get_logger(NAME).fatal(str(error))
+            return EXIT_ERROR
+        executor = EventsExecutor()
+        executor.add_node(node)
+        try:
+            executor.spin()
+        finally:
+            executor.shutdown()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
