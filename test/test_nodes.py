@@ -1,0 +1,181 @@
+"""Each node against its contract: the controller's safety rules, parameter refusal, joint order."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from fts_control import messages as m
+from fts_control.bringup import node_command
+from fts_control.core.parameters import build
+
+from conftest import wait_for
+
+JOINTS = ("joint1", "joint2")
+TIMEOUT = 60.0  # s; generous: node start-up loads numba kernels
+INPUT_TIMEOUT = 0.2  # s: safety.input_timeout of the controller under test
+
+
+class Harness:
+    """An in-process rclpy node that feeds the controller and records what it publishes."""
+
+    def __init__(self, domain_id: int):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("test_harness", context=self.context)
+        self.publishers = {topic.name: self.node.create_publisher(topic.type, topic.name, topic.qos)
+                           for topic in (m.JOINT_STATES, m.DESIRED_TRAJECTORY, m.DISTURBANCE_ESTIMATE)}
+        self.commands: list[m.StampedArray] = []
+        self.plain: list[list[float]] = []
+        self.status: dict = {}
+        self.lock = threading.Lock()
+        self.node.create_subscription(m.COMMAND_STAMPED.type, m.COMMAND_STAMPED.name, self._on_command, m.MONITOR_QOS)
+        self.node.create_subscription(m.EFFORT_COMMAND.type, m.EFFORT_COMMAND.name,
+                                      lambda msg: self.plain.append(list(msg.data)), m.MONITOR_QOS)
+        self.node.create_subscription(m.STATUS.type, m.STATUS.name, self._on_status, m.STATUS.qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.step = 0
+
+    def _on_command(self, message) -> None:
+        with self.lock:
+            self.commands.append(m.stamped_array(message, m.COMMAND_STAMPED, m.JointIndex(JOINTS)))
+
+    def _on_status(self, message) -> None:
+        status = json.loads(message.data)
+        if status["node"] == "controller_node":
+            self.status = status
+
+    def spin(self, seconds: float = 0.005) -> None:
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def publish_raw(self, topic: m.Topic, message) -> None:
+        self.publishers[topic.name].publish(message)
+
+    def publish_step(self, position=(0.5, 0.5), names=JOINTS, desired=(0.0, 0.0)) -> None:
+        """State, trajectory and estimate of the next step."""
+        k, dt = self.step, 0.001
+        n = len(names)
+        state = m.joint_state_message(names, k, dt, np.array(position, float), np.zeros(n), np.zeros(n))
+        self.publish_raw(m.JOINT_STATES, state)
+        z = np.zeros(2)
+        self.publish_raw(m.DESIRED_TRAJECTORY, m.stamped_array_message(m.DESIRED_TRAJECTORY, JOINTS, k, dt, [np.array(desired, float), z, z]))
+        self.publish_raw(m.DISTURBANCE_ESTIMATE, m.stamped_array_message(m.DISTURBANCE_ESTIMATE, JOINTS, k, dt, [z, z, z]))
+        self.step += 1
+
+    def feed(self, seconds: float, **step) -> None:
+        """Publish complete steps every few milliseconds for ``seconds``."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.publish_step(**step)
+            self.spin(0.004)
+
+    def counter(self, name: str) -> int:
+        return self.status.get("counters", {}).get(name, 0)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+@pytest.fixture(scope="module")
+def controller(node_launcher, ros_domain_id, tmp_path_factory):
+    """One realtime controller_node process for the module, fed by one harness."""
+    params = tmp_path_factory.mktemp("params") / "controller.yaml"
+    params.write_text(f"/**:\n  ros__parameters:\n    safety.input_timeout: {INPUT_TIMEOUT}\n    safety.stale_action: zero\n")
+    process = node_launcher(node_command("controller_node", "realtime", params))
+    harness = Harness(ros_domain_id)
+    # Until it answers, keep feeding: start-up and discovery take a few seconds.
+    assert wait_for(lambda: len(harness.commands) > 0, TIMEOUT, lambda: harness.feed(0.05)), process.log_tail()
+    yield harness
+    harness.close()
+
+
+def newest_commands(harness: Harness, since: int) -> list[m.StampedArray]:
+    with harness.lock:
+        return harness.commands[since:]
+
+
+def test_controller_computes_commands_from_complete_steps(controller):
+    start = len(controller.commands)
+    controller.feed(0.3)
+    computed = [c for c in newest_commands(controller, start) if c["safe"][0] == 0.0]
+    assert computed, "no computed command"
+    assert all(len(p) == 2 for p in controller.plain)
+
+
+def test_controller_drops_and_counts_nan_wrong_length_and_missing_joint_inputs(controller):
+    assert wait_for(lambda: bool(controller.status), TIMEOUT, controller.spin)
+    before = controller.counter("invalid")
+    k = controller.step
+    nan_state = m.joint_state_message(JOINTS, k, 0.001, np.array([math.nan, 0.0]), np.zeros(2), np.zeros(2))
+    short_state = m.joint_state_message(JOINTS, k, 0.001, np.zeros(2), np.zeros(2), np.zeros(2))
+    short_state.velocity = [0.0]
+    missing_joint = m.joint_state_message(("joint1", "elbow"), k, 0.001, np.zeros(2), np.zeros(2), np.zeros(2))
+    bad_trajectory = m.stamped_array_message(m.DESIRED_TRAJECTORY, JOINTS, k, 0.001, [np.zeros(2)] * 3)
+    bad_trajectory.data = list(bad_trajectory.data)[:-1]
+    for topic, message in ((m.JOINT_STATES, nan_state), (m.JOINT_STATES, short_state),
+                           (m.JOINT_STATES, missing_joint), (m.DESIRED_TRAJECTORY, bad_trajectory)):
+        controller.publish_raw(topic, message)
+    assert wait_for(lambda: controller.counter("invalid") >= before + 4, 10.0, controller.spin)
+
+
+def test_shuffled_and_extra_joints_are_accepted(controller):
+    controller.feed(1.2)  # two status periods: the counters include every earlier input
+    before = controller.counter("invalid")
+    start = len(controller.commands)
+    controller.feed(0.3, names=("wrist", "joint2", "joint1"), position=(9.0, 0.5, 0.5))
+    assert any(c["safe"][0] == 0.0 for c in newest_commands(controller, start))
+    controller.feed(0.6)  # two status periods with no new invalid input
+    assert controller.counter("invalid") == before
+
+
+def test_no_published_torque_exceeds_tau_max_whatever_arrives(controller):
+    tau_max = build({}).torque_limit
+    start = len(controller.commands)
+    for position, desired in (((1e6, -1e6), (0.0, 0.0)), ((1e300, -1e300), (-1e300, 1e300)),
+                              ((3.0, -3.0), (1e12, 1e12))):
+        controller.feed(0.1, position=position, desired=desired)
+    controller.feed(0.1)
+    published = newest_commands(controller, start)
+    assert published
+    assert all(np.all(np.abs(c["command"]) <= tau_max) for c in published)
+    assert all(np.all(np.abs(p) <= tau_max) for p in controller.plain)
+
+
+def test_stale_input_gives_the_safe_command_and_fresh_input_resumes(controller):
+    controller.feed(0.2)
+    start = len(controller.commands)
+    # Stop feeding: the watchdog must publish the zero-torque safe command.
+    assert wait_for(lambda: any(c["safe"][0] == 1.0 for c in newest_commands(controller, start)), 10.0, controller.spin)
+    safe = [c for c in newest_commands(controller, start) if c["safe"][0] == 1.0]
+    assert all(np.all(c["command"] == 0.0) for c in safe)
+    resumed_from = len(controller.commands)
+    controller.feed(0.3)
+    tail = newest_commands(controller, resumed_from)
+    assert any(c["safe"][0] == 0.0 for c in tail), (len(tail), tail[-3:], controller.status)
+    assert controller.counter("safe_commands") > 0 or wait_for(lambda: controller.counter("safe_commands") > 0, 5.0, controller.spin)
+
+
+def test_invalid_parameter_file_makes_the_node_exit_with_one_line(tmp_path, ros_domain_id):
+    params = tmp_path / "bad.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    tau_max: [-1.0, 200.0]\n")
+    command = node_command("plant_node", "lockstep", params)
+    result = subprocess.run(command.argv, capture_output=True, text=True, timeout=120,
+                            env=__import__("fts_control.bringup", fromlist=["x"]).graph_environment(ros_domain_id))
+    assert result.returncode != 0
+    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+    assert len(lines) == 1, lines
+    assert "tau_max" in lines[0] and "[-1.0, 200.0]" in lines[0] and "(0, inf)" in lines[0]
