@@ -41,11 +41,17 @@ if numba is not None and not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(_cache_directory())
 
 
-def kernel(function):
-    """Compile ``function`` with numba (no fast-math: IEEE results, identical in every caller)."""
+def kernel(function=None, *, inline=False):
+    """Compile ``function`` with numba (no fast-math: IEEE results, identical in every caller).
+
+    ``inline=True`` inlines it into its callers before compilation (numba IR level), which lets
+    numba drop the reference counting of the arrays it passes: for small hot-path kernels.
+    """
+    if function is None:
+        return lambda f: kernel(f, inline=inline)
     if numba is None:
         return function
-    return numba.njit(cache=True, fastmath=False, error_model="numpy")(function)
+    return numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always" if inline else "never")(function)
 
 
 JIT_ENABLED = numba is not None and not numba.config.DISABLE_JIT

@@ -18,7 +18,7 @@ def solve_spd(matrix, rhs):
     return solution
 
 
-@kernel
+@kernel(inline=True)
 def solve_spd_into(matrix, rhs, lower, forward, solution):
     """:func:`solve_spd` writing into ``solution``, with scratch arrays ``lower`` (n x n) and
     ``forward`` (n)."""
@@ -44,7 +44,7 @@ def solve_spd_into(matrix, rhs, lower, forward, solution):
         solution[i] = total / lower[i, i]
 
 
-@kernel
+@kernel(inline=True)
 def matvec(matrix, vector):
     """matrix @ vector as an explicit loop: the same summation order in every caller."""
     n = matrix.shape[0]

@@ -34,7 +34,7 @@ nominal_inertia_identity: if > 0, M0 = this * I (the paper's printed "M0 = 0.65I
 MODEL_NAMES = {"two_link": TWO_LINK}
 
 
-@kernel
+@kernel(inline=True)
 def manipulator_terms_into(model, q, dq, inertia, coriolis, gravity):
     """Write the true M(q), C(q, dq), G(q) of the plant (eq 16) into the given arrays."""
     # One branch per model file; numba resolves it at run time at no measurable cost.
@@ -83,7 +83,7 @@ def dynamics_workspace(n):
     return (np.empty((n, n)), np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n, n)), np.empty(n))
 
 
-@kernel
+@kernel(inline=True)
 def forward_dynamics_into(model, q, dq, torque, workspace, acceleration):
     """Allocation-free :func:`forward_dynamics`: writes ddq into ``acceleration``."""
     inertia, coriolis, gravity, residual, lower, forward = workspace

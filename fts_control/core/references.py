@@ -44,7 +44,7 @@ def external_disturbance(scenario, t):
     return torque
 
 
-@kernel
+@kernel(inline=True)
 def external_disturbance_into(scenario, t, torque):
     """:func:`external_disturbance` written into ``torque`` (the plant's RK4 stages call it)."""
     if scenario == 1:

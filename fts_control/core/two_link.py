@@ -13,7 +13,7 @@ TWO_LINK = 0
 TWO_LINK_PARAMETER_NAMES = ("m1", "m2", "r1", "r2", "J1", "J2", "g")
 
 
-@kernel
+@kernel(inline=True)
 def two_link_terms(params, q, dq, coriolis_form, inertia, coriolis, gravity):
     """Write M, C, G of eq 53 into the given arrays (the plant's RK4 calls this 16 times a
     period, so it allocates nothing). coriolis_form 0: Christoffel C (skew Mdot - 2C); 1: C as
