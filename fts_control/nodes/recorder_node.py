@@ -13,9 +13,8 @@ import sys
 import time
 
 import rclpy
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -43,18 +42,13 @@ class RecorderNode(Node):
         self.recorder = RunRecorder(output, config.values, mode)
         for topic in TOPICS.values():
             qos = topic.qos if topic.qos.durability != MONITOR_QOS.durability else MONITOR_QOS
-            self.create_subscription(
-                topic.type, topic.name, self._receiver(topic.name), qos, raw=True,
-                event_callbacks=SubscriptionEventCallbacks(message_lost=self._loss_counter(topic.name)),
-            )
+            # Drops are counted as missing steps (run_recorder); no message_lost event callbacks.
+            self.create_subscription(topic.type, topic.name, self._receiver(topic.name), qos, raw=True)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
 
     def _receiver(self, name: str):
         record, clock = self.recorder.record, time.time_ns
         return lambda data: record(name, data, clock())
-
-    def _loss_counter(self, name: str):
-        return lambda event: self.recorder.message_lost(name, int(event.total_count_change))
 
     def close(self) -> None:
         report = self.recorder.close()
@@ -81,7 +75,7 @@ def main(args: list[str] | None = None) -> int:
         except (ParameterError, RecorderError) as error:
             rclpy.logging.get_logger(NAME).fatal(str(error))
             return EXIT_ERROR
-        executor = EventsExecutor()
+        executor = SingleThreadedExecutor()  # EventsExecutor never delivered raw messages here
         executor.add_node(node)
         try:
             executor.spin()
