@@ -58,7 +58,10 @@ class Harness:
             self.status = status
 
     def spin(self, seconds: float = 0.005) -> None:
-        self.executor.spin_once(timeout_sec=seconds)
+        """Handle every callback that is ready within ``seconds`` (the controller sends ~2 kHz)."""
+        end = time.monotonic() + seconds
+        while (remaining := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=remaining)
 
     def publish_raw(self, topic: m.Topic, message) -> None:
         self.publishers[topic.name].publish(message)
