@@ -28,6 +28,7 @@ from ..recording.replay import ReplaySchedule, message_class
 NAME = "replay_node"
 EXIT_ERROR = 2
 LATE_WARNING = 0.05  # s behind schedule before a message counts as late
+SETTLE_TIME = 0.5  # s after the subscribers are seen: the reliable handshake completes (else ~20 first messages are lost)
 
 
 class ReplayNode(Node):
@@ -49,6 +50,7 @@ class ReplayNode(Node):
         while time.monotonic() < deadline and any(p.get_subscription_count() == 0
                                                   for p in self.publishers_by_topic.values()):
             time.sleep(0.01)
+        time.sleep(SETTLE_TIME)
 
     def play(self) -> None:
         started = time.monotonic()
