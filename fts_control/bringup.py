@@ -31,7 +31,8 @@ from .messages import (
     COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MONITOR_QOS, STATUS,
     JointIndex, MessageError, joint_sample, stamped_array,
 )
-from .metrics import performance_metrics, settling_time
+from .simulation import TRACE_NAMES, Trace
+from .summary import run_summary
 
 NODE_NAMES = ("plant_node", "trajectory_node", "observer_node", "controller_node")
 MODES = ("lockstep", "realtime")
@@ -395,43 +396,53 @@ def _failures(run: GraphRun) -> list[str]:
     return failures
 
 
-def summarize(run: GraphRun) -> dict[str, Any]:
-    """The keys of ``fts-control simulate --json`` plus the graph's figures."""
+def monitored_trace(run: GraphRun) -> Trace:
+    """The monitor's samples as a simulation Trace (complete steps only; what the graph does
+    not publish, such as the true disturbance, is NaN)."""
     config, monitor = run.config, run.monitor
     steps = config.steps
-    error = monitor.position[:steps] - monitor.desired_position[:steps]
     applied = monitor.effort[1:steps + 1]  # effort of state k+1 = torque held over [t_k, t_{k+1}]
-    complete = np.all(np.isfinite(error), axis=1) & np.all(np.isfinite(applied), axis=1)
-    time_s = np.arange(steps) * config.control_period
+    columns = {"position": monitor.position[:steps], "velocity": monitor.velocity[:steps],
+               "desired_position": monitor.desired_position[:steps], "applied_torque": applied,
+               "disturbance_estimate": monitor.disturbance_estimate[:steps]}
+    complete = np.all([np.all(np.isfinite(column), axis=1) for column in columns.values()], axis=0)
+    unknown = np.full((int(complete.sum()), len(config.joint_names)), np.nan)
+    values = {name: unknown for name in TRACE_NAMES}
+    values.update({name: column[complete] for name, column in columns.items()})
+    return Trace(time=np.arange(steps)[complete] * config.control_period, **values)
+
+
+def summarize(run: GraphRun) -> dict[str, Any]:
+    """The summary of ``fts-control simulate --json`` (:func:`run_summary`) plus the graph's figures."""
+    config, monitor = run.config, run.monitor
+    trace = monitored_trace(run)
     plant = run.statuses.get("plant_node", {})
-    result: dict[str, Any] = {
+    result = run_summary(trace, config) if trace.time.size else {"settling_time_s": None, "metrics": None,
+                                                                  "max_abs_applied_torque": None,
+                                                                  "tau_max": config.torque_limit.tolist(),
+                                                                  "parameters": config.values}
+    result.update({
         "mode": run.mode,
         "steps": int(plant.get("step", 0)),
-        "steps_target": steps,
-        "samples_missing": int(steps - complete.sum()),
+        "steps_target": config.steps,
+        "samples_missing": int(config.steps - trace.time.size),
         "wall_time_s": run.wall_time_s,
         "steps_per_s": plant.get("steps_per_s", 0.0),
-        "settling_time_s": settling_time(time_s[complete], error[complete], config.values["metrics.settling_band"])
-        if complete.any() else None,
-        "metrics": performance_metrics(error[complete], applied[complete]) if complete.any() else None,
-        "max_abs_applied_torque": np.nanmax(np.abs(applied), axis=0).tolist() if complete.any() else None,
-        "tau_max": config.torque_limit.tolist(),
-        "parameters": config.values,
         "rate_hz": {name: run.statuses.get(name, {}).get("rate_hz", 0.0) for name in NODE_NAMES},
         "latency_ms": plant.get("latency_ms", {}),
-        "safe_commands": int(monitor.safe[:steps].sum()),
+        "safe_commands": int(monitor.safe[:config.steps].sum()),
         "counters": {name: run.statuses.get(name, {}).get("counters", {}) for name in NODE_NAMES},
         "exit_codes": run.exit_codes,
         "failures": run.failures,
         "logs": str(run.log_dir),
-    }
+    })
     return result
 
 
-def _joint_list(values: Sequence[float | None] | None, unit: str) -> str:
+def _joint_list(values: Sequence[float | None] | None, unit: str, none: str = "never") -> str:
     if values is None:
         return "n/a"
-    return ", ".join("never" if v is None else f"{v:.4g}{unit}" for v in values)
+    return ", ".join(none if v is None else f"{v:.4g}{unit}" for v in values)
 
 
 def format_summary(summary: Mapping[str, Any]) -> str:
@@ -451,7 +462,7 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         for name, values in summary["metrics"].items():
             lines.append(f"  {name:5s} {_joint_list(values, '')}")
     lines.append(f"max |applied torque| [N m]: {_joint_list(summary['max_abs_applied_torque'], '')} "
-                 f"(tau_max {_joint_list(summary['tau_max'], '')})")
+                 f"(tau_max {_joint_list(summary['tau_max'], '', none='inf')})")
     lines.append(f"safe commands: {summary['safe_commands']}")
     for name, counters in summary["counters"].items():
         interesting = {k: v for k, v in counters.items() if v}
