@@ -7,7 +7,7 @@ done ``duration / control_period`` steps, stops the processes with SIGTERM to th
 (SIGKILL after a grace period) and returns a :class:`GraphRun`. :func:`summarize` turns it into
 the keys of ``fts-control simulate --json`` plus per-node rates and the state->command latency.
 
-Extra processes (the recorder) join through ``extra_commands``: a list of :class:`NodeCommand`.
+With ``record`` the recorder node runs beside the graph and writes the run to MCAP.
 """
 
 from __future__ import annotations
@@ -25,8 +25,9 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
+import yaml
 
-from .core.parameters import SystemConfig, build, load_parameter_file
+from .core.parameters import SystemConfig
 from .messages import (
     COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MONITOR_QOS, STATUS,
     JointIndex, MessageError, joint_sample, stamped_array,
@@ -59,9 +60,8 @@ class NodeCommand:
     listens: bool = False
 
 
-def node_command(name: str, mode: str, params_file: str | Path | None = None,
-                 overrides: Mapping[str, Any] | None = None, listeners: int = 0) -> NodeCommand:
-    """``python -m fts_control.nodes.<name> --mode M --ros-args [--params-file F] [-p k:=v]...``.
+def node_command(name: str, mode: str, params_file: str | Path, listeners: int = 0) -> NodeCommand:
+    """``python -m fts_control.nodes.<name> --mode M --ros-args --params-file F``.
 
     ``listeners``: processes beside the graph that subscribe to /joint_states (the monitor, a
     recorder); the plant starts only when all of them and the three graph nodes are there.
@@ -69,20 +69,23 @@ def node_command(name: str, mode: str, params_file: str | Path | None = None,
     argv = [sys.executable, "-m", f"fts_control.nodes.{name}", "--mode", mode]
     if name == "plant_node":
         argv += ["--subscribers", str(3 + listeners)]
-    argv += ["--ros-args"]
-    if params_file is not None:
-        argv += ["--params-file", str(params_file)]
-    for key, value in (overrides or {}).items():
-        argv += ["-p", f"{key}:={json.dumps(value)}"]
-    return NodeCommand(name, tuple(argv))
+    return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file)))
 
 
-def recorder_command(path: str | Path, params_file: str | Path | None = None) -> NodeCommand:
-    """The hook for ``--record PATH``: the recorder node, started beside the graph."""
-    argv = [sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(path), "--ros-args"]
-    if params_file is not None:
-        argv += ["--params-file", str(params_file)]
-    return NodeCommand("recorder_node", tuple(argv), listens=True)
+def recorder_command(path: str | Path, mode: str, params_file: str | Path) -> NodeCommand:
+    """The recorder node for ``--record PATH``, started beside the graph (the plant waits for
+    its /joint_states subscription before step 0)."""
+    argv = (sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(path), "--mode", mode,
+            "--ros-args", "--params-file", str(params_file))
+    return NodeCommand("recorder_node", argv, listens=True)
+
+
+def write_parameter_file(config: SystemConfig, path: str | Path) -> Path:
+    """Every parameter of ``config`` as a ROS 2 params file for all nodes (``/**``): the nodes
+    then build exactly the configuration the monitor and the summary use."""
+    path = Path(path)
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(config.values)}}, sort_keys=False))
+    return path
 
 
 def default_domain_id() -> int:
@@ -299,14 +302,6 @@ class GraphRun:
         return not self.failures
 
 
-def config_for(params_file: str | Path | None, duration: float | None) -> SystemConfig:
-    """The configuration the nodes will build: the file's ``/**`` section and the duration."""
-    values = load_parameter_file(params_file, "plant_node") if params_file else {}
-    if duration is not None:
-        values["duration"] = float(duration)
-    return build(values)
-
-
 def _check_alive(processes: Sequence[NodeProcess]) -> None:
     for process in processes:
         code = process.poll()
@@ -340,12 +335,12 @@ def _wait_done(monitor: GraphMonitor, processes: Sequence[NodeProcess], mode: st
         time.sleep(0.05)
 
 
-def run_graph(config: SystemConfig, mode: str = "lockstep", params_file: str | Path | None = None,
-              domain_id: int | None = None, extra_commands: Sequence[NodeCommand] = (),
-              trace: bool = True, log_dir: str | Path | None = None,
+def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
+              record: str | Path | None = None, trace: bool = True, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT) -> GraphRun:
-    """Start the graph, run ``config.steps`` steps, stop it. Raises BringupError on failure
-    (processes are stopped either way, also on KeyboardInterrupt)."""
+    """Start the graph (and, with ``record``, the recorder) on ``config``, run ``config.steps``
+    steps, stop it. Raises BringupError on failure (processes are stopped either way, also on
+    KeyboardInterrupt)."""
     if mode not in MODES:
         raise ValueError(f"mode {mode!r} is not one of {MODES}")
     domain_id = default_domain_id() if domain_id is None else domain_id
@@ -353,11 +348,11 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", params_file: str | P
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the in-process monitor
     log_path = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="fts_control_bringup_"))
     log_path.mkdir(parents=True, exist_ok=True)
-    overrides = {"duration": config.values["duration"]}
+    params_file = write_parameter_file(config, log_path / "parameters.yaml")
     monitor = GraphMonitor(config, domain_id, trace=trace)
-    listeners = monitor.listeners + sum(command.listens for command in extra_commands)
-    commands = [node_command(name, mode, params_file, overrides, listeners) for name in NODE_NAMES]
-    commands += list(extra_commands)
+    extra = [recorder_command(record, mode, params_file)] if record is not None else []
+    listeners = monitor.listeners + sum(command.listens for command in extra)
+    commands = [node_command(name, mode, params_file, listeners) for name in NODE_NAMES] + extra
     processes: list[NodeProcess] = []
     started = time.monotonic()
     try:

@@ -55,7 +55,10 @@ GRAPH_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: For passive listeners that must not lose samples (bring-up's monitor, the recorder).
+#: For passive listeners that must not lose samples (bring-up's monitor, the recorder), and
+#: for every publisher of a step topic: a reliable writer drops what its history no longer
+#: holds, so a listener that falls up to 1 s behind (the recorder, on 2 cores) loses nothing
+#: while the graph's own readers keep only the newest 10.
 MONITOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
@@ -95,6 +98,11 @@ class Topic:
     def stamped(self) -> bool:
         return bool(self.fields)
 
+    @property
+    def publisher_qos(self) -> QoSProfile:
+        """What the topic's publisher offers: the deep history of MONITOR_QOS for step topics."""
+        return MONITOR_QOS if self.qos is GRAPH_QOS else self.qos
+
 
 JOINT_STATES = Topic(
     "/joint_states", JointState, "plant_node",
@@ -107,7 +115,7 @@ DESIRED_TRAJECTORY = Topic(
 )
 DISTURBANCE_ESTIMATE = Topic(
     "/disturbance_estimate", Float64MultiArray, "observer_node",
-    "AFSMDO estimate d_hat_k [N m], adaptive gain eps3_hat_k, sliding variable s1_k (eq 19-23).",
+    "AFSMDO estimate d_hat_k [rad/s^2] (the lumped disturbance of eq 18), adaptive gain eps3_hat_k, sliding variable s1_k [rad/s^2] (eq 19-23).",
     ("d_hat", "epsilon3_hat", "s1"),
 )
 EFFORT_COMMAND = Topic(

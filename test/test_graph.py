@@ -1,12 +1,22 @@
 """The node graph is the paper's controller: a lockstep run of the four real processes equals
-the in-process simulation in every sample."""
+the in-process simulation in every sample, and the recorder's MCAP of that run says the same.
+
+One run serves every test of this file: scenario 2 (the compensator acts: the start saturates),
+recorded to MCAP."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from fts_control.bringup import config_for, run_graph, summarize
+from mcap_ros2.reader import read_ros2_messages
+from rosbags.highlevel import AnyReader
+
+from fts_control.bringup import run_graph, summarize
+from fts_control.config_files import scenario_file
+from fts_control.core.parameters import build, load_parameter_file
+from fts_control.messages import TOPICS
+from fts_control.recording.run_log import load_run
 from fts_control.simulation import simulate
 
 DURATION = 1.0  # s of simulated time: 1000 steps
@@ -14,8 +24,9 @@ DURATION = 1.0  # s of simulated time: 1000 steps
 
 @pytest.fixture(scope="module")
 def lockstep_run(ros_domain_id, tmp_path_factory):
-    config = config_for(None, DURATION)
-    run = run_graph(config, "lockstep", domain_id=ros_domain_id, log_dir=tmp_path_factory.mktemp("graph_logs"))
+    config = build(load_parameter_file(scenario_file(2)) | {"duration": DURATION})
+    logs = tmp_path_factory.mktemp("graph_logs")
+    run = run_graph(config, "lockstep", domain_id=ros_domain_id, record=logs / "run.mcap", log_dir=logs)
     yield run, simulate(config)
     run.monitor.close()
 
@@ -43,3 +54,29 @@ def test_lockstep_graph_equals_simulate_in_every_sample(lockstep_run):
 def test_no_published_torque_exceeds_tau_max(lockstep_run):
     run, _ = lockstep_run
     assert np.all(np.abs(run.monitor.command[: run.config.steps]) <= run.config.torque_limit)
+
+
+def test_the_compensator_acted_in_the_compared_run(lockstep_run):
+    _, trace = lockstep_run
+    assert np.abs(trace.eta).max() > 1e-3
+
+
+def test_the_recording_has_one_message_per_step_on_every_step_topic_and_both_readers_read_it(lockstep_run):
+    run, _ = lockstep_run
+    path = run.log_dir / "run.mcap"
+    steps = run.config.steps
+    counts: dict[str, int] = {}
+    for message in read_ros2_messages(str(path)):
+        counts[message.channel.topic] = counts.get(message.channel.topic, 0) + 1
+    for name, topic in TOPICS.items():
+        if topic.stamped or name == "/joint_states":
+            assert counts.get(name, 0) >= steps, (name, counts)
+    with AnyReader([path]) as reader:
+        assert sum(1 for _ in reader.messages()) == sum(counts.values())
+
+
+def test_the_recorded_run_analyses_to_the_simulation(lockstep_run):
+    run, trace = lockstep_run
+    recorded = load_run(run.log_dir / "run.mcap")
+    for name in ("position", "velocity", "applied_torque", "disturbance_estimate"):
+        assert np.max(np.abs(getattr(recorded.trace, name) - getattr(trace, name))) <= 1e-9, name

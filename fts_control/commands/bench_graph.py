@@ -7,28 +7,30 @@ import json
 import statistics
 from pathlib import Path
 
-from ..bringup import BringupError, NODE_NAMES, config_for, default_domain_id, run_graph
+from ..bringup import BringupError, NODE_NAMES, default_domain_id, run_graph
+from ..core.parameters import SystemConfig, build
+from .common import add_parameter_options, configured
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("bench-graph", help="benchmark the node graph (lockstep and realtime)",
                                    description=__doc__)
-    parser.add_argument("--params", type=Path)
+    add_parameter_options(parser)
     parser.add_argument("--lockstep-duration", type=float, default=10.0, help="simulated seconds per lockstep run")
     parser.add_argument("--realtime-duration", type=float, default=60.0, help="seconds per realtime run")
     parser.add_argument("--repeats", type=int, default=1, help="runs of each mode; medians are printed")
-    parser.add_argument("--json", type=Path)
+    parser.add_argument("--json", type=Path, help="write every run and the medians as JSON")
     parser.set_defaults(handler=run)
 
 
-def bench(params: Path | None, lockstep_duration: float, realtime_duration: float, repeats: int) -> dict:
+def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: float, repeats: int) -> dict:
     """Medians over ``repeats`` runs; the monitor listens to the status only (no trace load)."""
     runs: dict[str, list[dict]] = {"lockstep": [], "realtime": []}
     for mode, duration in (("lockstep", lockstep_duration), ("realtime", realtime_duration)):
         if duration <= 0:
             continue
         for _ in range(repeats):
-            result = run_graph(config_for(params, duration), mode, params, default_domain_id(), trace=False)
+            result = run_graph(build({**config.values, "duration": duration}), mode, default_domain_id(), trace=False)
             result.monitor.close()
             plant = result.statuses.get("plant_node", {})
             runs[mode].append({
@@ -65,8 +67,11 @@ def format_bench(result: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    config = configured(args)
+    if config is None:
+        return 2
     try:
-        result = bench(args.params, args.lockstep_duration, args.realtime_duration, args.repeats)
+        result = bench(config, args.lockstep_duration, args.realtime_duration, args.repeats)
     except BringupError as error:
         print(f"fts-control bench-graph: {error}")
         return 1

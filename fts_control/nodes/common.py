@@ -191,7 +191,7 @@ class GraphNode(Node):
 
     # ---- publishing ------------------------------------------------------------------------
     def create_graph_publisher(self, topic: Topic) -> Publisher:
-        return self.create_publisher(topic.type, topic.name, topic.qos)
+        return self.create_publisher(topic.type, topic.name, topic.publisher_qos)
 
     def publish_stamped(self, publisher: Publisher, topic: Topic, step: int,
                         rows: Sequence[np.ndarray]) -> None:

@@ -18,11 +18,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
-from ..core.parameters import ParameterError, build
+from ..core.parameters import ParameterError
 from ..messages import MONITOR_QOS, TOPICS
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import MODES, RunRecorder
-from .common import declare_schema_parameters
+from .common import load_config
 
 NAME = "recorder_node"
 EXIT_ERROR = 2
@@ -33,12 +33,10 @@ class RecorderNode(Node):
 
     def __init__(self, output: str | None, mode: str):
         super().__init__(NAME)
-        values = declare_schema_parameters(self)
+        config = load_config(self)
         output = self.declare_parameter("output", output or "").value
         if not output:
             raise ParameterError("recorder_node needs the output file: --output RUN.mcap or -p output:=RUN.mcap")
-        config = build({k: list(v) if isinstance(v, (list, tuple)) or hasattr(v, "tolist") else v
-                        for k, v in values.items()})
         self.recorder = RunRecorder(output, config.values, mode)
         for topic in TOPICS.values():
             qos = topic.qos if topic.qos.durability != MONITOR_QOS.durability else MONITOR_QOS

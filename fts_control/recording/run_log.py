@@ -236,7 +236,9 @@ def load_run(path: str | Path) -> RecordedRun:
     firsts = {JOINT_STATES.name: (state_first, state_duplicates)}
     for name, (steps, _) in columns.items():
         firsts[name] = _first_per_step(steps, not_safe if name == COMMAND_STAMPED.name else None)
-    complete = sorted(set.intersection(*(set(rows) for rows, _ in firsts.values())))
+    # The run is steps 0 .. config.steps - 1, as in simulate(); the graph may answer the plant's
+    # final state (step config.steps) too, which no simulated step matches.
+    complete = sorted(k for k in set.intersection(*(set(rows) for rows, _ in firsts.values())) if k < config.steps)
     every = set().union(*(set(rows) for rows, _ in firsts.values()))
     if not complete:
         raise LogContentError(f"{path} holds no step for which all of {sorted(TRACE_TOPICS)} were recorded.")
