@@ -11,6 +11,7 @@ import importlib
 import sys
 
 COMMAND_MODULES = (
+    "fts_control.commands.benchmark",
     "fts_control.commands.simulate",
     "fts_control.commands.params",
     "fts_control.commands.study",

@@ -80,3 +80,21 @@ def test_the_recorded_run_analyses_to_the_simulation(lockstep_run):
     recorded = load_run(run.log_dir / "run.mcap")
     for name in ("position", "velocity", "applied_torque", "disturbance_estimate"):
         assert np.max(np.abs(getattr(recorded.trace, name) - getattr(trace, name))) <= 1e-9, name
+
+
+def test_the_main_job_records_analyses_and_proves_equality(ros_domain_id, tmp_path):
+    """`fts-control benchmark` (lockstep part): MCAP, summary, plots, graph == simulate."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    result = subprocess.run([sys.executable, "-m", "fts_control.cli", "benchmark", "--skip-realtime",
+                             "--duration", "0.5", "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    report = json.loads((tmp_path / "benchmark.json").read_text())
+    assert max(report["lockstep"]["graph_vs_simulate_max_abs_difference"].values()) <= 1e-9
+    assert report["lockstep"]["from_recording"]["steps"] == 500
+    assert (tmp_path / "lockstep.mcap").stat().st_size > 0
+    assert (tmp_path / "lockstep" / "plots" / "torque.png").is_file()

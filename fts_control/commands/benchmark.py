@@ -1,0 +1,101 @@
+"""`fts-control benchmark`: the main job. The paper's benchmark on the 1 kHz node graph.
+
+1. lockstep: the four node processes run the case deterministically in simulation time while
+   the recorder writes ``lockstep.mcap``; the run is read back from the file and compared with
+   ``fts-control simulate`` sample by sample (the proof that the graph is the paper's controller);
+2. realtime: the same graph on the 1 kHz wall clock, recorded to ``realtime.mcap``, with the
+   achieved rates and the state->command latency;
+3. each recording is analysed from the file alone: summary JSON, metrics and PNG figures in
+   ``OUT/lockstep/`` and ``OUT/realtime/``; ``OUT/benchmark.json`` gathers everything.
+
+Exit status 0 only if both runs completed, the graph equals the simulation (<= 1e-9 rad) and
+no node died or fell behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.plots import plot_run
+from ..core.parameters import build
+from ..bringup import BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
+from ..recording.run_log import load_run
+from ..simulation import simulate
+from ..summary import format_summary, run_summary
+from .common import add_parameter_options, configured
+
+EQUALITY_TOLERANCE = 1e-9  # rad, issue 3's criterion for "the graph is the simulation"
+COMPARED = ("position", "velocity", "applied_torque", "disturbance_estimate")
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("benchmark", help="the main job: node graph, recorded, analysed (lockstep and realtime)",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_parameter_options(parser)
+    parser.add_argument("--out", type=Path, default=Path("out/benchmark"), help="output directory (default: out/benchmark)")
+    parser.add_argument("--realtime-duration", type=float, help="length of the realtime run [s] (default: the case's duration)")
+    parser.add_argument("--skip-realtime", action="store_true", help="run the lockstep part only")
+    parser.set_defaults(handler=run)
+
+
+def _graph_run(config, mode: str, out: Path) -> tuple[dict, object]:
+    """Run, record and analyse one mode; returns (graph summary, recorded run)."""
+    directory = out / mode
+    directory.mkdir(parents=True, exist_ok=True)
+    recording = out / f"{mode}.mcap"
+    recording.unlink(missing_ok=True)
+    result = run_graph(config, mode, default_domain_id(), record=recording, trace=False, log_dir=directory / "logs")
+    graph = summarize(result)
+    result.monitor.close()
+    print(format_graph_summary(graph))
+    recorded = load_run(recording)
+    analysed = run_summary(recorded.trace, recorded.config)
+    analysed["log"] = {"path": str(recording), "topic_counts": recorded.topic_counts,
+                       "incomplete_steps": recorded.incomplete_steps, "recorder": recorded.recorder}
+    (directory / "summary.json").write_text(json.dumps(analysed, indent=2) + "\n")
+    if not recorded.trace.diverged:
+        plot_run(recorded.trace, recorded.config.joint_names, recorded.config.torque_limit, directory / "plots")
+    print(f"{mode}: from {recording} ({recorded.steps} complete steps):")
+    print(format_summary(analysed, recorded.config.joint_names))
+    return {"graph": graph, "from_recording": analysed}, recorded
+
+
+def run(args: argparse.Namespace) -> int:
+    config = configured(args)
+    if config is None:
+        return 2
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    report: dict = {"parameters": config.values}
+    failures: list[str] = []
+    try:
+        lockstep, recorded = _graph_run(config, "lockstep", out)
+        reference = simulate(config)
+        steps = min(recorded.steps, reference.time.shape[0])
+        difference = {name: float(np.max(np.abs(getattr(recorded.trace, name)[:steps] - getattr(reference, name)[:steps])))
+                      for name in COMPARED}
+        lockstep["graph_vs_simulate_max_abs_difference"] = difference
+        report["lockstep"] = lockstep
+        print("lockstep graph vs fts-control simulate, max |difference| over every sample: "
+              + ", ".join(f"{name} {value:.3g}" for name, value in difference.items()))
+        if recorded.steps != config.steps or max(difference.values()) > EQUALITY_TOLERANCE:
+            failures.append(f"lockstep graph differs from simulate ({recorded.steps} of {config.steps} steps, {difference})")
+        failures += lockstep["graph"]["failures"]
+        if not args.skip_realtime:
+            duration = args.realtime_duration or config.values["duration"]
+            realtime, _ = _graph_run(build({**config.values, "duration": duration}), "realtime", out)
+            report["realtime"] = realtime
+            failures += realtime["graph"]["failures"]
+    except BringupError as error:
+        failures.append(str(error))
+    report["failures"] = failures
+    (out / "benchmark.json").write_text(json.dumps(report, indent=2) + "\n")
+    print(f"written: {out}/benchmark.json, {out}/lockstep.mcap, {out}/realtime.mcap, {out}/<mode>/plots/*.png")
+    for failure in failures:
+        print(f"FAILED: {failure}", file=sys.stderr)
+    return 1 if failures else 0
