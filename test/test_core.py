@@ -211,3 +211,18 @@ def test_invalid_parameters_are_refused_naming_parameter_value_and_range(name, v
 def test_nan_parameter_is_refused():
     with pytest.raises(ParameterError, match="surface.c1"):
         build({"surface.c1": [float("nan"), 1.0]})
+
+
+def test_safe_commands_are_zero_or_the_saturated_nominal_gravity_hold():
+    from fts_control.core.components import SaturatedController
+    from fts_control.core.models import nominal_terms
+
+    config = build({"tau_max": [10.0, 3.0]})
+    controller = SaturatedController(config)
+    q = np.array([0.0, 0.0])  # arm horizontal: the largest gravity torques
+    np.testing.assert_array_equal(controller.safe_command(q, "zero"), np.zeros(2))
+    _, _, gravity = nominal_terms(config.model, q, np.zeros(2))
+    hold = controller.safe_command(q, "gravity")
+    assert np.all(np.abs(gravity) > config.torque_limit)  # 17.6 and 10.6 N m: the hold saturates
+    np.testing.assert_array_equal(hold, np.clip(gravity, -config.torque_limit, config.torque_limit))
+    np.testing.assert_array_equal(controller.safe_command(None, "gravity"), np.zeros(2))  # no state yet
