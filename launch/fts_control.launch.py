@@ -1,11 +1,12 @@
 """Launch the fts_control graph on a full ROS 2 Jazzy install (what `fts-control bringup` does here).
 
-    ros2 launch fts_control fts_control.launch.py params:=/path/to/params.yaml mode:=realtime
+    ros2 launch fts_control fts_control.launch.py params:=/path/to/params.yaml mode:=realtime record:=run.mcap
 """
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.conditions import LaunchConfigurationNotEquals
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
@@ -15,6 +16,7 @@ NODES = ("plant_node", "trajectory_node", "observer_node", "controller_node")
 def generate_launch_description() -> LaunchDescription:
     params = LaunchConfiguration("params")
     mode = LaunchConfiguration("mode")
+    record = LaunchConfiguration("record")
     arguments = [
         DeclareLaunchArgument(
             "params",
@@ -23,10 +25,16 @@ def generate_launch_description() -> LaunchDescription:
         ),
         DeclareLaunchArgument("mode", default_value="lockstep", choices=["lockstep", "realtime"],
                               description="lockstep (simulation time) or realtime (1 kHz wall clock)"),
+        DeclareLaunchArgument("record", default_value="", description="MCAP file to record the run to (empty: no recording)"),
     ]
+    # In lockstep the plant starts once every listener of /joint_states is there: 3, + the recorder.
+    subscribers = PythonExpression(["'4' if '", record, "' else '3'"])
     nodes = [
-        Node(package="fts_control", executable=name, name=name, output="screen",
-             parameters=[params], arguments=["--mode", mode])
+        Node(package="fts_control", executable=name, name=name, output="screen", parameters=[params],
+             arguments=["--mode", mode] + (["--subscribers", subscribers] if name == "plant_node" else []))
         for name in NODES
     ]
-    return LaunchDescription(arguments + nodes)
+    recorder = Node(package="fts_control", executable="recorder_node", name="recorder_node", output="screen",
+                    parameters=[params], arguments=["--output", record, "--mode", mode],
+                    condition=LaunchConfigurationNotEquals("record", ""))
+    return LaunchDescription(arguments + nodes + [recorder])
