@@ -18,11 +18,15 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
+from rclpy.exceptions import InvalidHandle
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.signals import SignalHandlerGuardCondition
+from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String
 
@@ -207,7 +211,12 @@ class GraphNode(Node):
                 "counters": dict(self.counters), "done": self.done}
 
     def publish_status(self) -> None:
-        self._status_publisher.publish(String(data=json.dumps(self.status())))
+        try:
+            self._status_publisher.publish(String(data=json.dumps(self.status())))
+        except RCLError:
+            if self.context.ok():
+                raise
+            # SIGTERM shut the context down between the timer firing and this publish: no status
 
     # ---- inputs ----------------------------------------------------------------------------
     def subscribe_joint_states(self, callback: Callable[[JointSample], None]) -> None:
@@ -243,8 +252,103 @@ class GraphNode(Node):
             )
 
 
+class WaitLoop:
+    """A minimal single-threaded loop over rclpy's wait set, in place of an executor.
+
+    rclpy's executors cost more per callback than the nodes' own work at 1 kHz (SingleThreaded
+    ~500 lockstep steps/s, EventsExecutor.spin_once ~650 here); this loop waits on the node's
+    subscriptions, timers, services and the signal guard condition, then runs what is ready:
+    every message waiting on a subscription, every due timer, every service request.
+    Waitables (QoS event handlers) are not waited on. It returns once the context is shut
+    down, which rclpy's SIGINT/SIGTERM handler does.
+    """
+
+    def __init__(self, node: Node, timeout_sec: float = 0.1):
+        self.node = node
+        self.context = node.context
+        self.timeout_ns = int(timeout_sec * 1e9)
+        self._signal = SignalHandlerGuardCondition(self.context)
+        self._key: tuple | None = None
+        self._wait_set = None
+
+    def _entities(self) -> tuple:
+        node = self.node
+        return (tuple(node.subscriptions), tuple(node.timers), tuple(node.services))
+
+    def _rebuild(self, key: tuple) -> None:
+        subscriptions, timers, services = key
+        self._key = key
+        self._wait_set = _rclpy.WaitSet(len(subscriptions), 1, len(timers), 0, len(services), 0,
+                                        self.context.handle)
+
+    def spin_once(self) -> bool:
+        """Wait once and run what is ready; False once the context is shut down."""
+        key = self._entities()
+        if key != self._key:
+            self._rebuild(key)
+        subscriptions, timers, services = key
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        try:
+            for subscription in subscriptions:
+                wait_set.add_subscription(subscription.handle)
+            for timer in timers:
+                wait_set.add_timer(timer.handle)
+            for service in services:
+                wait_set.add_service(service.handle)
+        except InvalidHandle:
+            self._key = None  # destroyed meanwhile: rebuild next time
+            return self.context.ok()
+        wait_set.add_guard_condition(self._signal.handle)
+        wait_set.wait(self.timeout_ns)
+        if not self.context.ok():
+            return False
+        if timers:
+            ready = wait_set.get_ready_entities("timer")
+            for timer in timers:
+                if timer.handle.pointer in ready:
+                    try:
+                        if timer.handle.is_timer_ready():
+                            timer.handle.call_timer()
+                            timer.callback()
+                    except InvalidHandle:
+                        pass  # destroyed by an earlier callback of this round
+        ready = wait_set.get_ready_entities("subscription")
+        for subscription in subscriptions:
+            if subscription.handle.pointer in ready:
+                handle, msg_type, raw, callback = (subscription.handle, subscription.msg_type,
+                                                   subscription.raw, subscription.callback)
+                with_info = subscription._callback_type is not Subscription.CallbackType.MessageOnly
+                while True:  # drain: every sample waiting now, in order
+                    taken = handle.take_message(msg_type, raw)
+                    if taken is None:
+                        break
+                    if with_info:
+                        callback(*taken)
+                    else:
+                        callback(taken[0])
+        if services:
+            ready = wait_set.get_ready_entities("service")
+            for service in services:
+                if service.handle.pointer in ready:
+                    request, header = service.handle.service_take_request(service.srv_type.Request)
+                    if header is not None:
+                        service.send_response(service.callback(request, service.srv_type.Response()), header)
+        return self.context.ok()
+
+    def spin(self) -> None:
+        while self.spin_once():
+            pass
+
+    def destroy(self) -> None:
+        try:
+            self._signal.destroy()
+        except (InvalidHandle, ValueError):
+            pass
+
+
 def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Sequence[str] | None = None) -> int:
-    """``main()`` of every node: init, build the node, spin an EventsExecutor, shut down.
+    """``main()`` of every node: init, build the node, spin a :class:`WaitLoop`, shut down.
 
     Exits 2 with the one-line message when the parameters are invalid; 0 on SIGINT/SIGTERM.
     """
@@ -257,14 +361,15 @@ def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Seque
         except ParameterError as error:
             rclpy.logging.get_logger(name).fatal(str(error))
             return EXIT_PARAMETER_ERROR
-        executor = EventsExecutor()
-        executor.add_node(node)
+        loop = WaitLoop(node)
         try:
-            # EventsExecutor.spin() of rclpy 7.1.6 blocks signals and timers here: loop spin_once.
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
+            loop.spin()
+        except RCLError:
+            if node.context.ok():
+                raise
+            # a callback published while SIGTERM was shutting the context down: a normal stop
         finally:
-            executor.shutdown()
+            loop.destroy()
             node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

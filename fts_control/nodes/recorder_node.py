@@ -14,7 +14,6 @@ import time
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -22,7 +21,7 @@ from ..core.parameters import ParameterError
 from ..messages import MONITOR_QOS, TOPICS
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import MODES, RunRecorder
-from .common import load_config
+from .common import RCLError, WaitLoop, load_config
 
 NAME = "recorder_node"
 EXIT_ERROR = 2
@@ -73,12 +72,14 @@ def main(args: list[str] | None = None) -> int:
         except (ParameterError, RecorderError) as error:
             rclpy.logging.get_logger(NAME).fatal(str(error))
             return EXIT_ERROR
-        executor = SingleThreadedExecutor()  # EventsExecutor never delivered raw messages here
-        executor.add_node(node)
+        loop = WaitLoop(node)  # rclpy's wait set directly: SingleThreadedExecutor cost ~3x per message
         try:
-            executor.spin()
+            loop.spin()
+        except RCLError:
+            if node.context.ok():
+                raise  # otherwise SIGTERM shut the context down mid-callback: a normal stop
         finally:
-            executor.shutdown()
+            loop.destroy()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
