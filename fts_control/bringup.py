@@ -40,7 +40,8 @@ MODES = ("lockstep", "realtime")
 START_TIMEOUT = 120.0  # s for every node to report (a first numba compile takes ~15 s)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
-DRAIN_TIME = 1.0  # s to collect the last samples and statuses after the plant is done
+DRAIN_TIME = 1.0  # s to collect the last statuses after the plant is done
+DRAIN_TIMEOUT = 30.0  # s the monitor may take to receive every sample of a finished run (loaded host)
 REALTIME_MIN_RATE = 0.99  # fraction of 1 / control_period every node must reach in realtime
 REALTIME_MAX_LATE = 0.01  # fraction of steps whose command may miss its period in realtime
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
@@ -211,6 +212,14 @@ class GraphMonitor:
                 self._state_subscription = self._node.create_subscription(
                     JOINT_STATES.type, JOINT_STATES.name, self._on_state, MONITOR_QOS)
 
+    def missing_samples(self, steps: int) -> int:
+        """Steps among 0..steps-1 with any traced topic not yet received."""
+        with self._lock:
+            columns = (self.position[:steps], self.velocity[:steps], self.effort[1:steps + 1],
+                       self.desired_position[:steps], self.disturbance_estimate[:steps], self.command[:steps])
+            received = np.all([np.all(np.isfinite(column), axis=1) for column in columns], axis=0)
+        return int(steps - received.sum())
+
     def _hears_graph(self) -> bool:
         topics = (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED)
         return all(self._node.count_publishers(topic.name) >= 1 for topic in topics)
@@ -335,6 +344,14 @@ def _wait_done(monitor: GraphMonitor, processes: Sequence[NodeProcess], mode: st
         time.sleep(0.05)
 
 
+def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
+    """Wait until the monitor holds every sample of steps 0..steps-1 (it lags on a loaded host);
+    what is still missing after ``timeout`` is reported by the summary's ``samples_missing``."""
+    deadline = time.monotonic() + timeout
+    while monitor.trace and monitor.missing_samples(steps) and time.monotonic() < deadline:
+        time.sleep(0.05)
+
+
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
               record: str | Path | None = None, trace: bool = True, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT) -> GraphRun:
@@ -360,6 +377,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
         _wait_started(monitor, processes, start_timeout)
         _wait_done(monitor, processes, mode, config)
         time.sleep(DRAIN_TIME)
+        _wait_drained(monitor, config.steps, DRAIN_TIMEOUT)
         _check_alive(processes)
     except BaseException:
         stop_processes(processes)

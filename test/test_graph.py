@@ -44,6 +44,7 @@ def test_lockstep_graph_equals_simulate_in_every_sample(lockstep_run):
     run, trace = lockstep_run
     steps = run.config.steps
     monitor = run.monitor
+    assert monitor.missing_samples(steps) == 0
     assert np.max(np.abs(monitor.position[:steps] - trace.position)) <= 1e-9
     assert np.max(np.abs(monitor.velocity[:steps] - trace.velocity)) <= 1e-9
     assert np.max(np.abs(monitor.command[:steps] - trace.applied_torque)) <= 1e-9
