@@ -33,7 +33,7 @@ from .messages import (
     JointIndex, MessageError, joint_sample, stamped_array,
 )
 from .simulation import TRACE_NAMES, Trace
-from .summary import run_summary
+from .summary import format_bounds, run_summary
 
 NODE_NAMES = ("plant_node", "trajectory_node", "observer_node", "controller_node")
 MODES = ("lockstep", "realtime")
@@ -471,6 +471,8 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             f"({latency['count']} steps)" if latency.get("count") else "n/a"),
         f"settling time: {_joint_list(summary['settling_time_s'], ' s')}",
     ]
+    if summary.get("theory_bounds_s"):
+        lines.append(format_bounds(summary))
     if summary["metrics"]:
         for name, values in summary["metrics"].items():
             lines.append(f"  {name:5s} {_joint_list(values, '')}")

@@ -46,14 +46,16 @@ def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
     return summary
 
 
+def format_bounds(summary: dict[str, Any]) -> str:
+    """The Theorem 3 line of a summary."""
+    bounds = {k: "inf" if v is None else f"{v:.3g}" for k, v in summary["theory_bounds_s"].items()}
+    return ("fixed-time bounds [s]: T_DO {observer} + T_a {compensator} + T_r {reaching} + T_s {sliding} = T {total}"
+            " (Theorem 3; docs/study.md)".format(**bounds))
+
+
 def format_summary(summary: dict[str, Any], joint_names: tuple[str, ...]) -> str:
     """A one-screen text rendering of :func:`run_summary`."""
-    lines = [f"steps {summary['steps']}  ({summary['duration_s']:.3f} s simulated)"]
-    bounds = summary["theory_bounds_s"]
-    lines.append(
-        "fixed-time bounds [s]: T_DO {observer} + T_a {compensator} + T_r {reaching} + T_s {sliding} = T {total}"
-        " (Theorem 3; docs/study.md)".format(**{k: "inf" if v is None else f"{v:.3g}" for k, v in bounds.items()})
-    )
+    lines = [f"steps {summary['steps']}  ({summary['duration_s']:.3f} s simulated)", format_bounds(summary)]
     if summary["diverged"]:
         d = summary["diverged"]
         lines.append(
