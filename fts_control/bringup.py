@@ -438,7 +438,7 @@ def summarize(run: GraphRun) -> dict[str, Any]:
         "mode": run.mode,
         "steps": int(plant.get("step", 0)),
         "steps_target": config.steps,
-        "samples_missing": int(config.steps - trace.time.size),
+        "samples_missing": int(config.steps - trace.time.size) if monitor.trace else None,  # None: not traced
         "wall_time_s": run.wall_time_s,
         "steps_per_s": plant.get("steps_per_s", 0.0),
         "rate_hz": {name: run.statuses.get(name, {}).get("rate_hz", 0.0) for name in NODE_NAMES},
@@ -464,7 +464,8 @@ def format_summary(summary: Mapping[str, Any]) -> str:
     lines = [
         f"fts_control graph, {summary['mode']} mode: {summary['steps']} of {summary['steps_target']} steps "
         f"in {summary['wall_time_s']:.1f} s wall ({summary['steps_per_s']:.0f} steps/s), "
-        f"{summary['samples_missing']} samples missing at the monitor",
+        + ("the monitor traced statuses only" if summary["samples_missing"] is None
+           else f"{summary['samples_missing']} samples missing at the monitor"),
         "rates [Hz]: " + ", ".join(f"{name} {rate:.1f}" for name, rate in summary["rate_hz"].items()),
         "state->command latency [ms]: " + (
             f"p50 {latency['p50']:.3f}, p90 {latency['p90']:.3f}, p99 {latency['p99']:.3f}, max {latency['max']:.3f} "
