@@ -9,7 +9,9 @@ stores the run's full parameter set. SIGINT/SIGTERM close the file (summary and 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import threading
 import time
 
 import rclpy
@@ -18,13 +20,15 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError
-from ..messages import MONITOR_QOS, TOPICS
+from ..messages import GRAPH_QOS, JOINT_STATES, MONITOR_QOS, TOPICS
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import MODES, RunRecorder
 from .common import RCLError, WaitLoop, load_config
 
 NAME = "recorder_node"
 EXIT_ERROR = 2
+MATCH_CHECK_PERIOD = 0.01  # s between two checks that every other topic is matched
+TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once the file is closed (bring-up's grace is 5 s)
 
 
 class RecorderNode(Node):
@@ -37,11 +41,24 @@ class RecorderNode(Node):
         if not output:
             raise ParameterError("recorder_node needs the output file: --output RUN.mcap or -p output:=RUN.mcap")
         self.recorder = RunRecorder(output, config.values, mode)
-        for topic in TOPICS.values():
-            qos = topic.qos if topic.qos.durability != MONITOR_QOS.durability else MONITOR_QOS
-            # Drops are counted as missing steps (run_recorder); no message_lost event callbacks.
-            self.create_subscription(topic.type, topic.name, self._receiver(topic.name), qos, raw=True)
+        # /joint_states last: the plant starts the run once every listener subscribes to it, so
+        # by then every other subscription of the recorder is matched to its publisher (DDS
+        # matches each topic on its own; a late match would lose the run's first samples).
+        others = [topic for topic in TOPICS.values() if topic is not JOINT_STATES]
+        subscriptions = {topic.name: self._subscribe(topic) for topic in others}
+        self.matching = [subscriptions[topic.name] for topic in others if topic.qos is GRAPH_QOS]  # the step topics
+        self.match_timer = self.create_timer(MATCH_CHECK_PERIOD, self._subscribe_states_when_matched)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
+
+    def _subscribe(self, topic):
+        qos = topic.qos if topic.qos.durability != MONITOR_QOS.durability else MONITOR_QOS
+        # Drops are counted as missing steps (run_recorder); no message_lost event callbacks.
+        return self.create_subscription(topic.type, topic.name, self._receiver(topic.name), qos, raw=True)
+
+    def _subscribe_states_when_matched(self) -> None:
+        if all(subscription.get_publisher_count() > 0 for subscription in self.matching):
+            self.destroy_timer(self.match_timer)
+            self._subscribe(JOINT_STATES)
 
     def _receiver(self, name: str):
         record, clock = self.recorder.record, time.time_ns
@@ -84,10 +101,28 @@ def main(args: list[str] | None = None) -> int:
         pass
     finally:
         if node is not None:
-            node.close()
+            node.close()  # the file is complete from here on
+        _tear_down(node)
+    return 0
+
+
+def _tear_down(node: Node | None, timeout: float = TEARDOWN_TIMEOUT) -> None:
+    """destroy_node + rclpy shutdown, bounded: in about 1 run of 6 here this teardown of the raw
+    subscriptions never returned after SIGTERM (the file already closed), and bring-up had to
+    SIGKILL the recorder. A teardown that does not finish in ``timeout`` ends the process with
+    status 0: nothing is left to save."""
+    def tear_down() -> None:
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+
+    worker = threading.Thread(target=tear_down, daemon=True)
+    worker.start()
+    worker.join(timeout)
+    if worker.is_alive():
+        sys.stderr.write(f"{NAME}: rclpy teardown did not finish in {timeout:g} s after the file was closed; exiting\n")
+        sys.stderr.flush()
+        os._exit(0)
 
 
 if __name__ == "__main__":
