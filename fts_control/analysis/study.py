@@ -373,7 +373,7 @@ def evaluate_claims(result: StudyResult, tau_max: float = DEFAULT_TAU_MAX) -> li
         parts.append("every fixed-time case settled within its bound")
     claims.append(Claim("theorem3", "Theorem 3: the error settles within T <= T_DO + T_a + T_r + T_s "
                         "(+ band time) from any initial state", "Sec. 4, Theorem 3",
-                        "; ".join(parts) + f" (runs of the paper's horizon; see 'Theory' for long runs)", held))
+                        "; ".join(parts) + " (runs of the paper's horizon; see 'Theory' for long runs)", held))
     return claims
 
 
