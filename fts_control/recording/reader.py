@@ -9,7 +9,6 @@ from __future__ import annotations
 import io
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import Any, BinaryIO, Iterable, Iterator, Mapping, NamedTuple
 
 import yaml
@@ -19,6 +18,7 @@ from mcap.records import Statistics
 from mcap.summary import Summary
 from mcap_ros2.decoder import DecoderFactory
 
+from fts_control.recording.closing import Closing
 from fts_control.recording.errors import (
     LogError,
     MissingTopicError,
@@ -73,7 +73,7 @@ class LoggedMessage(NamedTuple):
     message: Any
 
 
-class McapLog:
+class McapLog(Closing):
     """A complete, indexed rosbag2 MCAP recording, opened for reading.
 
     Raises :class:`LogError` subclasses on open: :class:`NotMcapError` (not MCAP at all),
@@ -201,17 +201,6 @@ class McapLog:
     def close(self) -> None:
         """Close the file."""
         self._file.close()
-
-    def __enter__(self) -> McapLog:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def _open_checked(self) -> tuple[SeekingReader, Summary]:
         _check_framing(self._file, self._path)

@@ -16,11 +16,11 @@ from __future__ import annotations
 import time
 from importlib.metadata import version
 from pathlib import Path
-from types import TracebackType
 from typing import BinaryIO, Mapping
 
 from mcap.writer import CompressionType, Writer
 
+from fts_control.recording.closing import Closing
 from fts_control.recording.errors import RecorderError
 from fts_control.recording.message_definitions import (
     SCHEMA_ENCODING,
@@ -72,7 +72,7 @@ class _FlushingFile:
         self._file.close()
 
 
-class McapRecorder:
+class McapRecorder(Closing):
     """Writes serialized ROS 2 messages into one new rosbag2-compatible MCAP file.
 
     Use as a context manager; the file is complete (summary and indexes written) only after
@@ -242,17 +242,6 @@ class McapRecorder:
         self._write_bag_metadata()
         self._writer.finish()
         self._file.close()
-
-    def __enter__(self) -> McapRecorder:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        traceback: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def _schema_id(self, definition: MessageDefinition) -> int:
         if definition.type_name not in self._schema_ids:
