@@ -15,7 +15,7 @@ from .models import nominal_terms
 from .observers import observer_update
 from .parameters import SystemConfig
 from .plant import plant_step
-from .references import desired_trajectory, external_disturbance
+from .references import desired_trajectory
 from .functions import saturate
 
 
@@ -54,9 +54,6 @@ class ManipulatorPlant:
         )
         self.applied_torque = applied
         self.step_index += 1
-
-    def external_disturbance(self) -> np.ndarray:
-        return external_disturbance(self.config.scenario, self.time)
 
 
 class DisturbanceObserver:

@@ -1,7 +1,7 @@
 """The control laws: NFSMC (eq 33), controller 1 = NFSMC + FTSC (eq 41), comparisons 2-4 (eq 54-56).
 
-All four controllers are one kernel with different gains (see ``CONTROLLER_PRESETS`` in
-:mod:`fts_control.core.parameters`):
+All four controllers are one kernel with different gains (the presets are applied
+by :func:`fts_control.core.parameters.build`):
 
 - controller 1 (eq 41): surface eq 31, reaching law eq 33, compensator eq 34-35 on;
 - controller 2 (eq 54): controller 1 without the compensator;

@@ -53,5 +53,3 @@ def kernel(function=None, *, inline=False):
         return function
     return numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always" if inline else "never")(function)
 
-
-JIT_ENABLED = numba is not None and not numba.config.DISABLE_JIT

@@ -135,13 +135,6 @@ SCHEMA: tuple[Parameter, ...] = (
 
 PARAMETERS: dict[str, Parameter] = {parameter.name: parameter for parameter in SCHEMA}
 
-CONTROLLER_PRESETS: dict[int, str] = {
-    1: "AFSMDO-NFSMC-FTSC (eq 41)",
-    2: "fixed-time SMC with fixed-time DO (eq 54)",
-    3: "finite-time SMC with saturation compensation (eq 55)",
-    4: "NFTSMC with fixed-time DO (eq 56)",
-}
-
 
 def defaults() -> dict[str, Any]:
     """Every parameter at its default (copies, so callers may modify them)."""

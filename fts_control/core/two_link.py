@@ -10,7 +10,6 @@ TWO_LINK = 0
 
 # params layout: [m1, m2, r1, r2, J1, J2, g]; Section 5: m = 0.5, 1.5 kg, r = 1.0, 0.8 m,
 # J = 5.0 kg m^2 (printed "kg m"), g = 9.8 m/s^2.
-TWO_LINK_PARAMETER_NAMES = ("m1", "m2", "r1", "r2", "J1", "J2", "g")
 
 
 @kernel(inline=True)
