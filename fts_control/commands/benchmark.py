@@ -24,6 +24,7 @@ import numpy as np
 from ..analysis.plots import plot_run
 from ..core.parameters import build
 from ..bringup import BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
+from ..recording.errors import LogError
 from ..recording.run_log import load_run
 from ..simulation import simulate
 from ..summary import format_summary, run_summary
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
             realtime, _ = _graph_run(build({**config.values, "duration": duration}), "realtime", out)
             report["realtime"] = realtime
             failures += realtime["graph"]["failures"]
-    except BringupError as error:
+    except (BringupError, LogError) as error:  # a node failed, or its recording cannot be read back
         failures.append(str(error))
     report["failures"] = failures
     (out / "benchmark.json").write_text(json.dumps(report, indent=2) + "\n")
