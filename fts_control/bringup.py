@@ -30,7 +30,7 @@ import yaml
 from .core.parameters import SystemConfig
 from .messages import (
     COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MONITOR_QOS, STATUS,
-    JointIndex, MessageError, joint_sample, stamped_array,
+    JointStateCodec, MessageError, StampedArrayCodec,
 )
 from .simulation import TRACE_NAMES, Trace
 from .summary import format_bounds, run_summary
@@ -181,7 +181,7 @@ class GraphMonitor:
         from rclpy.experimental import EventsExecutor
 
         self.config = config
-        self.joints = JointIndex(config.joint_names)
+        self.state_codec = JointStateCodec(config.joint_names, config.control_period)
         rows, n = config.steps + 1, len(config.joint_names)
         self.position, self.velocity, self.effort, self.desired_position, self.command, \
             self.disturbance_estimate = (np.full((rows, n), np.nan) for _ in range(6))
@@ -198,7 +198,8 @@ class GraphMonitor:
             for topic, handler in ((DESIRED_TRAJECTORY, self._on_trajectory),
                                    (DISTURBANCE_ESTIMATE, self._on_estimate),
                                    (COMMAND_STAMPED, self._on_command)):
-                self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler), MONITOR_QOS)
+                self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler), MONITOR_QOS,
+                                               raw=True)
         self._executor = EventsExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._running = True
@@ -210,7 +211,7 @@ class GraphMonitor:
             self._executor.spin_once(timeout_sec=0.05)
             if self.trace and self._state_subscription is None and self._hears_graph():
                 self._state_subscription = self._node.create_subscription(
-                    JOINT_STATES.type, JOINT_STATES.name, self._on_state, MONITOR_QOS)
+                    JOINT_STATES.type, JOINT_STATES.name, self._on_state, MONITOR_QOS, raw=True)
 
     def missing_samples(self, steps: int) -> int:
         """Steps among 0..steps-1 with any traced topic not yet received."""
@@ -251,9 +252,9 @@ class GraphMonitor:
         with self._lock:
             self.statuses[status.get("node", "?")] = status
 
-    def _on_state(self, message) -> None:
+    def _on_state(self, raw: bytes) -> None:
         try:
-            sample = joint_sample(message, self.joints, self.config.control_period)
+            sample = self.state_codec.decode(raw)
         except MessageError:
             return
         row = self._row(sample.step)
@@ -261,9 +262,11 @@ class GraphMonitor:
             self.position[row], self.velocity[row], self.effort[row] = sample.position, sample.velocity, sample.effort
 
     def _wrap(self, topic, handler):
-        def receive(message) -> None:
+        decode = StampedArrayCodec(topic, self.config.joint_names, self.config.control_period).decode
+
+        def receive(raw: bytes) -> None:
             try:
-                sample = stamped_array(message, topic, self.joints)
+                sample = decode(raw)
             except MessageError:
                 return
             row = self._row(sample.step)

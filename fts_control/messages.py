@@ -18,6 +18,12 @@ Step numbering: step k is the control period that starts at t_k = k * control_pe
   Float64MultiArray in the configured joint order, what ros2_control's effort
   forward_command_controller accepts.
 
+The graph's nodes publish and take these messages serialized (``raw=True``): the codecs
+(:class:`JointStateCodec`, :class:`StampedArrayCodec`, :class:`CommandCodec`) turn numpy
+arrays into the CDR bytes rclpy's serializer writes and any publisher's CDR back into arrays,
+without the Python message objects whose conversion costs more per hop than the middleware
+(docs/topics.md, "Wire format").
+
 The module imports only message packages (no rclpy node), so offline tools such as the
 recorder can use it.
 """
@@ -29,10 +35,11 @@ from dataclasses import dataclass, field as dataclass_field
 from typing import Sequence
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout, String
+from std_msgs.msg import Float64MultiArray, String
+
+from .cdr import CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate
 
 HEADER_LENGTH = 2  # data[0:2] = [step k, t_k] of every step-stamped Float64MultiArray
 NANOSECONDS = 1_000_000_000
@@ -155,15 +162,9 @@ def step_time(step: int, period: float) -> float:
     return step * period
 
 
-def time_message(seconds: float) -> Time:
-    """A builtin_interfaces/Time for ``seconds`` >= 0, rounded to the nanosecond."""
-    total = int(round(seconds * NANOSECONDS))
-    return Time(sec=total // NANOSECONDS, nanosec=total % NANOSECONDS)
-
-
-def step_from_stamp(stamp: Time, period: float) -> int:
-    """The step index k of a JointState stamped with t_k (exact: t_k is k dt to the ns)."""
-    return int(round((stamp.sec * NANOSECONDS + stamp.nanosec) / (period * NANOSECONDS)))
+def step_time_ns(step: int, period: float) -> int:
+    """t_k in ns, the stamp of state k (exact: t_k is k dt rounded to the ns)."""
+    return int(round(step * period * NANOSECONDS))
 
 
 # --------------------------------------------------------------------------------------------
@@ -199,17 +200,14 @@ class JointIndex:
         return self._cached_index
 
 
-def _finite_vector(values, expected_length: int, what: str) -> np.ndarray:
-    array = np.asarray(values, dtype=np.float64)
-    if array.ndim != 1 or array.shape[0] != expected_length:
-        raise MessageError(f"{what} has {array.size} values, expected {expected_length}")
-    if not np.all(np.isfinite(array)):
-        raise MessageError(f"{what} contains NaN or inf: {array.tolist()}")
-    return array
+def _finite(values: np.ndarray, what: str) -> np.ndarray:
+    if not np.isfinite(values).all():
+        raise MessageError(f"{what} contains NaN or inf: {values.tolist()}")
+    return values
 
 
 # --------------------------------------------------------------------------------------------
-# JointState
+# The codecs: numpy arrays <-> the CDR bytes the nodes publish and take (docs/topics.md)
 # --------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -223,36 +221,41 @@ class JointSample:
     effort: np.ndarray
 
 
-def joint_state_message(joint_names: Sequence[str], step: int, period: float, position: np.ndarray,
-                        velocity: np.ndarray, effort: np.ndarray) -> JointState:
-    """The /joint_states message of step k (stamp = t_k)."""
-    message = JointState()
-    message.header.stamp = time_message(step_time(step, period))
-    message.name = list(joint_names)
-    message.position = np.asarray(position, dtype=np.float64).tolist()
-    message.velocity = np.asarray(velocity, dtype=np.float64).tolist()
-    message.effort = np.asarray(effort, dtype=np.float64).tolist()
-    return message
+class JointStateCodec:
+    """/joint_states of the configured joints: ``encode`` the plant's state of step k,
+    ``decode`` any publisher's JointState (joints by name) into a :class:`JointSample`."""
 
+    def __init__(self, joint_names: Sequence[str], period: float):
+        self.joints = JointIndex(joint_names)
+        self.period = period
+        self._template = JointStateTemplate(joint_names)
+        self._reader = JointStateReader()
 
-def joint_sample(message: JointState, joints: JointIndex, period: float,
-                 require_effort: bool = True) -> JointSample:
-    """q, dq (and effort) of the configured joints; MessageError on any fault."""
-    count = len(message.name)
-    index = joints.index(message.name)
-    position = _finite_vector(message.position, count, "JointState.position")[index]
-    velocity = _finite_vector(message.velocity, count, "JointState.velocity")[index]
-    if require_effort or len(message.effort):
-        effort = _finite_vector(message.effort, count, "JointState.effort")[index]
-    else:
-        effort = np.zeros(len(joints))
-    step = step_from_stamp(message.header.stamp, period)
-    return JointSample(step, step_time(step, period), position, velocity, effort)
+    def encode(self, step: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> bytes:
+        """The message of step k: stamp t_k, effort = the torque applied over [t_{k-1}, t_k]."""
+        sec, nanosec = divmod(step_time_ns(step, self.period), NANOSECONDS)
+        return self._template.encode(sec, nanosec, position, velocity, effort)
 
+    def decode(self, raw: bytes, require_effort: bool = True) -> JointSample:
+        """q, dq (and effort; zeros when absent and not required); MessageError on any fault."""
+        try:
+            state = self._reader.read(raw)
+        except CdrError as error:
+            raise MessageError(str(error)) from None
+        count = len(state.names)
+        index = self.joints.index(state.names)
+        arrays = [state.position, state.velocity]
+        if require_effort or state.effort.size:
+            arrays.append(state.effort)
+        for array, what in zip(arrays, ("position", "velocity", "effort")):
+            if array.size != count:
+                raise MessageError(f"JointState.{what} has {array.size} values, expected {count}")
+            _finite(array, f"JointState.{what}")
+        position, velocity = state.position[index], state.velocity[index]
+        effort = state.effort[index] if len(arrays) == 3 else np.zeros(len(self.joints))
+        step = int(round(state.stamp_ns / (self.period * NANOSECONDS)))
+        return JointSample(step, step_time(step, self.period), position, velocity, effort)
 
-# --------------------------------------------------------------------------------------------
-# Step-stamped Float64MultiArray
-# --------------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class StampedArray:
@@ -266,60 +269,98 @@ class StampedArray:
         return self.values[field]
 
 
-def stamped_array_message(topic: Topic, joint_names: Sequence[str], step: int, period: float,
-                          rows: Sequence[np.ndarray]) -> Float64MultiArray:
-    """``topic``'s message of step k; ``rows`` are its fields, each n values in joint order."""
-    if len(rows) != len(topic.fields):
-        raise ValueError(f"{topic.name} has fields {topic.fields}, got {len(rows)} rows")
-    n = len(joint_names)
-    message = Float64MultiArray()
-    message.layout = MultiArrayLayout(
-        dim=[
-            MultiArrayDimension(label=",".join(topic.fields), size=len(topic.fields), stride=len(topic.fields) * n),
-            MultiArrayDimension(label=",".join(joint_names), size=n, stride=n),
-        ],
-        data_offset=HEADER_LENGTH,
-    )
-    payload = np.concatenate([np.asarray(row, dtype=np.float64).reshape(n) for row in rows])
-    message.data = [float(step), step_time(step, period), *payload.tolist()]
-    return message
+def stamped_layout(topic: Topic, joint_names: Sequence[str]) -> tuple[tuple[str, int, int], ...]:
+    """``layout.dim`` of ``topic``'s step-stamped array: [field, joint], labels comma-separated."""
+    fields, n = len(topic.fields), len(joint_names)
+    return ((",".join(topic.fields), fields, fields * n), (",".join(joint_names), n, n))
 
 
-def stamped_array(message: Float64MultiArray, topic: Topic, joints: JointIndex) -> StampedArray:
-    """Decode ``topic``'s message by field and joint name; MessageError on any fault."""
-    layout = message.layout
-    if layout.data_offset != HEADER_LENGTH or len(layout.dim) != 2:
-        raise MessageError(
-            f"{topic.name}: layout must have data_offset {HEADER_LENGTH} and 2 dims, "
-            f"got data_offset {layout.data_offset} and {len(layout.dim)} dims"
-        )
-    fields = tuple(layout.dim[0].label.split(","))
-    names = tuple(layout.dim[1].label.split(","))
-    missing = [field for field in topic.fields if field not in fields]
-    if missing:
-        raise MessageError(f"{topic.name}: fields {list(fields)} lack {missing}")
-    index = joints.index(names)
-    expected = HEADER_LENGTH + len(fields) * len(names)
-    data = _finite_vector(message.data, expected, f"{topic.name} data")
-    step_value, time_value = data[0], data[1]
-    if step_value < 0 or step_value != math.floor(step_value):
-        raise MessageError(f"{topic.name}: step index {step_value} is not a non-negative integer")
-    table = data[HEADER_LENGTH:].reshape(len(fields), len(names))
-    values = {field: table[fields.index(field)][index] for field in topic.fields}
-    return StampedArray(int(step_value), float(time_value), values)
+class StampedArrayCodec:
+    """A step-stamped Float64MultiArray topic: ``encode`` the rows of step k, ``decode`` any
+    publisher's message (fields and joints by label) into a :class:`StampedArray`."""
+
+    def __init__(self, topic: Topic, joint_names: Sequence[str], period: float):
+        if not topic.stamped:
+            raise ValueError(f"{topic.name} is not a step-stamped topic")
+        self.topic = topic
+        self.joints = JointIndex(joint_names)
+        self.period = period
+        n = len(joint_names)
+        self._template = Float64MultiArrayTemplate(stamped_layout(topic, joint_names), HEADER_LENGTH,
+                                                   HEADER_LENGTH + len(topic.fields) * n)
+        self._reader = Float64MultiArrayReader()
+        self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int, int]] = {}
+
+    def encode(self, step: int, rows: Sequence[np.ndarray]) -> bytes:
+        """``data = [k, t_k, *rows]``; ``rows`` are the topic's fields, n values each."""
+        if len(rows) != len(self.topic.fields):
+            raise ValueError(f"{self.topic.name} has fields {self.topic.fields}, got {len(rows)} rows")
+        n = len(self.joints)
+        for row in rows:
+            if len(row) != n:
+                raise ValueError(f"{self.topic.name}: a row of {len(row)} values, expected {n}")
+        return self._template.encode((float(step), step_time(step, self.period)), *rows)
+
+    def _layout(self, dims: tuple, data_offset: int) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """Rows of the topic's fields, columns of the configured joints, row width and data size
+        of a message layout."""
+        name = self.topic.name
+        if data_offset != HEADER_LENGTH or len(dims) != 2:
+            raise MessageError(f"{name}: layout must have data_offset {HEADER_LENGTH} and 2 dims, "
+                               f"got data_offset {data_offset} and {len(dims)} dims")
+        fields = dims[0][0].split(",")
+        names = dims[1][0].split(",")
+        missing = [field for field in self.topic.fields if field not in fields]
+        if missing:
+            raise MessageError(f"{name}: fields {fields} lack {missing}")
+        rows = np.array([fields.index(field) for field in self.topic.fields], dtype=np.intp)
+        return rows, self.joints.index(names), len(names), HEADER_LENGTH + len(fields) * len(names)
+
+    def decode(self, raw: bytes) -> StampedArray:
+        """The sample of step k by field and joint name; MessageError on any fault."""
+        try:
+            array = self._reader.read(raw)
+        except CdrError as error:
+            raise MessageError(str(error)) from None
+        key = (array.dims, array.data_offset)
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layouts[key] = self._layout(*key)
+        rows, columns, width, size = layout
+        data = array.data
+        if data.size != size:
+            raise MessageError(f"{self.topic.name} data has {data.size} values, expected {size}")
+        _finite(data, f"{self.topic.name} data")
+        step_value = data[0]
+        if step_value < 0 or step_value != math.floor(step_value):
+            raise MessageError(f"{self.topic.name}: step index {step_value} is not a non-negative integer")
+        table = data[HEADER_LENGTH:].reshape(-1, width)
+        values = {field: table[row, columns] for field, row in zip(self.topic.fields, rows)}
+        return StampedArray(int(step_value), float(data[1]), values)
 
 
 # --------------------------------------------------------------------------------------------
 # The plain effort command
 # --------------------------------------------------------------------------------------------
 
-def command_message(command: np.ndarray) -> Float64MultiArray:
-    """The plain /effort_controller/commands message: n values in joint order, empty layout."""
-    message = Float64MultiArray()
-    message.data = np.asarray(command, dtype=np.float64).tolist()
-    return message
+class CommandCodec:
+    """/effort_controller/commands: n torques in joint_names order, empty layout (what
+    ros2_control's effort forward_command_controller accepts)."""
 
+    def __init__(self, joint_names: Sequence[str]):
+        self.size = len(joint_names)
+        self._template = Float64MultiArrayTemplate((), 0, self.size)
+        self._reader = Float64MultiArrayReader()
 
-def command_values(message: Float64MultiArray, joints: JointIndex) -> np.ndarray:
-    """The n torques of a plain command (joint_names order); MessageError on any fault."""
-    return _finite_vector(message.data, len(joints), EFFORT_COMMAND.name)
+    def encode(self, command: np.ndarray) -> bytes:
+        return self._template.encode(command)
+
+    def decode(self, raw: bytes) -> np.ndarray:
+        """The n torques; MessageError on any fault."""
+        try:
+            data = self._reader.read(raw).data
+        except CdrError as error:
+            raise MessageError(str(error)) from None
+        if data.size != self.size:
+            raise MessageError(f"{EFFORT_COMMAND.name} has {data.size} values, expected {self.size}")
+        return _finite(data, EFFORT_COMMAND.name).copy()

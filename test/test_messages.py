@@ -1,13 +1,16 @@
-"""The topic contract: conversions by joint name, and rejection of malformed messages."""
+"""The topic contract: the codecs against rclpy's own serializer, conversions by joint name,
+and rejection of malformed messages (what a foreign publisher may send)."""
 
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 import pytest
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from fts_control import messages as m
 
@@ -15,75 +18,149 @@ JOINTS = ("joint1", "joint2")
 DT = 0.001
 
 
-def state(names, position, velocity=None, effort=None, step=7):
+def state(names, position, velocity=None, effort=None, step=7) -> bytes:
+    """A JointState as another node would publish it, serialized by rclpy."""
     message = JointState(name=list(names), position=list(position),
                          velocity=list(velocity if velocity is not None else position),
                          effort=list(effort if effort is not None else position))
-    message.header.stamp = m.time_message(step * DT)
-    return message
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(m.step_time_ns(step, DT), m.NANOSECONDS)
+    return serialize_message(message)
 
 
-def test_joint_state_round_trip_keeps_step_and_values():
-    message = m.joint_state_message(JOINTS, 1234, DT, np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0]))
-    sample = m.joint_sample(message, m.JointIndex(JOINTS), DT)
+def array(layout_dims, data, data_offset=2) -> bytes:
+    dims = [MultiArrayDimension(label=label, size=size, stride=stride) for label, size, stride in layout_dims]
+    return serialize_message(Float64MultiArray(layout=MultiArrayLayout(dim=dims, data_offset=data_offset),
+                                               data=list(data)))
+
+
+@pytest.fixture
+def states():
+    return m.JointStateCodec(JOINTS, DT)
+
+
+def test_joint_state_encoding_is_what_rclpy_deserializes(states):
+    raw = states.encode(1234, np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0]))
+    message = deserialize_message(raw, JointState)
+    assert (message.header.stamp.sec, message.header.stamp.nanosec) == (1, 234_000_000)
+    assert list(message.name) == list(JOINTS)
+    assert list(message.position) == [1.0, 2.0] and list(message.effort) == [5.0, 6.0]
+    sample = states.decode(raw)
     assert sample.step == 1234 and sample.time == pytest.approx(1.234)
-    assert sample.position.tolist() == [1.0, 2.0] and sample.effort.tolist() == [5.0, 6.0]
+    assert sample.velocity.tolist() == [3.0, 4.0]
 
 
-def test_joint_order_is_by_name_with_shuffled_and_extra_joints():
-    message = state(["gripper", "joint2", "joint1"], [9.0, 2.0, 1.0])
-    sample = m.joint_sample(message, m.JointIndex(JOINTS), DT)
-    assert sample.position.tolist() == [1.0, 2.0]
+def test_joint_state_encoding_rejects_a_wrong_length(states):
+    with pytest.raises(struct.error):
+        states.encode(0, np.zeros(3), np.zeros(2), np.zeros(2))
 
 
-def test_missing_configured_joint_is_rejected():
+def test_joint_order_is_by_name_with_shuffled_and_extra_joints(states):
+    sample = states.decode(state(["gripper", "joint2", "joint1"], [9.0, 2.0, 1.0]))
+    assert sample.position.tolist() == [1.0, 2.0] and sample.step == 7
+
+
+def test_missing_configured_joint_is_rejected(states):
     with pytest.raises(m.MessageError, match="joint2"):
-        m.joint_sample(state(["joint1", "gripper"], [1.0, 2.0]), m.JointIndex(JOINTS), DT)
+        states.decode(state(["joint1", "gripper"], [1.0, 2.0]))
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
-def test_non_finite_state_is_rejected(bad):
+def test_non_finite_state_is_rejected(states, bad):
     with pytest.raises(m.MessageError, match="NaN or inf"):
-        m.joint_sample(state(JOINTS, [1.0, bad]), m.JointIndex(JOINTS), DT)
+        states.decode(state(JOINTS, [1.0, bad]))
 
 
-def test_wrong_length_state_is_rejected():
-    message = state(JOINTS, [1.0, 2.0], velocity=[1.0])
+def test_wrong_length_state_is_rejected(states):
     with pytest.raises(m.MessageError, match="expected 2"):
-        m.joint_sample(message, m.JointIndex(JOINTS), DT)
+        states.decode(state(JOINTS, [1.0, 2.0], velocity=[1.0]))
+
+
+def test_effort_may_be_absent_only_where_not_required(states):
+    raw = state(JOINTS, [1.0, 2.0], effort=[])
+    assert states.decode(raw, require_effort=False).effort.tolist() == [0.0, 0.0]
+    with pytest.raises(m.MessageError, match="effort"):
+        states.decode(raw)
+
+
+def test_the_fast_path_notices_a_changed_layout_of_the_same_size(states):
+    """After a first message, equal-length messages skip the parse; one whose array counts differ
+    (velocity 3 values, effort 1: same byte length) must still be parsed and rejected."""
+    from fts_control.cdr import _Writer
+    first = states.encode(1, np.zeros(2), np.zeros(2), np.zeros(2))
+    writer = _Writer()  # zero padding like the template's, so only the counts differ
+    writer.buffer.extend(struct.pack("<iI", 0, 2_000_000))
+    writer.string("")  # frame_id
+    writer.u32(2)
+    for name in JOINTS:
+        writer.string(name)
+    for count in (2, 3, 1):
+        writer.doubles(count)
+    tampered = bytes(writer.buffer)
+    assert len(tampered) == len(first)
+    states.decode(first)
+    with pytest.raises(m.MessageError, match="expected 2"):
+        states.decode(tampered)
+
+
+@pytest.mark.parametrize("raw", [b"", b"\x00\x01\x00\x00", b"\x01\x00\x00\x00" + bytes(40), bytes(range(60))])
+def test_corrupt_bytes_are_a_message_error(states, raw):
+    with pytest.raises(m.MessageError):
+        states.decode(raw)
 
 
 def test_stamped_array_round_trip_by_field_and_joint_name():
     rows = [np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0])]
-    message = m.stamped_array_message(m.DESIRED_TRAJECTORY, ("joint2", "joint1"), 42, DT, rows)
-    assert message.layout.data_offset == 2 and message.data[0] == 42.0
-    sample = m.stamped_array(message, m.DESIRED_TRAJECTORY, m.JointIndex(JOINTS))
+    raw = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, ("joint2", "joint1"), DT).encode(42, rows)
+    message = deserialize_message(raw, Float64MultiArray)
+    assert message.layout.data_offset == 2 and list(message.data[:2]) == [42.0, 0.042]
+    assert [d.label for d in message.layout.dim] == ["q_d,dq_d,ddq_d", "joint2,joint1"]
+    sample = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, JOINTS, DT).decode(raw)
     assert sample.step == 42
     assert sample["q_d"].tolist() == [2.0, 1.0] and sample["ddq_d"].tolist() == [6.0, 5.0]
 
 
+def test_stamped_array_from_a_foreign_publisher_with_other_field_order():
+    raw = array([("ddq_d,q_d,dq_d,extra", 4, 8), ("joint2,joint1", 2, 2)], [5, 0.005, 1, 2, 3, 4, 5, 6, 7, 8])
+    sample = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, JOINTS, DT).decode(raw)
+    assert sample.step == 5 and sample["q_d"].tolist() == [4.0, 3.0] and sample["ddq_d"].tolist() == [2.0, 1.0]
+
+
 def test_stamped_array_faults_are_rejected():
-    joints = m.JointIndex(JOINTS)
-    good = m.stamped_array_message(m.DISTURBANCE_ESTIMATE, JOINTS, 3, DT, [np.zeros(2)] * 3)
-    short = Float64MultiArray(layout=good.layout, data=list(good.data)[:-1])
-    with pytest.raises(m.MessageError):
-        m.stamped_array(short, m.DISTURBANCE_ESTIMATE, joints)
-    with pytest.raises(m.MessageError):
-        m.stamped_array(Float64MultiArray(data=[0.0, 0.0]), m.DISTURBANCE_ESTIMATE, joints)
-    nan = Float64MultiArray(layout=good.layout, data=[3.0, 0.003, math.nan, *list(good.data)[3:]])
-    with pytest.raises(m.MessageError):
-        m.stamped_array(nan, m.DISTURBANCE_ESTIMATE, joints)
-    with pytest.raises(m.MessageError):  # a trajectory message is not an estimate
-        m.stamped_array(m.stamped_array_message(m.DESIRED_TRAJECTORY, JOINTS, 3, DT, [np.zeros(2)] * 3),
-                        m.DISTURBANCE_ESTIMATE, joints)
+    codec = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, JOINTS, DT)
+    dims = m.stamped_layout(m.DISTURBANCE_ESTIMATE, JOINTS)
+    good = [3.0, 0.003, *range(6)]
+    codec.decode(array(dims, good))
+    faults = {
+        "short": array(dims, good[:-1]),
+        "no layout": array([], [0.0, 0.0], data_offset=0),
+        "NaN": array(dims, [3.0, 0.003, math.nan, *good[3:]]),
+        "negative step": array(dims, [-1.0, 0.0, *good[2:]]),
+        "fractional step": array(dims, [1.5, 0.0, *good[2:]]),
+        "a trajectory": m.StampedArrayCodec(m.DESIRED_TRAJECTORY, JOINTS, DT).encode(3, [np.zeros(2)] * 3),
+        "truncated bytes": array(dims, good)[:-5],
+    }
+    for what, raw in faults.items():
+        with pytest.raises(m.MessageError):
+            codec.decode(raw)
+            pytest.fail(f"{what} was accepted")
+
+
+def test_stamped_array_encoding_checks_rows():
+    codec = m.StampedArrayCodec(m.COMMAND_STAMPED, JOINTS, DT)
+    with pytest.raises(ValueError, match="fields"):
+        codec.encode(0, [np.zeros(2)])
+    with pytest.raises(ValueError, match="expected 2"):
+        codec.encode(0, [np.zeros(2), np.zeros(3)])
 
 
 def test_plain_command_is_n_values_in_joint_order():
-    message = m.command_message(np.array([1.5, -2.5]))
-    assert list(message.data) == [1.5, -2.5] and message.layout.dim == []
-    assert m.command_values(message, m.JointIndex(JOINTS)).tolist() == [1.5, -2.5]
+    codec = m.CommandCodec(JOINTS)
+    raw = codec.encode(np.array([1.5, -2.5]))
+    message = deserialize_message(raw, Float64MultiArray)
+    assert list(message.data) == [1.5, -2.5] and list(message.layout.dim) == [] and message.layout.data_offset == 0
+    assert codec.decode(raw).tolist() == [1.5, -2.5]
     with pytest.raises(m.MessageError):
-        m.command_values(Float64MultiArray(data=[1.0, 2.0, 3.0]), m.JointIndex(JOINTS))
+        codec.decode(serialize_message(Float64MultiArray(data=[1.0, 2.0, 3.0])))
 
 
 def test_topic_table_names_every_topic_once():

@@ -11,6 +11,9 @@ import time
 import numpy as np
 import pytest
 
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+
 from fts_control import messages as m
 from fts_control.bringup import node_command
 from fts_control.core.parameters import build
@@ -22,8 +25,26 @@ TIMEOUT = 60.0  # s; generous: node start-up loads numba kernels
 INPUT_TIMEOUT = 0.2  # s: safety.input_timeout of the controller under test
 
 
+def typed_state(names, k, position, velocity=None, dt=0.001) -> JointState:
+    """A JointState as a foreign node publishes it: a message object, serialized by rclpy."""
+    n = len(names)
+    message = JointState(name=list(names), position=list(position),
+                         velocity=list(velocity if velocity is not None else [0.0] * n), effort=[0.0] * n)
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(m.step_time_ns(k, dt), m.NANOSECONDS)
+    return message
+
+
+def typed_stamped(topic: m.Topic, k, rows, dt=0.001) -> Float64MultiArray:
+    """``topic``'s step-stamped array as a message object."""
+    dims = [MultiArrayDimension(label=label, size=size, stride=stride)
+            for label, size, stride in m.stamped_layout(topic, JOINTS)]
+    data = [float(k), k * dt, *np.concatenate(rows).tolist()]
+    return Float64MultiArray(layout=MultiArrayLayout(dim=dims, data_offset=m.HEADER_LENGTH), data=data)
+
+
 class Harness:
-    """An in-process rclpy node that feeds the controller and records what it publishes."""
+    """An in-process rclpy node that feeds the controller with message objects (as any other
+    node would) and records what it publishes."""
 
     def __init__(self, domain_id: int):
         import rclpy
@@ -39,7 +60,9 @@ class Harness:
         self.plain: list[list[float]] = []
         self.status: dict = {}
         self.lock = threading.Lock()
-        self.node.create_subscription(m.COMMAND_STAMPED.type, m.COMMAND_STAMPED.name, self._on_command, m.MONITOR_QOS)
+        self.command_codec = m.StampedArrayCodec(m.COMMAND_STAMPED, JOINTS, 0.001)
+        self.node.create_subscription(m.COMMAND_STAMPED.type, m.COMMAND_STAMPED.name, self._on_command, m.MONITOR_QOS,
+                                      raw=True)
         self.node.create_subscription(m.EFFORT_COMMAND.type, m.EFFORT_COMMAND.name,
                                       lambda msg: self.plain.append(list(msg.data)), m.MONITOR_QOS)
         self.node.create_subscription(m.STATUS.type, m.STATUS.name, self._on_status, m.STATUS.qos)
@@ -47,9 +70,9 @@ class Harness:
         self.executor.add_node(self.node)
         self.step = 0
 
-    def _on_command(self, message) -> None:
+    def _on_command(self, raw: bytes) -> None:
         with self.lock:
-            self.commands.append(m.stamped_array(message, m.COMMAND_STAMPED, m.JointIndex(JOINTS)))
+            self.commands.append(self.command_codec.decode(raw))
 
     def _on_status(self, message) -> None:
         status = json.loads(message.data)
@@ -68,12 +91,10 @@ class Harness:
     def publish_step(self, position=(0.5, 0.5), names=JOINTS, desired=(0.0, 0.0)) -> None:
         """State, trajectory and estimate of the next step."""
         k, dt = self.step, 0.001
-        n = len(names)
-        state = m.joint_state_message(names, k, dt, np.array(position, float), np.zeros(n), np.zeros(n))
-        self.publish_raw(m.JOINT_STATES, state)
+        self.publish_raw(m.JOINT_STATES, typed_state(names, k, position, dt=dt))
         z = np.zeros(2)
-        self.publish_raw(m.DESIRED_TRAJECTORY, m.stamped_array_message(m.DESIRED_TRAJECTORY, JOINTS, k, dt, [np.array(desired, float), z, z]))
-        self.publish_raw(m.DISTURBANCE_ESTIMATE, m.stamped_array_message(m.DISTURBANCE_ESTIMATE, JOINTS, k, dt, [z, z, z]))
+        self.publish_raw(m.DESIRED_TRAJECTORY, typed_stamped(m.DESIRED_TRAJECTORY, k, [np.array(desired, float), z, z], dt))
+        self.publish_raw(m.DISTURBANCE_ESTIMATE, typed_stamped(m.DISTURBANCE_ESTIMATE, k, [z, z, z], dt))
         self.step += 1
 
     def feed(self, seconds: float, **step) -> None:
@@ -122,11 +143,10 @@ def test_controller_drops_and_counts_nan_wrong_length_and_missing_joint_inputs(c
     assert wait_for(lambda: bool(controller.status), TIMEOUT, controller.spin)
     before = controller.counter("invalid")
     k = controller.step
-    nan_state = m.joint_state_message(JOINTS, k, 0.001, np.array([math.nan, 0.0]), np.zeros(2), np.zeros(2))
-    short_state = m.joint_state_message(JOINTS, k, 0.001, np.zeros(2), np.zeros(2), np.zeros(2))
-    short_state.velocity = [0.0]
-    missing_joint = m.joint_state_message(("joint1", "elbow"), k, 0.001, np.zeros(2), np.zeros(2), np.zeros(2))
-    bad_trajectory = m.stamped_array_message(m.DESIRED_TRAJECTORY, JOINTS, k, 0.001, [np.zeros(2)] * 3)
+    nan_state = typed_state(JOINTS, k, [math.nan, 0.0])
+    short_state = typed_state(JOINTS, k, [0.0, 0.0], velocity=[0.0])
+    missing_joint = typed_state(("joint1", "elbow"), k, [0.0, 0.0])
+    bad_trajectory = typed_stamped(m.DESIRED_TRAJECTORY, k, [np.zeros(2)] * 3)
     bad_trajectory.data = list(bad_trajectory.data)[:-1]
     for topic, message in ((m.JOINT_STATES, nan_state), (m.JOINT_STATES, short_state),
                            (m.JOINT_STATES, missing_joint), (m.DESIRED_TRAJECTORY, bad_trajectory)):

@@ -32,8 +32,7 @@ from std_msgs.msg import String
 
 from ..core.parameters import SCHEMA, ParameterError, SystemConfig, build, validate
 from ..messages import (
-    JOINT_STATES, STATUS, JointIndex, JointSample, MessageError, StampedArray, Topic,
-    joint_sample, stamped_array, stamped_array_message,
+    JOINT_STATES, STATUS, JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec, Topic,
 )
 
 MODES = ("lockstep", "realtime")
@@ -135,19 +134,26 @@ class StepTracker:
 
 
 class RateMeter:
-    """Counts events and gives the mean rate between the first and the newest."""
+    """Counts events; the mean rate between the first and the newest, and the CPU per event."""
 
     def __init__(self) -> None:
         self.count = 0
         self._first = 0.0
         self._newest = 0.0
+        self._first_cpu = 0.0
 
     def tick(self, now: float | None = None) -> None:
         now = time.monotonic() if now is None else now
         if self.count == 0:
             self._first = now
+            self._first_cpu = time.process_time()
         self._newest = now
         self.count += 1
+
+    @property
+    def cpu_us_per_tick(self) -> float:
+        """CPU time of the whole process (all threads) per event since the first, in µs."""
+        return (time.process_time() - self._first_cpu) / (self.count - 1) * 1e6 if self.count > 1 else 0.0
 
     @property
     def rate_hz(self) -> float:
@@ -171,8 +177,10 @@ class GraphNode(Node):
         super().__init__(name)
         self.options = options
         self.config = load_config(self)
-        self.joints = JointIndex(self.config.joint_names)
         self.period = self.config.control_period
+        self.state_codec = JointStateCodec(self.config.joint_names, self.period)
+        self.joints = self.state_codec.joints
+        self._codecs: dict[str, StampedArrayCodec] = {}
         self.counters: dict[str, int] = {"invalid": 0}
         self.output_rate = RateMeter()
         self.step = -1
@@ -197,9 +205,15 @@ class GraphNode(Node):
     def create_graph_publisher(self, topic: Topic) -> Publisher:
         return self.create_publisher(topic.type, topic.name, topic.publisher_qos)
 
+    def codec(self, topic: Topic) -> StampedArrayCodec:
+        codec = self._codecs.get(topic.name)
+        if codec is None:
+            codec = self._codecs[topic.name] = StampedArrayCodec(topic, self.config.joint_names, self.period)
+        return codec
+
     def publish_stamped(self, publisher: Publisher, topic: Topic, step: int,
                         rows: Sequence[np.ndarray]) -> None:
-        publisher.publish(stamped_array_message(topic, self.config.joint_names, step, self.period, rows))
+        publisher.publish(self.codec(topic).encode(step, rows))
 
     def count(self, counter: str, amount: int = 1) -> None:
         self.counters[counter] = self.counters.get(counter, 0) + amount
@@ -208,7 +222,8 @@ class GraphNode(Node):
         """What the node reports on /fts_control/status; nodes extend it."""
         return {"node": self.get_name(), "mode": self.options.mode, "step": self.step,
                 "outputs": self.output_rate.count, "rate_hz": self.output_rate.rate_hz,
-                "counters": dict(self.counters), "done": self.done}
+                "counters": dict(self.counters), "done": self.done,
+                "cpu_us_per_output": self.output_rate.cpu_us_per_tick}
 
     def publish_status(self) -> None:
         try:
@@ -218,28 +233,32 @@ class GraphNode(Node):
                 raise
             # SIGTERM shut the context down between the timer firing and this publish: no status
 
-    # ---- inputs ----------------------------------------------------------------------------
-    def subscribe_joint_states(self, callback: Callable[[JointSample], None]) -> None:
-        def receive(message) -> None:
+    # ---- inputs (taken serialized and decoded by messages.py's codecs) -----------------------
+    def subscribe_joint_states(self, callback: Callable[[JointSample], None], require_effort: bool = True) -> None:
+        decode = self.state_codec.decode
+
+        def receive(raw: bytes) -> None:
             try:
-                sample = joint_sample(message, self.joints, self.period)
+                sample = decode(raw, require_effort)
             except MessageError as error:
                 self.drop_input(JOINT_STATES.name, error)
                 return
             callback(sample)
 
-        self.create_subscription(JOINT_STATES.type, JOINT_STATES.name, receive, JOINT_STATES.qos)
+        self.create_subscription(JOINT_STATES.type, JOINT_STATES.name, receive, JOINT_STATES.qos, raw=True)
 
     def subscribe_stamped(self, topic: Topic, callback: Callable[[StampedArray], None]) -> None:
-        def receive(message) -> None:
+        decode = self.codec(topic).decode
+
+        def receive(raw: bytes) -> None:
             try:
-                sample = stamped_array(message, topic, self.joints)
+                sample = decode(raw)
             except MessageError as error:
                 self.drop_input(topic.name, error)
                 return
             callback(sample)
 
-        self.create_subscription(topic.type, topic.name, receive, topic.qos)
+        self.create_subscription(topic.type, topic.name, receive, topic.qos, raw=True)
 
     def drop_input(self, topic: str, error: Exception) -> None:
         """Count a rejected message and warn, at most once per WARNING_THROTTLE seconds."""

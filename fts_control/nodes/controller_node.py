@@ -11,7 +11,7 @@ from ..core.components import SaturatedController
 from ..core.functions import saturate
 from ..messages import (
     COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
-    JointSample, StampedArray, command_message,
+    CommandCodec, JointSample, StampedArray,
 )
 from .common import GraphNode, NodeOptions, run_node
 
@@ -28,6 +28,7 @@ class ControllerNode(GraphNode):
         self.controller = SaturatedController(self.config)
         self._warm_up()
         self.command_publisher = self.create_graph_publisher(EFFORT_COMMAND)
+        self.command_codec = CommandCodec(self.config.joint_names)
         self.stamped_publisher = self.create_graph_publisher(COMMAND_STAMPED)
         self.internals_publisher = self.create_graph_publisher(CONTROLLER_INTERNALS)
         self.pending: dict[int, dict[str, JointSample | StampedArray]] = {}
@@ -35,7 +36,7 @@ class ControllerNode(GraphNode):
         self.newest_state: JointSample | None = None
         self.arrival: dict[str, float] = {}
         self.stale = False
-        self.subscribe_joint_states(self.on_state)
+        self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DESIRED_TRAJECTORY, lambda sample: self.on_input("trajectory", sample))
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, lambda sample: self.on_input("estimate", sample))
         if options.mode == "realtime":
@@ -130,7 +131,7 @@ class ControllerNode(GraphNode):
                 return False
         if not safe:
             self.last_command = command
-        self.command_publisher.publish(command_message(command))
+        self.command_publisher.publish(self.command_codec.encode(command))
         flag = np.full(len(self.joints), 1.0 if safe else 0.0)
         self.publish_stamped(self.stamped_publisher, COMMAND_STAMPED, step, (command, flag))
         self.output_rate.tick()

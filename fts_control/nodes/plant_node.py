@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from ..core.components import ManipulatorPlant
-from ..messages import COMMAND_STAMPED, JOINT_STATES, StampedArray, joint_state_message
+from ..messages import COMMAND_STAMPED, JOINT_STATES, StampedArray
 from .common import GraphNode, NodeOptions, latency_summary, run_node
 
 NAME = "plant_node"
@@ -51,8 +51,7 @@ class PlantNode(GraphNode):
     # ---- state -----------------------------------------------------------------------------
     def publish_state(self) -> None:
         plant, k = self.plant, self.plant.step_index
-        message = joint_state_message(self.config.joint_names, k, self.period, plant.position,
-                                      plant.velocity, plant.applied_torque)
+        message = self.state_codec.encode(k, plant.position, plant.velocity, plant.applied_torque)
         self.last_sent = time.monotonic()
         if np.isnan(self.published_at[k]):
             self.published_at[k] = self.last_sent

@@ -17,8 +17,9 @@ true_disturbance       (not published)           eq 18 recomputed from q, dq, sa
 =====================  ========================  =====================================
 
 Only steps for which all five topics arrived are used; the rest are counted. Messages are
-read as raw CDR (:mod:`fts_control.recording.cdr`); the first message of each layout is also
-decoded by :mod:`fts_control.messages` and must agree, so the joint-name contract has one home.
+read as raw CDR (:mod:`fts_control.cdr`), column by column; the first message of each layout is
+also decoded by the codecs of :mod:`fts_control.messages` and must agree, so the joint-name
+contract has one home.
 
 :func:`write_lockstep_log` writes the log a lockstep graph run of ``config`` produces, from an
 in-process trace, for tests and benchmarks.
@@ -34,18 +35,17 @@ from typing import Any, Mapping
 import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from rclpy.serialization import deserialize_message
 
 from .. import __version__
 from ..core.components import DisturbanceObserver, TrajectoryGenerator
 from ..core.parameters import ParameterError, SystemConfig, build
 from ..messages import (
     COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
-    EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, TOPICS, JointIndex, MessageError, Topic,
-    command_message, joint_sample, joint_state_message, stamped_array, stamped_array_message,
+    EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, TOPICS, CommandCodec, JointIndex, JointStateCodec, MessageError,
+    StampedArrayCodec, Topic, step_time_ns,
 )
 from ..simulation import DIVERGENCE_LIMIT, TRACE_NAMES, Trace, _true_disturbance
-from .cdr import CdrError, Float64MultiArrayReader, JointStateReader, float64_multi_array_cdr, joint_state_cdr
+from ..cdr import CdrError, Float64MultiArrayReader, JointStateReader
 from .errors import LogError
 from .reader import McapLog
 from .writer import McapRecorder
@@ -59,11 +59,6 @@ TRACE_TOPICS: dict[str, str] = {
     topic.name: topic.type_name
     for topic in (JOINT_STATES, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)
 }
-
-
-def step_time_ns(step: int, period: float) -> int:
-    """t_k in ns, as the plant stamps it (messages.time_message)."""
-    return int(round(step * period * NANOSECONDS))
 
 
 def run_metadata(values: Mapping[str, Any], mode: str) -> dict[str, str]:
@@ -126,8 +121,10 @@ def load_config(log: McapLog) -> tuple[SystemConfig, dict[str, str]]:
 class _StampedColumns:
     """Collects one step-stamped topic as (steps,), (steps, fields, n) arrays."""
 
-    def __init__(self, topic: Topic, joints: JointIndex, path: Path):
-        self.topic, self.joints, self.path = topic, joints, path
+    def __init__(self, topic: Topic, config: SystemConfig, path: Path):
+        self.topic, self.path = topic, path
+        self.joints = JointIndex(config.joint_names)
+        self.codec = StampedArrayCodec(topic, config.joint_names, config.control_period)
         self.layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int]] = {}
         self.rows: list[np.ndarray] = []
         self.layout_of_row: list[tuple] = []
@@ -142,10 +139,9 @@ class _StampedColumns:
         self.layout_of_row.append(key)
 
     def _layout(self, raw: bytes, array) -> tuple[np.ndarray, np.ndarray, int]:
-        """Field and joint columns of a new layout, checked against messages.stamped_array."""
-        message = deserialize_message(raw, self.topic.type)
+        """Field and joint columns of a new layout, checked against the topic's codec."""
         try:
-            reference = stamped_array(message, self.topic, self.joints)
+            reference = self.codec.decode(raw)
         except MessageError as error:
             raise LogContentError(f"{self.path}: {error}") from None
         fields = array.dims[0][0].split(",")
@@ -204,12 +200,13 @@ def load_run(path: str | Path) -> RecordedRun:
         if RECORDER_METADATA_NAME in log.metadata_names:
             recorder = json.loads(log.metadata(RECORDER_METADATA_NAME).get("report", "{}"))
     joints = JointIndex(config.joint_names)
-    stamped = {topic.name: _StampedColumns(topic, joints, path)
+    stamped = {topic.name: _StampedColumns(topic, config, path)
                for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
     state_steps: list[int] = []
     state_rows: list[tuple[np.ndarray, np.ndarray]] = []
     checked_names: set[tuple[str, ...]] = set()
     state_reader = JointStateReader()
+    state_codec = JointStateCodec(config.joint_names, config.control_period)
     try:
         with path.open("rb") as file:
             for _, channel, message in make_reader(file).iter_messages(topics=list(TRACE_TOPICS), log_time_order=False):
@@ -217,7 +214,7 @@ def load_run(path: str | Path) -> RecordedRun:
                     state = state_reader.read(message.data)
                     if state.names not in checked_names:  # the contract's decoder, once per joint list
                         try:
-                            joint_sample(deserialize_message(message.data, JOINT_STATES.type), joints, config.control_period)
+                            state_codec.decode(message.data)
                         except MessageError as error:
                             raise LogContentError(f"{path}: {error}") from None
                         checked_names.add(state.names)
@@ -302,6 +299,9 @@ def lockstep_messages(trace: Trace, config: SystemConfig):
     """
     names, dt = config.joint_names, config.control_period
     trajectory, observer = TrajectoryGenerator(config), DisturbanceObserver(config)
+    state_codec, command_codec = JointStateCodec(names, dt), CommandCodec(names)
+    codecs = {topic.name: StampedArrayCodec(topic, names, dt)
+              for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
     previous_applied = np.zeros(len(names))
     zeros = np.zeros(len(names))
     for k in range(trace.time.shape[0]):
@@ -309,18 +309,16 @@ def lockstep_messages(trace: Trace, config: SystemConfig):
         q, dq, applied = trace.position[k], trace.velocity[k], trace.applied_torque[k]
         observer.update(q, dq, previous_applied)
         _, _, ddq_d = trajectory.sample(k)
-        yield JOINT_STATES.name, joint_state_cdr(joint_state_message(names, k, dt, q, dq, previous_applied)), t_ns
-        yield DESIRED_TRAJECTORY.name, float64_multi_array_cdr(stamped_array_message(
-            DESIRED_TRAJECTORY, names, k, dt, (trace.desired_position[k], trace.desired_velocity[k], ddq_d))), t_ns
-        yield DISTURBANCE_ESTIMATE.name, float64_multi_array_cdr(stamped_array_message(
-            DISTURBANCE_ESTIMATE, names, k, dt,
-            (trace.disturbance_estimate[k], trace.epsilon3_estimate[k], observer.sliding_variable))), t_ns
-        yield EFFORT_COMMAND.name, float64_multi_array_cdr(command_message(applied)), t_ns
-        yield COMMAND_STAMPED.name, float64_multi_array_cdr(stamped_array_message(
-            COMMAND_STAMPED, names, k, dt, (applied, zeros))), t_ns
-        yield CONTROLLER_INTERNALS.name, float64_multi_array_cdr(stamped_array_message(
-            CONTROLLER_INTERNALS, names, k, dt,
-            (trace.command[k], trace.surface[k], trace.eta[k], trace.command[k] - applied))), t_ns
+        yield JOINT_STATES.name, state_codec.encode(k, q, dq, previous_applied), t_ns
+        for topic, rows in (
+            (DESIRED_TRAJECTORY, (trace.desired_position[k], trace.desired_velocity[k], ddq_d)),
+            (DISTURBANCE_ESTIMATE, (trace.disturbance_estimate[k], trace.epsilon3_estimate[k], observer.sliding_variable)),
+            (EFFORT_COMMAND, None),
+            (COMMAND_STAMPED, (applied, zeros)),
+            (CONTROLLER_INTERNALS, (trace.command[k], trace.surface[k], trace.eta[k], trace.command[k] - applied)),
+        ):
+            raw = command_codec.encode(applied) if rows is None else codecs[topic.name].encode(k, rows)
+            yield topic.name, raw, t_ns
         previous_applied = applied
 
 
@@ -343,6 +341,6 @@ def write_lockstep_log(path: str | Path, trace: Trace, config: SystemConfig) -> 
 
 __all__ = [
     "LogContentError", "METADATA_NAME", "RECORDER_METADATA_NAME", "RecordedRun", "TRACE_NAMES", "TRACE_TOPICS",
-    "load_config", "load_run", "lockstep_messages", "run_metadata", "step_time_ns", "topic_qos_yaml",
+    "load_config", "load_run", "lockstep_messages", "run_metadata", "topic_qos_yaml",
     "write_lockstep_log",
 ]

@@ -23,9 +23,9 @@ import struct
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..messages import JOINT_STATES, NANOSECONDS, TOPICS, Topic
-from .cdr import CdrError, Float64MultiArrayReader
-from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, step_time_ns, topic_qos_yaml
+from ..cdr import CdrError, Float64MultiArrayReader
+from ..messages import JOINT_STATES, NANOSECONDS, TOPICS, Topic, step_time_ns
+from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
 from .writer import McapRecorder
 
 MODES = ("lockstep", "realtime")

@@ -1,10 +1,11 @@
 """Exact CDR (XCDR1, little endian) of the graph's two message types, both directions.
 
-Why it exists: ``rclpy.serialization.serialize_message`` returns a buffer of the *estimated*
-size (docs/recording.md), which ``rosbags`` rejects, and decoding 300,000 messages one by one
-with ``mcap_ros2`` takes longer than ``analyze``'s 10 s budget. These functions write the bytes
-a ``raw=True`` subscription receives (tested against one) and read the float64 arrays of a
-message as numpy views, without building a ROS message.
+Why it exists: the nodes publish and take serialized messages (``raw=True``), because rclpy's
+conversion between Python message objects and C structs costs more per hop than the
+middleware itself here (docs/topics.md, "Wire format"); the recorder writes these bytes as
+they arrive, and reading a log decodes them to numpy views without building ROS messages.
+The templates write the bytes rclpy's own serializer writes for the same message (tested
+against a ``raw=True`` subscription and ``rclpy.serialization``).
 
 Layout: a 4-byte encapsulation header ``00 01 00 00``, then the fields; each primitive is
 aligned to its size counted from the end of the header; a string is ``uint32 length`` (with
@@ -29,6 +30,10 @@ class CdrError(ValueError):
     """The bytes are not the CDR of the expected message type; the text says where."""
 
 
+# --------------------------------------------------------------------------------------------
+# Writing
+# --------------------------------------------------------------------------------------------
+
 class _Writer:
     def __init__(self) -> None:
         self.buffer = bytearray(ENCAPSULATION)
@@ -45,39 +50,71 @@ class _Writer:
         self.u32(len(data) + 1)
         self.buffer.extend(data + b"\x00")
 
-    def doubles(self, values) -> None:
-        array = np.ascontiguousarray(values, dtype="<f8")
-        self.u32(array.size)
-        if array.size:
+    def doubles(self, count: int) -> int:
+        """A sequence of ``count`` zeros; returns the byte offset of its first element."""
+        self.u32(count)
+        if count:
             self.align(8)
-            self.buffer.extend(array.tobytes())
+        offset = len(self.buffer)
+        self.buffer.extend(bytes(8 * count))
+        return offset
 
 
-def joint_state_cdr(message) -> bytes:
-    """The CDR of a sensor_msgs/JointState message object."""
-    writer = _Writer()
-    writer.buffer.extend(_I32U32.pack(message.header.stamp.sec, message.header.stamp.nanosec))
-    writer.string(message.header.frame_id)
-    writer.u32(len(message.name))
-    for name in message.name:
-        writer.string(name)
-    for values in (message.position, message.velocity, message.effort):
-        writer.doubles(values)
-    return bytes(writer.buffer)
+class JointStateTemplate:
+    """CDR of sensor_msgs/JointState messages that share frame and joint names: the stamp and
+    the three arrays are written into a prebuilt buffer (a few µs, no message object)."""
+
+    def __init__(self, joint_names: Sequence[str], frame_id: str = ""):
+        writer = _Writer()
+        writer.buffer.extend(_I32U32.pack(0, 0))
+        writer.string(frame_id)
+        writer.u32(len(joint_names))
+        for name in joint_names:
+            writer.string(name)
+        n = len(joint_names)
+        self._offsets = tuple(writer.doubles(n) for _ in range(3))
+        self._buffer = writer.buffer
+        self._values = struct.Struct(f"<{n}d")  # packing n values exactly: a wrong length raises
+
+    def encode(self, sec: int, nanosec: int, position, velocity, effort) -> bytes:
+        buffer, values = self._buffer, self._values
+        _I32U32.pack_into(buffer, _BODY, sec, nanosec)
+        for offset, row in zip(self._offsets, (position, velocity, effort)):
+            values.pack_into(buffer, offset, *row)
+        return bytes(buffer)
 
 
-def float64_multi_array_cdr(message) -> bytes:
-    """The CDR of a std_msgs/Float64MultiArray message object."""
-    writer = _Writer()
-    writer.u32(len(message.layout.dim))
-    for dim in message.layout.dim:
-        writer.string(dim.label)
-        writer.u32(dim.size)
-        writer.u32(dim.stride)
-    writer.u32(message.layout.data_offset)
-    writer.doubles(message.data)
-    return bytes(writer.buffer)
+class Float64MultiArrayTemplate:
+    """CDR of std_msgs/Float64MultiArray messages of one layout and data length: the data are
+    written into a prebuilt buffer. ``encode`` takes the data as one or more pieces whose
+    lengths add up to ``size``."""
 
+    def __init__(self, dims: Sequence[tuple[str, int, int]], data_offset: int, size: int):
+        writer = _Writer()
+        writer.u32(len(dims))
+        for label, dim_size, stride in dims:
+            writer.string(label)
+            writer.u32(dim_size)
+            writer.u32(stride)
+        writer.u32(data_offset)
+        self._data = writer.doubles(size)
+        self._buffer = writer.buffer
+        self.size = size
+
+    def encode(self, *pieces) -> bytes:
+        buffer, offset = self._buffer, self._data
+        for piece in pieces:
+            count = len(piece)
+            struct.pack_into(f"<{count}d", buffer, offset, *piece)
+            offset += 8 * count
+        if offset != self._data + 8 * self.size:
+            raise ValueError(f"Float64MultiArray data of {(offset - self._data) // 8} values, expected {self.size}")
+        return bytes(buffer)
+
+
+# --------------------------------------------------------------------------------------------
+# Reading
+# --------------------------------------------------------------------------------------------
 
 class _Reader:
     def __init__(self, raw: bytes, what: str) -> None:
@@ -103,7 +140,10 @@ class _Reader:
         end = self.offset + length
         if length == 0 or end > len(self.raw):
             raise CdrError(f"{self.what}: string of {length} bytes at {self.offset} overruns the message")
-        text = self.raw[self.offset:end - 1].decode()
+        try:
+            text = self.raw[self.offset:end - 1].decode()
+        except UnicodeDecodeError:
+            raise CdrError(f"{self.what}: string at {self.offset} is not UTF-8") from None
         self.offset = end
         return text
 
@@ -121,7 +161,7 @@ class _Reader:
 
 @dataclass(frozen=True)
 class JointStateArrays:
-    """The parts of a JointState the analysis needs; arrays in the message's joint order."""
+    """The parts of a JointState the graph needs; read-only arrays in the message's joint order."""
 
     stamp_ns: int
     names: tuple[str, ...]
@@ -170,17 +210,19 @@ def stack_rows(rows: Sequence[np.ndarray], width: int, what: str) -> np.ndarray:
 
 class JointStateReader:
     """:func:`read_joint_state` for a stream whose messages share a layout (same frame, joints
-    and lengths): after the first, a byte comparison of that prefix replaces the parse."""
+    and array lengths): after the first, comparing every byte outside the stamp and the three
+    arrays (names, counts, padding) with the first message's replaces the parse."""
 
     def __init__(self) -> None:
         self._length = -1
-        self._fixed = b""
+        self._fixed: tuple[tuple[int, bytes], ...] = ()
         self._template: JointStateArrays | None = None
         self._offsets: tuple[int, int, int] = (0, 0, 0)
 
     def read(self, raw: bytes) -> JointStateArrays:
         template = self._template
-        if template is not None and len(raw) == self._length and raw.startswith(self._fixed, _BODY + 8):
+        if (template is not None and len(raw) == self._length
+                and all(raw.startswith(part, at) for at, part in self._fixed)):
             sec, nanosec = _I32U32.unpack_from(raw, _BODY)
             n = len(template.names)
             p, v, e = self._offsets
@@ -191,10 +233,12 @@ class JointStateReader:
         state = read_joint_state(raw)
         n = len(state.names)
         if state.position.size == n and state.velocity.size == n and state.effort.size == n and n:
-            offsets = tuple(array.__array_interface__["data"][0] - np.frombuffer(raw, np.uint8).__array_interface__["data"][0]
+            base = np.frombuffer(raw, np.uint8).__array_interface__["data"][0]
+            offsets = tuple(array.__array_interface__["data"][0] - base
                             for array in (state.position, state.velocity, state.effort))
+            starts = (_BODY + 8, *(offset + 8 * n for offset in offsets[:2]))
+            self._fixed = tuple((start, bytes(raw[start:end])) for start, end in zip(starts, offsets))
             self._offsets = offsets  # type: ignore[assignment]
-            self._fixed = bytes(raw[_BODY + 8:offsets[0]])
             self._length = len(raw)
             self._template = state
         return state
