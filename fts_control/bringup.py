@@ -65,11 +65,12 @@ def node_command(name: str, mode: str, params_file: str | Path, listeners: int =
     """``python -m fts_control.nodes.<name> --mode M --ros-args --params-file F``.
 
     ``listeners``: processes beside the graph that subscribe to /joint_states (the monitor, a
-    recorder); the plant starts only when all of them and the three graph nodes are there.
+    recorder); the plant starts only when all of them, the observer and the controller are
+    there (and the trajectory node listens to /clock).
     """
     argv = [sys.executable, "-m", f"fts_control.nodes.{name}", "--mode", mode]
     if name == "plant_node":
-        argv += ["--subscribers", str(3 + listeners)]
+        argv += ["--subscribers", str(2 + listeners)]
     return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file)))
 
 
@@ -262,16 +263,17 @@ class GraphMonitor:
             self.position[row], self.velocity[row], self.effort[row] = sample.position, sample.velocity, sample.effort
 
     def _wrap(self, topic, handler):
-        decode = StampedArrayCodec(topic, self.config.joint_names, self.config.control_period).decode
+        decode_steps = StampedArrayCodec(topic, self.config.joint_names, self.config.control_period).decode_steps
 
         def receive(raw: bytes) -> None:
             try:
-                sample = decode(raw)
+                samples = decode_steps(raw)  # one step, or a block of the trajectory
             except MessageError:
                 return
-            row = self._row(sample.step)
-            if row is not None:
-                handler(row, sample)
+            for sample in samples:
+                row = self._row(sample.step)
+                if row is not None:
+                    handler(row, sample)
         return receive
 
     def _on_trajectory(self, row: int, sample) -> None:

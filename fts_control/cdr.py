@@ -60,6 +60,11 @@ class _Writer:
         return offset
 
 
+def clock_cdr(stamp_ns: int) -> bytes:
+    """CDR of a rosgraph_msgs/Clock holding ``stamp_ns`` (builtin_interfaces/Time: sec, nanosec)."""
+    return ENCAPSULATION + _I32U32.pack(*divmod(stamp_ns, 1_000_000_000))
+
+
 class JointStateTemplate:
     """CDR of sensor_msgs/JointState messages that share frame and joint names: the stamp and
     the three arrays are written into a prebuilt buffer (a few µs, no message object)."""

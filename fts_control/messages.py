@@ -36,6 +36,7 @@ from typing import Sequence
 
 import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -115,9 +116,13 @@ JOINT_STATES = Topic(
     "/joint_states", JointState, "plant_node",
     "q_k [rad], dq_k [rad/s], effort = torque applied over [t_{k-1}, t_k] [N m]; stamp = t_k.",
 )
+CLOCK = Topic(
+    "/clock", Clock, "plant_node",
+    "Simulation time t_k of every trajectory.block_steps-th step (the ROS sim-time clock); trajectory_node answers it.",
+)
 DESIRED_TRAJECTORY = Topic(
     "/desired_trajectory", Float64MultiArray, "trajectory_node",
-    "q_d(t_k) [rad], dq_d(t_k) [rad/s], ddq_d(t_k) [rad/s^2].",
+    "q_d(t_k) [rad], dq_d(t_k) [rad/s], ddq_d(t_k) [rad/s^2] of trajectory.block_steps consecutive steps k0, k0 + 1, ...",
     ("q_d", "dq_d", "ddq_d"),
 )
 DISTURBANCE_ESTIMATE = Topic(
@@ -148,7 +153,7 @@ STATUS = Topic(
 #: Every topic, for the recorder and the docs.
 TOPICS: dict[str, Topic] = {
     topic.name: topic
-    for topic in (JOINT_STATES, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
+    for topic in (JOINT_STATES, CLOCK, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
                   COMMAND_STAMPED, CONTROLLER_INTERNALS, STATUS)
 }
 
@@ -269,55 +274,82 @@ class StampedArray:
         return self.values[field]
 
 
-def stamped_layout(topic: Topic, joint_names: Sequence[str]) -> tuple[tuple[str, int, int], ...]:
-    """``layout.dim`` of ``topic``'s step-stamped array: [field, joint], labels comma-separated."""
+STEP_LABEL = "step"  # dim[0].label of a block of consecutive steps
+
+
+def stamped_layout(topic: Topic, joint_names: Sequence[str], block_steps: int | None = None) -> tuple[tuple[str, int, int], ...]:
+    """``layout.dim`` of ``topic``'s step-stamped array: [field, joint], labels comma-separated;
+    with ``block_steps``, [step, field, joint] for that many consecutive steps."""
     fields, n = len(topic.fields), len(joint_names)
-    return ((",".join(topic.fields), fields, fields * n), (",".join(joint_names), n, n))
+    dims = ((",".join(topic.fields), fields, fields * n), (",".join(joint_names), n, n))
+    return dims if block_steps is None else ((STEP_LABEL, block_steps, block_steps * fields * n), *dims)
 
 
 class StampedArrayCodec:
-    """A step-stamped Float64MultiArray topic: ``encode`` the rows of step k, ``decode`` any
-    publisher's message (fields and joints by label) into a :class:`StampedArray`."""
+    """A step-stamped Float64MultiArray topic: ``encode`` the rows of step k (or, with
+    ``block_steps``, ``encode_block`` the rows of that many consecutive steps); ``decode`` /
+    ``decode_steps`` any publisher's message (fields and joints by label) into
+    :class:`StampedArray` samples."""
 
-    def __init__(self, topic: Topic, joint_names: Sequence[str], period: float):
+    def __init__(self, topic: Topic, joint_names: Sequence[str], period: float, block_steps: int | None = None):
         if not topic.stamped:
             raise ValueError(f"{topic.name} is not a step-stamped topic")
         self.topic = topic
         self.joints = JointIndex(joint_names)
         self.period = period
+        self.block_steps = block_steps
         n = len(joint_names)
-        self._template = Float64MultiArrayTemplate(stamped_layout(topic, joint_names), HEADER_LENGTH,
-                                                   HEADER_LENGTH + len(topic.fields) * n)
+        self._template = Float64MultiArrayTemplate(stamped_layout(topic, joint_names, block_steps), HEADER_LENGTH,
+                                                   HEADER_LENGTH + (block_steps or 1) * len(topic.fields) * n)
         self._reader = Float64MultiArrayReader()
-        self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int, int]] = {}
+        self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int, int, int]] = {}
 
-    def encode(self, step: int, rows: Sequence[np.ndarray]) -> bytes:
-        """``data = [k, t_k, *rows]``; ``rows`` are the topic's fields, n values each."""
+    def _check_rows(self, rows: Sequence[np.ndarray]) -> None:
         if len(rows) != len(self.topic.fields):
             raise ValueError(f"{self.topic.name} has fields {self.topic.fields}, got {len(rows)} rows")
         n = len(self.joints)
         for row in rows:
             if len(row) != n:
                 raise ValueError(f"{self.topic.name}: a row of {len(row)} values, expected {n}")
+
+    def encode(self, step: int, rows: Sequence[np.ndarray]) -> bytes:
+        """``data = [k, t_k, *rows]``; ``rows`` are the topic's fields, n values each."""
+        if self.block_steps is not None:
+            raise ValueError(f"this {self.topic.name} codec writes blocks of {self.block_steps} steps: use encode_block")
+        self._check_rows(rows)
         return self._template.encode((float(step), step_time(step, self.period)), *rows)
 
-    def _layout(self, dims: tuple, data_offset: int) -> tuple[np.ndarray, np.ndarray, int, int]:
-        """Rows of the topic's fields, columns of the configured joints, row width and data size
-        of a message layout."""
+    def encode_block(self, first_step: int, steps: Sequence[Sequence[np.ndarray]]) -> bytes:
+        """``data = [k0, t_k0, *rows of k0, *rows of k0 + 1, ...]`` for ``block_steps`` steps."""
+        if len(steps) != self.block_steps:
+            raise ValueError(f"{self.topic.name}: a block of {len(steps)} steps, expected {self.block_steps}")
+        for rows in steps:
+            self._check_rows(rows)
+        return self._template.encode((float(first_step), step_time(first_step, self.period)),
+                                     *(row for rows in steps for row in rows))
+
+    def _layout(self, dims: tuple, data_offset: int) -> tuple[np.ndarray, np.ndarray, int, int, int]:
+        """Rows of the topic's fields, columns of the configured joints, row width, number of
+        steps and data size of a message layout."""
         name = self.topic.name
-        if data_offset != HEADER_LENGTH or len(dims) != 2:
-            raise MessageError(f"{name}: layout must have data_offset {HEADER_LENGTH} and 2 dims, "
-                               f"got data_offset {data_offset} and {len(dims)} dims")
+        steps = 1
+        if len(dims) == 3 and dims[0][0] == STEP_LABEL:
+            steps, dims = dims[0][1], dims[1:]
+        if data_offset != HEADER_LENGTH or len(dims) != 2 or steps < 1:
+            raise MessageError(f"{name}: layout must have data_offset {HEADER_LENGTH} and dims [field, joint] "
+                               f"(or [{STEP_LABEL}, field, joint]), got data_offset {data_offset} and "
+                               f"{len(dims) + (steps != 1)} dims")
         fields = dims[0][0].split(",")
         names = dims[1][0].split(",")
         missing = [field for field in self.topic.fields if field not in fields]
         if missing:
             raise MessageError(f"{name}: fields {fields} lack {missing}")
         rows = np.array([fields.index(field) for field in self.topic.fields], dtype=np.intp)
-        return rows, self.joints.index(names), len(names), HEADER_LENGTH + len(fields) * len(names)
+        return rows, self.joints.index(names), len(names), steps, HEADER_LENGTH + steps * len(fields) * len(names)
 
-    def decode(self, raw: bytes) -> StampedArray:
-        """The sample of step k by field and joint name; MessageError on any fault."""
+    def decode_steps(self, raw: bytes) -> list[StampedArray]:
+        """The samples of every step the message holds, by field and joint name; MessageError
+        on any fault."""
         try:
             array = self._reader.read(raw)
         except CdrError as error:
@@ -326,17 +358,27 @@ class StampedArrayCodec:
         layout = self._layouts.get(key)
         if layout is None:
             layout = self._layouts[key] = self._layout(*key)
-        rows, columns, width, size = layout
+        rows, columns, width, steps, size = layout
         data = array.data
         if data.size != size:
             raise MessageError(f"{self.topic.name} data has {data.size} values, expected {size}")
         _finite(data, f"{self.topic.name} data")
-        step_value = data[0]
-        if step_value < 0 or step_value != math.floor(step_value):
-            raise MessageError(f"{self.topic.name}: step index {step_value} is not a non-negative integer")
-        table = data[HEADER_LENGTH:].reshape(-1, width)
-        values = {field: table[row, columns] for field, row in zip(self.topic.fields, rows)}
-        return StampedArray(int(step_value), float(data[1]), values)
+        first = data[0]
+        if first < 0 or first != math.floor(first):
+            raise MessageError(f"{self.topic.name}: step index {first} is not a non-negative integer")
+        first = int(first)
+        table = data[HEADER_LENGTH:].reshape(steps, -1, width)
+        fields = self.topic.fields
+        return [StampedArray(first + j, step_time(first + j, self.period) if j else float(data[1]),
+                             {field: table[j, row, columns] for field, row in zip(fields, rows)})
+                for j in range(steps)]
+
+    def decode(self, raw: bytes) -> StampedArray:
+        """The sample of a one-step message; MessageError on any fault."""
+        samples = self.decode_steps(raw)
+        if len(samples) != 1:
+            raise MessageError(f"{self.topic.name}: a block of {len(samples)} steps where one step was expected")
+        return samples[0]
 
 
 # --------------------------------------------------------------------------------------------

@@ -62,15 +62,18 @@ def test_the_compensator_acted_in_the_compared_run(lockstep_run):
     assert np.abs(trace.eta).max() > 1e-3
 
 
-def test_the_recording_has_one_message_per_step_on_every_step_topic_and_both_readers_read_it(lockstep_run):
+def test_the_recording_has_every_step_on_every_step_topic_and_both_readers_read_it(lockstep_run):
     run, _ = lockstep_run
     path = run.log_dir / "run.mcap"
     steps = run.config.steps
+    block = run.config.values["trajectory.block_steps"]
     counts: dict[str, int] = {}
     for message in read_ros2_messages(str(path)):
         counts[message.channel.topic] = counts.get(message.channel.topic, 0) + 1
     for name, topic in TOPICS.items():
-        if topic.stamped or name == "/joint_states":
+        if name in ("/clock", "/desired_trajectory"):  # one message per block of steps
+            assert counts.get(name, 0) * block >= steps, (name, counts)
+        elif topic.stamped or name == "/joint_states":
             assert counts.get(name, 0) >= steps, (name, counts)
     with AnyReader([path]) as reader:
         assert sum(1 for _ in reader.messages()) == sum(counts.values())

@@ -24,7 +24,9 @@ from fts_control.summary import run_summary
 
 DURATION = 1.0  # s simulated: 1000 steps
 STEPS = 1000
-STEP_TOPICS = [name for name in TOPICS if name != "/fts_control/status"]
+BLOCK = build({}).values["trajectory.block_steps"]  # /clock and /desired_trajectory: one message per block
+EXPECTED_COUNTS = {name: STEPS // BLOCK if name in ("/clock", "/desired_trajectory") else STEPS
+                   for name in TOPICS if name != "/fts_control/status"}
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +75,7 @@ def test_mcap_ros2_and_rosbags_read_every_step_and_the_parameters(run):
     counts: dict[str, int] = {}
     for item in read_ros2_messages(str(path)):
         counts[item.channel.topic] = counts.get(item.channel.topic, 0) + 1
-    assert counts == {name: STEPS for name in STEP_TOPICS}
+    assert counts == EXPECTED_COUNTS
     with AnyReader([path]) as reader:
         rosbags_counts: dict[str, int] = {}
         for connection, _, raw in reader.messages():
@@ -181,7 +183,7 @@ def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path):
     with McapLog(output, required_topics=TRACE_TOPICS) as log:  # complete: summary and index written
         counts = {name: info.message_count for name, info in log.topics.items()}
         assert json.loads(log.metadata(METADATA_NAME)["parameters"])["duration"] == DURATION
-    assert counts == {name: STEPS for name in STEP_TOPICS} | {"/fts_control/status": 0}
+    assert counts == EXPECTED_COUNTS | {"/fts_control/status": 0}
     from fts_control.recording.run_log import load_run
     recorded = load_run(output)
     assert recorded.recorder["dropped"] == 0

@@ -92,6 +92,7 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("control_period", "double", 0.001, "Control period dt [s] (1 kHz).", Range(0.0, 0.1, False, True)),
     Parameter("integration_substeps", "integer", 4, "RK4 substeps of the plant per control period.", Range(1.0, 1000.0, True, True)),
     Parameter("duration", "double", 10.0, "Length of a run [s].", POSITIVE),
+    Parameter("trajectory.block_steps", "integer", 10, "Steps per /desired_trajectory message; the plant publishes /clock every this many steps and trajectory_node answers one block ahead (docs/topics.md).", Range(1.0, 1000.0, True, True)),
     # Controller (eq 31-33, 41) and the comparison variants (eq 54-56).
     Parameter("controller.variant", "integer", 1, "1: AFSMDO-NFSMC-FTSC (eq 41); 2: eq 54; 3: eq 55; 4: eq 56.", (1, 2, 3, 4)),
     Parameter("surface.delta", "double", 0.3, "delta of eq 12, in (0, 1/e).", Range(0.0, math.exp(-1.0))),

@@ -55,7 +55,7 @@ class NodeOptions:
     """The node's own command-line arguments (those outside ``--ros-args``)."""
 
     mode: str = "lockstep"
-    subscribers: int = 3
+    subscribers: int = 2
     ros_args: tuple[str, ...] = ()
 
 
@@ -65,9 +65,9 @@ def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
     parser.add_argument("--mode", choices=MODES, default="lockstep",
                         help="lockstep: the plant waits for each command (simulation time); "
                              "realtime: the plant steps on a wall-clock timer")
-    parser.add_argument("--subscribers", type=int, default=3,
+    parser.add_argument("--subscribers", type=int, default=2,
                         help="plant_node: start once /joint_states has this many subscribers "
-                             "(3 graph nodes plus any listener such as a monitor or recorder)")
+                             "(observer and controller plus any listener such as a monitor or recorder)")
     own = remove_ros_args(list(argv))[1:]
     arguments = parser.parse_args(own)
     return NodeOptions(arguments.mode, arguments.subscribers, tuple(argv))
@@ -134,31 +134,34 @@ class StepTracker:
 
 
 class RateMeter:
-    """Counts events; the mean rate between the first and the newest, and the CPU per event."""
+    """Counts events (samples); the mean rate between the first tick and the newest, and the CPU
+    per event. A tick may count several samples (a trajectory block)."""
 
     def __init__(self) -> None:
         self.count = 0
+        self._first_count = 0
         self._first = 0.0
         self._newest = 0.0
         self._first_cpu = 0.0
 
-    def tick(self, now: float | None = None) -> None:
+    def tick(self, now: float | None = None, count: int = 1) -> None:
         now = time.monotonic() if now is None else now
         if self.count == 0:
-            self._first = now
+            self._first, self._first_count = now, count
             self._first_cpu = time.process_time()
         self._newest = now
-        self.count += 1
-
-    @property
-    def cpu_us_per_tick(self) -> float:
-        """CPU time of the whole process (all threads) per event since the first, in µs."""
-        return (time.process_time() - self._first_cpu) / (self.count - 1) * 1e6 if self.count > 1 else 0.0
+        self.count += count
 
     @property
     def rate_hz(self) -> float:
         elapsed = self._newest - self._first
-        return (self.count - 1) / elapsed if self.count > 1 and elapsed > 0 else 0.0
+        return (self.count - self._first_count) / elapsed if self.count > self._first_count and elapsed > 0 else 0.0
+
+    @property
+    def cpu_us_per_tick(self) -> float:
+        """CPU time of the whole process (all threads) per event since the first, in µs."""
+        counted = self.count - self._first_count
+        return (time.process_time() - self._first_cpu) / counted * 1e6 if counted > 0 else 0.0
 
 
 def latency_summary(latencies_s: np.ndarray) -> dict[str, float]:
@@ -247,8 +250,10 @@ class GraphNode(Node):
 
         self.create_subscription(JOINT_STATES.type, JOINT_STATES.name, receive, JOINT_STATES.qos, raw=True)
 
-    def subscribe_stamped(self, topic: Topic, callback: Callable[[StampedArray], None]) -> None:
-        decode = self.codec(topic).decode
+    def subscribe_stamped(self, topic: Topic, callback: Callable[[StampedArray], None] | Callable[[list[StampedArray]], None],
+                          blocks: bool = False) -> None:
+        """``callback`` gets a StampedArray, or with ``blocks`` the list of a message's steps."""
+        decode = self.codec(topic).decode_steps if blocks else self.codec(topic).decode
 
         def receive(raw: bytes) -> None:
             try:

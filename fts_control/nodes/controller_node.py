@@ -16,12 +16,13 @@ from ..messages import (
 from .common import GraphNode, NodeOptions, run_node
 
 NAME = "controller_node"
-INPUTS = ("state", "trajectory", "estimate")
+INPUTS = ("state", "estimate")  # one sample per step; the trajectory comes in blocks, ahead
 MAX_PENDING = 32  # incomplete steps kept while waiting for their other inputs
+MAX_TRAJECTORY = 10_000  # desired-trajectory steps kept ahead of the newest computed step
 
 
 class ControllerNode(GraphNode):
-    """Computes step k once state k, trajectory k and estimate k are all in, whatever their order."""
+    """Computes step k once state k, estimate k and trajectory k are all in, whatever their order."""
 
     def __init__(self, options: NodeOptions):
         super().__init__(NAME, options)
@@ -32,12 +33,14 @@ class ControllerNode(GraphNode):
         self.stamped_publisher = self.create_graph_publisher(COMMAND_STAMPED)
         self.internals_publisher = self.create_graph_publisher(CONTROLLER_INTERNALS)
         self.pending: dict[int, dict[str, JointSample | StampedArray]] = {}
+        self.trajectory: dict[int, StampedArray] = {}
+        self.trajectory_timeout_extra = self.config.values["trajectory.block_steps"] * self.period
         self.last_command = np.zeros(len(self.joints))
         self.newest_state: JointSample | None = None
         self.arrival: dict[str, float] = {}
         self.stale = False
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
-        self.subscribe_stamped(DESIRED_TRAJECTORY, lambda sample: self.on_input("trajectory", sample))
+        self.subscribe_stamped(DESIRED_TRAJECTORY, self.on_trajectory, blocks=True)
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, lambda sample: self.on_input("estimate", sample))
         if options.mode == "realtime":
             self.create_timer(self.period, self.check_inputs)
@@ -67,18 +70,37 @@ class ControllerNode(GraphNode):
         if kind in inputs:
             self.count("duplicates")
         inputs[kind] = sample
-        if len(inputs) == len(INPUTS):
-            self.compute(sample.step, inputs)
-        elif len(self.pending) > MAX_PENDING:
+        if not self.try_compute(sample.step) and len(self.pending) > MAX_PENDING:
             del self.pending[min(self.pending)]
             self.count("incomplete")
+
+    def on_trajectory(self, samples: list[StampedArray]) -> None:
+        self.arrival["trajectory"] = time.monotonic()
+        for sample in samples:
+            if sample.step <= self.step:
+                self.count("late")
+            elif len(self.trajectory) >= MAX_TRAJECTORY and sample.step not in self.trajectory:
+                self.count("trajectory_overflow")  # a publisher far ahead: keep the nearest steps
+            else:
+                self.trajectory[sample.step] = sample
+        for step in sorted(self.pending):  # steps that were waiting for their trajectory
+            self.try_compute(step)
+
+    def try_compute(self, step: int) -> bool:
+        inputs = self.pending.get(step)
+        if inputs is None or len(inputs) < len(INPUTS) or step not in self.trajectory:
+            return False
+        self.compute(step, inputs, self.trajectory.pop(step))
+        return True
 
     def check_inputs(self) -> None:
         """Realtime watchdog, every period: the safe command while any input is stale."""
         if not self.arrival:
             return  # nothing received yet: nothing to be stale about
-        oldest = min(self.arrival.get(kind, -np.inf) for kind in INPUTS)
-        if time.monotonic() - oldest <= self.live["safety.input_timeout"]:
+        timeout = self.live["safety.input_timeout"]
+        age = time.monotonic() - min(self.arrival.get(kind, -np.inf) for kind in INPUTS)
+        trajectory_age = time.monotonic() - self.arrival.get("trajectory", -np.inf)
+        if age <= timeout and trajectory_age <= timeout + self.trajectory_timeout_extra:
             return
         if not self.stale:
             self.stale = True
@@ -90,12 +112,14 @@ class ControllerNode(GraphNode):
         self.publish_safe_command()
 
     # ---- outputs ---------------------------------------------------------------------------
-    def compute(self, step: int, inputs: dict) -> None:
+    def compute(self, step: int, inputs: dict, trajectory: StampedArray) -> None:
         for older in [k for k in self.pending if k <= step]:
             del self.pending[older]
             if older < step:
                 self.count("incomplete")
-        state, trajectory, estimate = (inputs[kind] for kind in INPUTS)
+        for older in [k for k in self.trajectory if k < step]:
+            del self.trajectory[older]
+        state, estimate = (inputs[kind] for kind in INPUTS)
         out = self.controller.step(state.position, state.velocity, trajectory["q_d"], trajectory["dq_d"],
                                    trajectory["ddq_d"], estimate["d_hat"])
         self.step = step

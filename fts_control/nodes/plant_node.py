@@ -8,7 +8,8 @@ import time
 import numpy as np
 
 from ..core.components import ManipulatorPlant
-from ..messages import COMMAND_STAMPED, JOINT_STATES, StampedArray
+from ..cdr import clock_cdr
+from ..messages import CLOCK, COMMAND_STAMPED, JOINT_STATES, StampedArray, step_time_ns
 from .common import GraphNode, NodeOptions, latency_summary, run_node
 
 NAME = "plant_node"
@@ -25,6 +26,8 @@ class PlantNode(GraphNode):
         self.plant = ManipulatorPlant(self.config)
         self.lockstep = options.mode == "lockstep"
         self.publisher = self.create_graph_publisher(JOINT_STATES)
+        self.clock_publisher = self.create_graph_publisher(CLOCK)
+        self.clock_every = self.config.values["trajectory.block_steps"]
         self.subscribe_stamped(COMMAND_STAMPED, self.on_command)
         steps = self.config.steps
         self.published_at = np.full(steps + 1, np.nan)  # monotonic time state k was first sent
@@ -37,7 +40,7 @@ class PlantNode(GraphNode):
 
     def start_when_connected(self) -> None:
         if (self.count_subscribers(JOINT_STATES.name) < self.options.subscribers
-                or self.count_publishers(COMMAND_STAMPED.name) < 1):
+                or self.count_subscribers(CLOCK.name) < 1 or self.count_publishers(COMMAND_STAMPED.name) < 1):
             return
         self.destroy_timer(self.start_timer)
         self.started_at = time.monotonic()
@@ -51,16 +54,24 @@ class PlantNode(GraphNode):
     # ---- state -----------------------------------------------------------------------------
     def publish_state(self) -> None:
         plant, k = self.plant, self.plant.step_index
+        if k % self.clock_every == 0 and np.isnan(self.published_at[k]):
+            self.publish_clock(k)
         message = self.state_codec.encode(k, plant.position, plant.velocity, plant.applied_torque)
         self.last_sent = time.monotonic()
         if np.isnan(self.published_at[k]):
             self.published_at[k] = self.last_sent
         self.publisher.publish(message)
 
+    def publish_clock(self, step: int) -> None:
+        self.clock_publisher.publish(clock_cdr(step_time_ns(step, self.period)))
+
     def resend_if_waiting(self) -> None:
-        """Lockstep: a state whose command has not come back in RESEND_INTERVAL is sent again."""
+        """Lockstep: a state whose command has not come back in RESEND_INTERVAL is sent again,
+        with the newest clock (a lost one would leave the trajectory unpublished)."""
         if not self.done and time.monotonic() - self.last_sent > RESEND_INTERVAL:
             self.count("resends")
+            k = self.plant.step_index
+            self.publish_clock(k - k % self.clock_every)
             self.publish_state()
 
     def advance(self, torque: np.ndarray) -> None:

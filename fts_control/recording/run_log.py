@@ -40,12 +40,12 @@ from .. import __version__
 from ..core.components import DisturbanceObserver, TrajectoryGenerator
 from ..core.parameters import ParameterError, SystemConfig, build
 from ..messages import (
-    COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
+    CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
     EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, TOPICS, CommandCodec, JointIndex, JointStateCodec, MessageError,
     StampedArrayCodec, Topic, step_time_ns,
 )
 from ..simulation import DIVERGENCE_LIMIT, TRACE_NAMES, Trace, _true_disturbance
-from ..cdr import CdrError, Float64MultiArrayReader, JointStateReader
+from ..cdr import CdrError, Float64MultiArrayReader, JointStateReader, clock_cdr
 from .errors import LogError
 from .reader import McapLog
 from .writer import McapRecorder
@@ -123,9 +123,10 @@ class _StampedColumns:
 
     def __init__(self, topic: Topic, config: SystemConfig, path: Path):
         self.topic, self.path = topic, path
+        self.period = config.control_period
         self.joints = JointIndex(config.joint_names)
         self.codec = StampedArrayCodec(topic, config.joint_names, config.control_period)
-        self.layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int]] = {}
+        self.layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int, int]] = {}
         self.rows: list[np.ndarray] = []
         self.layout_of_row: list[tuple] = []
         self.reader = Float64MultiArrayReader()
@@ -135,32 +136,45 @@ class _StampedColumns:
         key = (array.dims, array.data_offset)
         if key not in self.layouts:
             self.layouts[key] = self._layout(raw, array)
-        self.rows.append(array.data)
-        self.layout_of_row.append(key)
+        _, _, width, steps = self.layouts[key]
+        if steps == 1:
+            self.rows.append(array.data)
+            self.layout_of_row.append(key)
+            return
+        if array.data.size != 2 + steps * width:  # a block: one row [k, t_k, payload] per step
+            raise LogContentError(f"{self.path}: {self.topic.name} block of {array.data.size} values")
+        first = int(array.data[0])
+        block = array.data[2:].reshape(steps, width)
+        for j in range(steps):
+            self.rows.append(np.concatenate(((first + j, (first + j) * self.period), block[j])))
+            self.layout_of_row.append(key)
 
-    def _layout(self, raw: bytes, array) -> tuple[np.ndarray, np.ndarray, int]:
-        """Field and joint columns of a new layout, checked against the topic's codec."""
+    def _layout(self, raw: bytes, array) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """Field and joint columns, width of one step and steps per message of a new layout,
+        checked against the topic's codec."""
         try:
-            reference = self.codec.decode(raw)
+            reference = self.codec.decode_steps(raw)[0]
         except MessageError as error:
             raise LogContentError(f"{self.path}: {error}") from None
-        fields = array.dims[0][0].split(",")
-        names = array.dims[1][0].split(",")
+        dims = array.dims
+        steps = dims[0][1] if len(dims) == 3 else 1
+        fields = dims[-2][0].split(",")
+        names = dims[-1][0].split(",")
         field_index = np.array([fields.index(name) for name in self.topic.fields])
         joint_index = self.joints.index(names)
         width = len(fields) * len(names)
-        table = array.data[2:].reshape(len(fields), len(names))[field_index][:, joint_index]
+        table = array.data[2:2 + width].reshape(len(fields), len(names))[field_index][:, joint_index]
         expected = np.stack([reference[name] for name in self.topic.fields])
         if not np.array_equal(table, expected):
             raise LogContentError(f"{self.path}: {self.topic.name} decodes differently from messages.py")
-        return field_index, joint_index, width
+        return field_index, joint_index, width, steps
 
     def columns(self) -> tuple[np.ndarray, np.ndarray]:
         """Steps (count,) and values (count, fields, n), rows in file order."""
         n, f = len(self.joints), len(self.topic.fields)
         steps = np.empty(len(self.rows), dtype=np.int64)
         values = np.empty((len(self.rows), f, n))
-        for key, (field_index, joint_index, width) in self.layouts.items():
+        for key, (field_index, joint_index, width, _) in self.layouts.items():
             selected = [i for i, k in enumerate(self.layout_of_row) if k == key] if len(self.layouts) > 1 \
                 else range(len(self.rows))
             rows = [self.rows[i] for i in selected]
@@ -301,17 +315,21 @@ def lockstep_messages(trace: Trace, config: SystemConfig):
     trajectory, observer = TrajectoryGenerator(config), DisturbanceObserver(config)
     state_codec, command_codec = JointStateCodec(names, dt), CommandCodec(names)
     codecs = {topic.name: StampedArrayCodec(topic, names, dt)
-              for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
+              for topic in (DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
+    block = config.values["trajectory.block_steps"]
+    trajectory_codec = StampedArrayCodec(DESIRED_TRAJECTORY, names, dt, block)
     previous_applied = np.zeros(len(names))
     zeros = np.zeros(len(names))
     for k in range(trace.time.shape[0]):
         t_ns = step_time_ns(k, dt)
         q, dq, applied = trace.position[k], trace.velocity[k], trace.applied_torque[k]
         observer.update(q, dq, previous_applied)
-        _, _, ddq_d = trajectory.sample(k)
+        if k % block == 0:  # the plant's clock and the trajectory node's block of steps k ..
+            yield CLOCK.name, clock_cdr(t_ns), t_ns
+            yield DESIRED_TRAJECTORY.name, trajectory_codec.encode_block(
+                k, [trajectory.sample(j) for j in range(k, k + block)]), t_ns
         yield JOINT_STATES.name, state_codec.encode(k, q, dq, previous_applied), t_ns
         for topic, rows in (
-            (DESIRED_TRAJECTORY, (trace.desired_position[k], trace.desired_velocity[k], ddq_d)),
             (DISTURBANCE_ESTIMATE, (trace.disturbance_estimate[k], trace.epsilon3_estimate[k], observer.sliding_variable)),
             (EFFORT_COMMAND, None),
             (COMMAND_STAMPED, (applied, zeros)),

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..cdr import CdrError, Float64MultiArrayReader
-from ..messages import JOINT_STATES, NANOSECONDS, TOPICS, Topic, step_time_ns
+from ..messages import JOINT_STATES, NANOSECONDS, STEP_LABEL, TOPICS, Topic, step_time_ns
 from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
 from .writer import McapRecorder
 
@@ -61,13 +61,15 @@ class RunRecorder:
 
     def record(self, topic: str, data: bytes, receive_ns: int, source_ns: int | None = None) -> None:
         """Write one raw CDR message of ``topic`` received at ``receive_ns`` (wall clock)."""
-        step = self._step(topic, data)
-        if step is not None:
+        steps = self._steps(topic, data)
+        step = None
+        if steps is not None:
+            step, last = steps
             previous = self._newest_step.get(topic)
             if previous is not None and step > previous + 1:
                 self.missing[topic] += step - previous - 1
-            if previous is None or step > previous:
-                self._newest_step[topic] = step
+            if previous is None or last > previous:
+                self._newest_step[topic] = last
         if self.mode == "lockstep":
             if step is not None:
                 self._newest_time_ns = max(self._newest_time_ns, step_time_ns(step, self.period))
@@ -81,15 +83,20 @@ class RunRecorder:
         """The middleware reports ``count`` messages of ``topic`` lost before they reached us."""
         self.lost[topic] += count
 
-    def _step(self, topic: str, data: bytes) -> int | None:
+    def _steps(self, topic: str, data: bytes) -> tuple[int, int] | None:
+        """First and last step a message holds (a trajectory block holds several); None for a
+        topic without steps."""
         try:
             if topic == JOINT_STATES.name:
                 sec, nanosec = _STAMP.unpack_from(data, 4)
-                return int(round((sec * NANOSECONDS + nanosec) / (self.period * NANOSECONDS)))
+                step = int(round((sec * NANOSECONDS + nanosec) / (self.period * NANOSECONDS)))
+                return step, step
             reader = self._readers.get(topic)
             if reader is None:
                 return None
-            return int(reader.read(data).data[0])
+            array = reader.read(data)
+            first = int(array.data[0])
+            return first, first + (array.dims[0][1] - 1 if len(array.dims) == 3 and array.dims[0][0] == STEP_LABEL else 0)
         except (CdrError, struct.error, IndexError, ValueError):
             self.undecodable[topic] += 1
             return None
