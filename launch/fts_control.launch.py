@@ -27,8 +27,8 @@ def generate_launch_description() -> LaunchDescription:
                               description="lockstep (simulation time) or realtime (1 kHz wall clock)"),
         DeclareLaunchArgument("record", default_value="", description="MCAP file to record the run to (empty: no recording)"),
     ]
-    # In lockstep the plant starts once every listener of /joint_states is there: 3, + the recorder.
-    subscribers = PythonExpression(["'4' if '", record, "' else '3'"])
+    # The plant starts once every listener of /joint_states is there: observer and controller, + the recorder.
+    subscribers = PythonExpression(["'3' if '", record, "' else '2'"])
     nodes = [
         Node(package="fts_control", executable=name, name=name, output="screen", parameters=[params],
              arguments=["--mode", mode] + (["--subscribers", subscribers] if name == "plant_node" else []))
