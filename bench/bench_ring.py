@@ -1,7 +1,7 @@
 """Calibration: how many round trips per second a ring of N trivial rclpy processes reaches here.
 
 Each process runs fts_control's WaitLoop and republishes every std_msgs/Float64MultiArray it
-receives to the next; the head counts 5000 round trips. The node graph's lockstep critical path
+receives to the next, serialized (raw=True, as the graph's nodes do); the head counts 5000 round trips. The node graph's lockstep critical path
 is three such hops (plant -> observer -> controller -> plant) plus fan-out, so this bounds what
 the graph can reach on this machine.
 
@@ -37,7 +37,7 @@ def relay(message):
             rclpy.shutdown()
             return
     publisher.publish(message)
-node.create_subscription(Float64MultiArray, inbox, relay, QoSProfile(depth=10))
+node.create_subscription(Float64MultiArray, inbox, relay, QoSProfile(depth=10), raw=True)
 if role == "head":
     def kick():
         if seen["n"] == 0 and publisher.get_subscription_count() and node.count_publishers(inbox):

@@ -102,11 +102,21 @@ class PlantNode(GraphNode):
         self.advance(command["command"])
 
     def tick(self) -> None:
-        """Realtime: hold the newest command over the period that ends now."""
-        newest = self.newest_command
-        if newest is None or newest.step != self.plant.step_index:
-            self.count("late_commands")
-        self.advance(np.zeros(len(self.joints)) if newest is None else newest["command"])
+        """Realtime: hold the newest command over every period that has ended by now.
+
+        Simulation time stays locked to the wall clock: a tick that comes late (a loaded host)
+        steps the plant once per period missed, each step counted in ``caught_up``, instead of
+        letting the simulated arm fall behind real time.
+        """
+        due = max(int((time.monotonic() - self.started_at) / self.period), self.plant.step_index + 1)
+        missed = due - self.plant.step_index - 1
+        if missed:
+            self.count("caught_up", missed)
+        while not self.done and self.plant.step_index < due:
+            newest = self.newest_command
+            if newest is None or newest.step != self.plant.step_index:
+                self.count("late_commands")
+            self.advance(np.zeros(len(self.joints)) if newest is None else newest["command"])
 
     def status(self) -> dict:
         status = super().status()
