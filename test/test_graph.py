@@ -102,3 +102,16 @@ def test_the_main_job_records_analyses_and_proves_equality(ros_domain_id, tmp_pa
     assert report["lockstep"]["from_recording"]["steps"] == 500
     assert (tmp_path / "lockstep.mcap").stat().st_size > 0
     assert (tmp_path / "lockstep" / "plots" / "torque.png").is_file()
+
+
+def test_realtime_graph_applies_every_step_never_ahead_of_the_wall_clock(ros_domain_id, tmp_path):
+    """Realtime: the plant applies each step of the run once, not before its time, and every
+    node exits cleanly (the catch-up itself: test_nodes.py)."""
+    config = build({"duration": 0.5})
+    run = run_graph(config, "realtime", ros_domain_id, trace=False, log_dir=tmp_path)
+    run.monitor.close()
+    plant = run.statuses["plant_node"]
+    assert plant["done"] and plant["step"] == config.steps
+    assert plant["elapsed_s"] >= (config.steps - 1) * config.control_period
+    assert all(code in (0, -15) for code in run.exit_codes.values()), run.exit_codes
+    assert plant["outputs"] == config.steps, (plant["outputs"], plant["counters"])

@@ -201,3 +201,23 @@ def test_invalid_parameter_file_makes_the_node_exit_with_one_line(tmp_path, ros_
     lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
     assert len(lines) == 1, lines
     assert "tau_max" in lines[0] and "[-1.0, 200.0]" in lines[0] and "(0, inf)" in lines[0]
+
+
+def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_id):
+    import rclpy
+    from fts_control.nodes.common import NodeOptions
+    from fts_control.nodes.plant_node import PlantNode
+
+    rclpy.init(domain_id=ros_domain_id)  # the default context, which PlantNode uses
+    node = None
+    try:
+        node = PlantNode(NodeOptions(mode="realtime"))
+        node.started_at = time.monotonic() - 5.5 * node.period  # the first tick comes 4.5 periods late
+        node.tick()
+        assert node.plant.step_index == 5 and node.counters["caught_up"] == 4
+        node.tick()  # again within the same period: one step, as a tick always makes
+        assert node.plant.step_index == 6 and node.counters["caught_up"] == 4
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
