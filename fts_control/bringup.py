@@ -141,6 +141,14 @@ class NodeProcess:
         except (ProcessLookupError, PermissionError):
             pass
 
+    def teardown_forced(self) -> bool:
+        """Whether the node ended its hung rclpy teardown itself (nodes.common.tear_down)."""
+        from .nodes.common import TEARDOWN_FORCED
+        try:
+            return TEARDOWN_FORCED in self.log_path.read_text(errors="replace")
+        except OSError:
+            return False
+
     def log_tail(self, lines: int = 5) -> str:
         try:
             return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
@@ -309,6 +317,7 @@ class GraphRun:
     exit_codes: dict[str, int]
     wall_time_s: float
     log_dir: Path
+    forced_teardowns: list[str] = field(default_factory=list)  # nodes whose rclpy teardown hung
     failures: list[str] = field(default_factory=list)
 
     @property
@@ -391,7 +400,8 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     exit_codes = stop_processes(processes)
     with monitor._lock:
         statuses = {name: dict(status) for name, status in monitor.statuses.items()}
-    run = GraphRun(config, mode, monitor, statuses, exit_codes, time.monotonic() - started, log_path)
+    run = GraphRun(config, mode, monitor, statuses, exit_codes, time.monotonic() - started, log_path,
+                   [process.name for process in processes if process.teardown_forced()])
     run.failures = _failures(run)
     return run
 
@@ -451,6 +461,7 @@ def summarize(run: GraphRun) -> dict[str, Any]:
         "safe_commands": int(monitor.safe[:config.steps].sum()),
         "counters": {name: run.statuses.get(name, {}).get("counters", {}) for name in NODE_NAMES},
         "exit_codes": run.exit_codes,
+        "forced_teardowns": run.forced_teardowns,
         "failures": run.failures,
         "logs": str(run.log_dir),
     })
@@ -489,6 +500,8 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         interesting = {k: v for k, v in counters.items() if v}
         if interesting:
             lines.append(f"  {name}: {interesting}")
+    if summary["forced_teardowns"]:
+        lines.append(f"rclpy teardown hung and was cut short after the run: {', '.join(summary['forced_teardowns'])}")
     lines.append(f"logs: {summary['logs']}")
     lines += [f"FAILED: {failure}" for failure in summary["failures"]] or ["OK"]
     return "\n".join(lines)

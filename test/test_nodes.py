@@ -221,3 +221,31 @@ def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+HUNG_TEARDOWN = """
+import sys, time
+import rclpy
+from fts_control.nodes.common import tear_down
+
+class HangingNode:
+    def destroy_node(self):
+        time.sleep(60)  # as Fast DDS's teardown sometimes does after SIGTERM
+
+rclpy.init()
+tear_down(HangingNode(), "hanging_node", timeout=0.5)
+sys.exit(7)  # not reached: tear_down ends the process
+"""
+
+
+def test_a_hung_rclpy_teardown_ends_the_process_with_status_0_and_bringup_reports_it(tmp_path, ros_domain_id):
+    import sys
+    from fts_control.bringup import NodeCommand, NodeProcess, graph_environment
+
+    process = NodeProcess(NodeCommand("hanging_node", (sys.executable, "-c", HUNG_TEARDOWN)),
+                          graph_environment(ros_domain_id), tmp_path)
+    started = time.monotonic()
+    assert process.process.wait(30) == 0, process.log_tail()
+    assert time.monotonic() - started < 20  # not the 60 s of the hung destroy_node
+    process.stop()
+    assert process.teardown_forced(), process.log_tail()

@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 import enum
 import json
+import os
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -39,6 +41,8 @@ MODES = ("lockstep", "realtime")
 STATUS_PERIOD = 0.5  # s between two status messages of a node
 WARNING_THROTTLE = 1.0  # s between two warnings about dropped inputs
 EXIT_PARAMETER_ERROR = 2
+TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once a node's work is out (bring-up's grace is 5 s)
+TEARDOWN_FORCED = "rclpy teardown did not finish"  # the line bring-up looks for in a node's log
 
 _PARAMETER_TYPES = {
     "double": ParameterType.PARAMETER_DOUBLE,
@@ -379,24 +383,52 @@ def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Seque
     argv = list(sys.argv if argv is None else argv)
     options = parse_node_arguments(argv)
     rclpy.init(args=argv)
+    node = None
     try:
         try:
             node = factory(options)
         except ParameterError as error:
             rclpy.logging.get_logger(name).fatal(str(error))
             return EXIT_PARAMETER_ERROR
-        loop = WaitLoop(node)
-        try:
-            loop.spin()
-        except RCLError:
-            if node.context.ok():
-                raise
-            # a callback published while SIGTERM was shutting the context down: a normal stop
-        finally:
-            loop.destroy()
-            node.destroy_node()
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        rclpy.try_shutdown()
+        tear_down(node, name)
     return 0
+
+
+def spin(node: Node) -> None:
+    """Run ``node`` on a :class:`WaitLoop` until SIGINT/SIGTERM shuts the context down."""
+    loop = WaitLoop(node)
+    try:
+        loop.spin()
+    except RCLError:
+        if node.context.ok():
+            raise
+        # a callback published while SIGTERM was shutting the context down: a normal stop
+    finally:
+        loop.destroy()
+
+
+def tear_down(node: Node | None, name: str, timeout: float = TEARDOWN_TIMEOUT) -> None:
+    """destroy_node + rclpy shutdown, bounded.
+
+    Here, about one stop in six of a process with raw subscriptions never returned from this
+    teardown after SIGTERM (first the recorder, later the plant in CI), and bring-up had to
+    SIGKILL it. Everything the node had to deliver is out by now (published, or the recorder's
+    file closed), so a teardown still running after ``timeout`` ends the process with status 0
+    and the line TEARDOWN_FORCED on stderr, which bring-up reports.
+    """
+    def run() -> None:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout)
+    if worker.is_alive():
+        sys.stderr.write(f"{name}: {TEARDOWN_FORCED} in {timeout:g} s after its work was done; exiting\n")
+        sys.stderr.flush()
+        os._exit(0)

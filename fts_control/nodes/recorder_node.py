@@ -9,9 +9,7 @@ stores the run's full parameter set. SIGINT/SIGTERM close the file (summary and 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import threading
 import time
 
 import rclpy
@@ -23,12 +21,11 @@ from ..core.parameters import ParameterError
 from ..messages import GRAPH_QOS, JOINT_STATES, MONITOR_QOS, TOPICS
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import MODES, RunRecorder
-from .common import RCLError, WaitLoop, load_config
+from .common import load_config, spin, tear_down
 
 NAME = "recorder_node"
 EXIT_ERROR = 2
 MATCH_CHECK_PERIOD = 0.01  # s between two checks that every other topic is matched
-TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once the file is closed (bring-up's grace is 5 s)
 
 
 class RecorderNode(Node):
@@ -89,40 +86,14 @@ def main(args: list[str] | None = None) -> int:
         except (ParameterError, RecorderError) as error:
             rclpy.logging.get_logger(NAME).fatal(str(error))
             return EXIT_ERROR
-        loop = WaitLoop(node)  # rclpy's wait set directly: SingleThreadedExecutor cost ~3x per message
-        try:
-            loop.spin()
-        except RCLError:
-            if node.context.ok():
-                raise  # otherwise SIGTERM shut the context down mid-callback: a normal stop
-        finally:
-            loop.destroy()
+        spin(node)  # rclpy's wait set directly: SingleThreadedExecutor cost ~3x per message
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             node.close()  # the file is complete from here on
-        _tear_down(node)
+        tear_down(node, NAME)
     return 0
-
-
-def _tear_down(node: Node | None, timeout: float = TEARDOWN_TIMEOUT) -> None:
-    """destroy_node + rclpy shutdown, bounded: in about 1 run of 6 here this teardown of the raw
-    subscriptions never returned after SIGTERM (the file already closed), and bring-up had to
-    SIGKILL the recorder. A teardown that does not finish in ``timeout`` ends the process with
-    status 0: nothing is left to save."""
-    def tear_down() -> None:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-    worker = threading.Thread(target=tear_down, daemon=True)
-    worker.start()
-    worker.join(timeout)
-    if worker.is_alive():
-        sys.stderr.write(f"{NAME}: rclpy teardown did not finish in {timeout:g} s after the file was closed; exiting\n")
-        sys.stderr.flush()
-        os._exit(0)
 
 
 if __name__ == "__main__":

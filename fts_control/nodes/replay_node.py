@@ -24,6 +24,7 @@ from rclpy.utilities import remove_ros_args
 from ..messages import GRAPH_QOS, TOPICS
 from ..recording.errors import LogError
 from ..recording.replay import ReplaySchedule, message_class
+from .common import tear_down
 
 NAME = "replay_node"
 EXIT_ERROR = 2
@@ -99,9 +100,7 @@ def replay_main(log: str, rate: float = 1.0, start: float = 0.0, topics: Sequenc
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        tear_down(node, NAME)
     return 0
 
 
