@@ -40,6 +40,7 @@ MODES = ("lockstep", "realtime")
 START_TIMEOUT = 120.0  # s for every node to report (a first numba compile takes ~15 s)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
+STACK_DUMP_TIME = 0.5  # s for a node that ignored SIGTERM to write its stacks before SIGKILL
 DRAIN_TIME = 1.0  # s to collect the last statuses after the plant is done
 DRAIN_TIMEOUT = 30.0  # s the monitor may take to receive every sample of a finished run (loaded host)
 REALTIME_MIN_RATE = 0.99  # fraction of 1 / control_period every node must reach in realtime
@@ -129,6 +130,8 @@ class NodeProcess:
             try:
                 self.process.wait(grace)
             except subprocess.TimeoutExpired:
+                self._signal(signal.SIGUSR1)  # the node's Python stacks into its log (run_node)
+                time.sleep(STACK_DUMP_TIME)
                 self._signal(signal.SIGKILL)
                 self.process.wait()
         self._signal(signal.SIGKILL)  # anything the node left behind in its group

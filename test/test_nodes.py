@@ -249,3 +249,26 @@ def test_a_hung_rclpy_teardown_ends_the_process_with_status_0_and_bringup_report
     assert time.monotonic() - started < 20  # not the 60 s of the hung destroy_node
     process.stop()
     assert process.teardown_forced(), process.log_tail()
+
+
+IGNORES_SIGTERM = """
+import signal, time
+from fts_control.nodes.common import init
+
+init(None)
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+print("ready", flush=True)
+time.sleep(60)
+"""
+
+
+def test_a_node_that_ignores_sigterm_is_killed_after_writing_its_stacks_to_its_log(tmp_path, ros_domain_id):
+    import sys
+    from fts_control.bringup import NodeCommand, NodeProcess, graph_environment
+
+    process = NodeProcess(NodeCommand("stuck_node", (sys.executable, "-c", IGNORES_SIGTERM)),
+                          graph_environment(ros_domain_id), tmp_path)
+    assert wait_for(lambda: "ready" in process.log_path.read_text(), timeout=30)
+    assert process.stop(grace=1.0) == -9
+    log = process.log_path.read_text()
+    assert "most recent call first" in log and "line 8 in <module>" in log, log  # the time.sleep(60)

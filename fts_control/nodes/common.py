@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import enum
+import faulthandler
 import json
 import os
+import signal
 import sys
 import threading
 import time
@@ -382,7 +384,7 @@ def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Seque
     """
     argv = list(sys.argv if argv is None else argv)
     options = parse_node_arguments(argv)
-    rclpy.init(args=argv)
+    init(argv)
     node = None
     try:
         try:
@@ -396,6 +398,13 @@ def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Seque
     finally:
         tear_down(node, name)
     return 0
+
+
+def init(argv: Sequence[str] | None) -> None:
+    """rclpy.init, and SIGUSR1 dumps the process's Python stacks to its log (bring-up sends it
+    to a node that has not exited 5 s after SIGTERM, before it SIGKILLs it)."""
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    rclpy.init(args=argv)
 
 
 def spin(node: Node) -> None:

@@ -21,7 +21,7 @@ from ..core.parameters import ParameterError
 from ..messages import GRAPH_QOS, JOINT_STATES, MONITOR_QOS, TOPICS
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import MODES, RunRecorder
-from .common import load_config, spin, tear_down
+from .common import init, load_config, spin, tear_down
 
 NAME = "recorder_node"
 EXIT_ERROR = 2
@@ -78,7 +78,7 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     options = parse_arguments(argv)
-    rclpy.init(args=argv)
+    init(argv)
     node = None
     try:
         try:

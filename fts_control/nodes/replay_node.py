@@ -15,7 +15,6 @@ import sys
 import time
 from typing import Sequence
 
-import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -24,7 +23,7 @@ from rclpy.utilities import remove_ros_args
 from ..messages import GRAPH_QOS, TOPICS
 from ..recording.errors import LogError
 from ..recording.replay import ReplaySchedule, message_class
-from .common import tear_down
+from .common import init, tear_down
 
 NAME = "replay_node"
 EXIT_ERROR = 2
@@ -87,7 +86,7 @@ def replay_main(log: str, rate: float = 1.0, start: float = 0.0, topics: Sequenc
     except LogError as error:
         print(f"{NAME}: {error}", file=sys.stderr)
         return EXIT_ERROR
-    rclpy.init(args=list(ros_args) if ros_args else None)
+    init(list(ros_args) if ros_args else None)
     node = None
     try:
         node = ReplayNode(schedule)
