@@ -77,16 +77,19 @@ class JointStateTemplate:
         for name in joint_names:
             writer.string(name)
         n = len(joint_names)
-        self._offsets = tuple(writer.doubles(n) for _ in range(3))
-        self._buffer = writer.buffer
-        self._values = struct.Struct(f"<{n}d")  # packing n values exactly: a wrong length raises
+        offsets = tuple(writer.doubles(n) for _ in range(3))
+        self._buffer = writer.buffer  # never resized: the views below stay valid
+        self._rows = tuple(np.frombuffer(self._buffer, "<f8", n, offset) for offset in offsets)
+        self._n = n
 
     def encode(self, sec: int, nanosec: int, position, velocity, effort) -> bytes:
-        buffer, values = self._buffer, self._values
-        _I32U32.pack_into(buffer, _BODY, sec, nanosec)
-        for offset, row in zip(self._offsets, (position, velocity, effort)):
-            values.pack_into(buffer, offset, *row)
-        return bytes(buffer)
+        _I32U32.pack_into(self._buffer, _BODY, sec, nanosec)
+        n = self._n
+        for view, row in zip(self._rows, (position, velocity, effort)):
+            if len(row) != n:  # checked: numpy would broadcast a single value
+                raise ValueError(f"JointState row of {len(row)} values, expected {n}")
+            view[:] = row
+        return bytes(self._buffer)
 
 
 class Float64MultiArrayTemplate:
@@ -102,19 +105,24 @@ class Float64MultiArrayTemplate:
             writer.u32(dim_size)
             writer.u32(stride)
         writer.u32(data_offset)
-        self._data = writer.doubles(size)
-        self._buffer = writer.buffer
+        start = writer.doubles(size)
+        self._buffer = writer.buffer  # never resized: the view below stays valid
+        self._data = np.frombuffer(self._buffer, "<f8", size, start)
         self.size = size
 
     def encode(self, *pieces) -> bytes:
-        buffer, offset = self._buffer, self._data
+        data, at = self._data, 0
         for piece in pieces:
             count = len(piece)
-            struct.pack_into(f"<{count}d", buffer, offset, *piece)
-            offset += 8 * count
-        if offset != self._data + 8 * self.size:
-            raise ValueError(f"Float64MultiArray data of {(offset - self._data) // 8} values, expected {self.size}")
-        return bytes(buffer)
+            if at + count > self.size:
+                break
+            data[at:at + count] = piece
+            at += count
+        else:
+            if at == self.size:
+                return bytes(self._buffer)
+        total = sum(len(piece) for piece in pieces)
+        raise ValueError(f"Float64MultiArray data of {total} values, expected {self.size}")
 
 
 # --------------------------------------------------------------------------------------------

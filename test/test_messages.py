@@ -50,8 +50,10 @@ def test_joint_state_encoding_is_what_rclpy_deserializes(states):
 
 
 def test_joint_state_encoding_rejects_a_wrong_length(states):
-    with pytest.raises(struct.error):
+    with pytest.raises(ValueError, match="3 values, expected 2"):
         states.encode(0, np.zeros(3), np.zeros(2), np.zeros(2))
+    with pytest.raises(ValueError, match="1 values, expected 2"):
+        states.encode(0, np.zeros(2), np.zeros(1), np.zeros(2))  # numpy alone would broadcast it
 
 
 def test_joint_order_is_by_name_with_shuffled_and_extra_joints(states):
@@ -168,3 +170,13 @@ def test_topic_table_names_every_topic_once():
                              "/effort_controller/commands", "/controller/command_stamped",
                              "/controller/internals", "/fts_control/status"}
     assert m.TOPICS["/joint_states"].type_name == "sensor_msgs/msg/JointState"
+
+
+def test_float64_multi_array_template_takes_exactly_its_size():
+    from fts_control.cdr import Float64MultiArrayTemplate, read_float64_multi_array
+
+    template = Float64MultiArrayTemplate((), 0, 3)
+    assert read_float64_multi_array(template.encode([1.0], np.array([2.0, 3.0]))).data.tolist() == [1.0, 2.0, 3.0]
+    for pieces in (([1.0, 2.0],), ([1.0, 2.0], [3.0, 4.0]), (np.zeros(1),)):
+        with pytest.raises(ValueError, match="expected 3"):
+            template.encode(*pieces)

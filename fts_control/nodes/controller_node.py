@@ -42,8 +42,9 @@ class ControllerNode(GraphNode):
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DESIRED_TRAJECTORY, self.on_trajectory, blocks=True)
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, lambda sample: self.on_input("estimate", sample))
-        if options.mode == "realtime":
-            self.create_timer(self.period, self.check_inputs)
+        self._normal_flag, self._safe_flag = np.zeros(len(self.joints)), np.ones(len(self.joints))
+        # realtime: a check one period after the newest command (and every period while none comes)
+        self.watchdog = self.create_timer(self.period, self.check_inputs) if options.mode == "realtime" else None
 
     def _warm_up(self) -> None:
         """Load the compiled kernels now rather than at the first step."""
@@ -94,7 +95,8 @@ class ControllerNode(GraphNode):
         return True
 
     def check_inputs(self) -> None:
-        """Realtime watchdog, every period: the safe command while any input is stale."""
+        """Realtime watchdog, one period after the newest command and every period while no
+        command follows: the safe command while any input is stale."""
         if not self.arrival:
             return  # nothing received yet: nothing to be stale about
         timeout = self.live["safety.input_timeout"]
@@ -155,10 +157,14 @@ class ControllerNode(GraphNode):
                 return False
         if not safe:
             self.last_command = command
+        # the stamped command first: the plant simulator waits for it (a real arm takes the plain
+        # one, whose stamped twin then has no subscriber and costs ~15 us)
+        self.publish_stamped(self.stamped_publisher, COMMAND_STAMPED, step,
+                             (command, self._safe_flag if safe else self._normal_flag))
         self.command_publisher.publish(self.command_codec.encode(command))
-        flag = np.full(len(self.joints), 1.0 if safe else 0.0)
-        self.publish_stamped(self.stamped_publisher, COMMAND_STAMPED, step, (command, flag))
         self.output_rate.tick()
+        if self.watchdog is not None:
+            self.watchdog.reset()  # the next check one period after this command
         return True
 
 

@@ -54,13 +54,14 @@ class PlantNode(GraphNode):
     # ---- state -----------------------------------------------------------------------------
     def publish_state(self) -> None:
         plant, k = self.plant, self.plant.step_index
-        if k % self.clock_every == 0 and np.isnan(self.published_at[k]):
-            self.publish_clock(k)
         message = self.state_codec.encode(k, plant.position, plant.velocity, plant.applied_torque)
         self.last_sent = time.monotonic()
-        if np.isnan(self.published_at[k]):
+        first = np.isnan(self.published_at[k])
+        if first:
             self.published_at[k] = self.last_sent
         self.publisher.publish(message)
+        if first and k % self.clock_every == 0:  # after the state, which the chain waits for: the
+            self.publish_clock(k)  # trajectory node keeps blocks ahead of the clock
 
     def publish_clock(self, step: int) -> None:
         self.clock_publisher.publish(clock_cdr(step_time_ns(step, self.period)))
