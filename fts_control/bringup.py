@@ -62,14 +62,17 @@ class NodeCommand:
     listens: bool = False
 
 
-def node_command(name: str, mode: str, params_file: str | Path, listeners: int = 0) -> NodeCommand:
+def node_command(name: str, mode: str, params_file: str | Path, listeners: int = 0, priority: int = 0) -> NodeCommand:
     """``python -m fts_control.nodes.<name> --mode M --ros-args --params-file F``.
 
     ``listeners``: processes beside the graph that subscribe to /joint_states (the monitor, a
     recorder); the plant starts only when all of them, the observer and the controller are
-    there (and the trajectory node listens to /clock).
+    there (and the trajectory node listens to /clock). ``priority``: the nodes' SCHED_FIFO
+    priority (0: the default scheduler).
     """
     argv = [sys.executable, "-m", f"fts_control.nodes.{name}", "--mode", mode]
+    if priority:
+        argv += ["--priority", str(priority)]
     if name == "plant_node":
         argv += ["--subscribers", str(2 + listeners)]
     return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file)))
@@ -371,7 +374,7 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
 
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
               record: str | Path | None = None, trace: bool = True, log_dir: str | Path | None = None,
-              start_timeout: float = START_TIMEOUT) -> GraphRun:
+              start_timeout: float = START_TIMEOUT, priority: int = 0) -> GraphRun:
     """Start the graph (and, with ``record``, the recorder) on ``config``, run ``config.steps``
     steps, stop it. Raises BringupError on failure (processes are stopped either way, also on
     KeyboardInterrupt)."""
@@ -386,7 +389,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     monitor = GraphMonitor(config, domain_id, trace=trace)
     extra = [recorder_command(record, mode, params_file)] if record is not None else []
     listeners = monitor.listeners + sum(command.listens for command in extra)
-    commands = [node_command(name, mode, params_file, listeners) for name in NODE_NAMES] + extra
+    commands = [node_command(name, mode, params_file, listeners, priority) for name in NODE_NAMES] + extra
     processes: list[NodeProcess] = []
     started = time.monotonic()
     try:

@@ -1,6 +1,7 @@
 """Launch the fts_control graph on a full ROS 2 Jazzy install (what `fts-control bringup` does here).
 
     ros2 launch fts_control fts_control.launch.py params:=/path/to/params.yaml mode:=realtime record:=run.mcap
+    ros2 launch fts_control fts_control.launch.py mode:=realtime priority:=50   # SCHED_FIFO nodes
 """
 
 from launch import LaunchDescription
@@ -17,6 +18,7 @@ def generate_launch_description() -> LaunchDescription:
     params = LaunchConfiguration("params")
     mode = LaunchConfiguration("mode")
     record = LaunchConfiguration("record")
+    priority = LaunchConfiguration("priority")
     arguments = [
         DeclareLaunchArgument(
             "params",
@@ -26,12 +28,15 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("mode", default_value="lockstep", choices=["lockstep", "realtime"],
                               description="lockstep (simulation time) or realtime (1 kHz wall clock)"),
         DeclareLaunchArgument("record", default_value="", description="MCAP file to record the run to (empty: no recording)"),
+        DeclareLaunchArgument("priority", default_value="0",
+                              description="SCHED_FIFO priority of the four nodes, 1-99 (0: the default scheduler)"),
     ]
     # The plant starts once every listener of /joint_states is there: observer and controller, + the recorder.
     subscribers = PythonExpression(["'3' if '", record, "' else '2'"])
     nodes = [
         Node(package="fts_control", executable=name, name=name, output="screen", parameters=[params],
-             arguments=["--mode", mode] + (["--subscribers", subscribers] if name == "plant_node" else []))
+             arguments=["--mode", mode, "--priority", priority]
+             + (["--subscribers", subscribers] if name == "plant_node" else []))
         for name in NODES
     ]
     recorder = Node(package="fts_control", executable="recorder_node", name="recorder_node", output="screen",

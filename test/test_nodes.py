@@ -272,3 +272,31 @@ def test_a_node_that_ignores_sigterm_is_killed_after_writing_its_stacks_to_its_l
     assert process.stop(grace=1.0) == -9
     log = process.log_path.read_text()
     assert "most recent call first" in log and "line 8 in <module>" in log, log  # the time.sleep(60)
+
+
+def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_path, ros_domain_id):
+    import os
+    from fts_control.bringup import NodeProcess, graph_environment, write_parameter_file
+
+    try:  # this process may not be allowed to (no CAP_SYS_NICE): then neither may the node
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pytest.skip("SCHED_FIFO is not permitted here")
+    params = write_parameter_file(build({}), tmp_path / "parameters.yaml")
+    process = NodeProcess(node_command("observer_node", "lockstep", params, priority=7),
+                          graph_environment(ros_domain_id), tmp_path)
+    tasks = f"/proc/{process.process.pid}/task"
+
+    def names() -> dict[int, str]:
+        return {int(task): open(f"{tasks}/{task}/comm").read().strip() for task in os.listdir(tasks)}
+
+    try:  # Fast DDS names its threads dds.*: the receive threads of the node's subscriptions
+        assert wait_for(lambda: sum(name.startswith("dds.") for name in names().values()) >= 4, timeout=60)
+        threads = names()
+        policies = {f"{thread} {name}": (os.sched_getscheduler(thread), os.sched_getparam(thread).sched_priority)
+                    for thread, name in threads.items()}
+        assert set(policies.values()) == {(os.SCHED_FIFO, 7)}, policies
+    finally:  # stopped while it may still be building the node: that too is a clean stop
+        code = process.stop()
+        assert code in (0, -15), process.log_tail(20)

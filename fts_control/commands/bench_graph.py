@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..bringup import BringupError, NODE_NAMES, default_domain_id, run_graph
 from ..core.parameters import SystemConfig, build
-from .common import add_parameter_options, configured
+from .common import add_parameter_options, add_priority_option, configured
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -20,17 +20,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--realtime-duration", type=float, default=60.0, help="seconds per realtime run")
     parser.add_argument("--repeats", type=int, default=1, help="runs of each mode; medians are printed")
     parser.add_argument("--json", type=Path, help="write every run and the medians as JSON")
+    add_priority_option(parser)
     parser.set_defaults(handler=run)
 
 
-def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: float, repeats: int) -> dict:
+def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: float, repeats: int,
+          priority: int = 0) -> dict:
     """Medians over ``repeats`` runs; the monitor listens to the status only (no trace load)."""
     runs: dict[str, list[dict]] = {"lockstep": [], "realtime": []}
     for mode, duration in (("lockstep", lockstep_duration), ("realtime", realtime_duration)):
         if duration <= 0:
             continue
         for _ in range(repeats):
-            result = run_graph(build({**config.values, "duration": duration}), mode, default_domain_id(), trace=False)
+            result = run_graph(build({**config.values, "duration": duration}), mode, default_domain_id(), trace=False,
+                               priority=priority)
             result.monitor.close()
             plant = result.statuses.get("plant_node", {})
             runs[mode].append({
@@ -39,6 +42,7 @@ def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: flo
                 "rate_hz": {name: result.statuses.get(name, {}).get("rate_hz", 0.0) for name in NODE_NAMES},
                 "latency_ms": plant.get("latency_ms", {}),
                 "late_commands": plant.get("counters", {}).get("late_commands", 0),
+                "fifo_priority": {name: result.statuses.get(name, {}).get("fifo_priority", 0) for name in NODE_NAMES},
                 "failures": result.failures,
             })
     return {"runs": runs, "median": {mode: _median(samples) for mode, samples in runs.items() if samples}}
@@ -57,7 +61,8 @@ def _median(samples: list[dict]) -> dict:
 
 
 def format_bench(result: dict) -> str:
-    lines = []
+    applied = {run["fifo_priority"][name] for runs in result["runs"].values() for run in runs for name in NODE_NAMES}
+    lines = [f"nodes under SCHED_FIFO priority {sorted(applied)}" if applied != {0} else "nodes under the default scheduler"]
     for mode, m in result["median"].items():
         rates = ", ".join(f"{name} {rate:.1f}" for name, rate in m["rate_hz"].items())
         lines.append(f"{mode}: {m['steps_per_s']:.0f} steps/s ({m['elapsed_s']:.2f} s), rates [Hz] {rates}; "
@@ -71,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     if config is None:
         return 2
     try:
-        result = bench(config, args.lockstep_duration, args.realtime_duration, args.repeats)
+        result = bench(config, args.lockstep_duration, args.realtime_duration, args.repeats, args.priority)
     except BringupError as error:
         print(f"fts-control bench-graph: {error}")
         return 1

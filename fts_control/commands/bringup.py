@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..bringup import MODES, BringupError, default_domain_id, format_summary, run_graph, summarize
-from .common import add_parameter_options, configured
+from .common import add_parameter_options, add_priority_option, configured
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -21,6 +21,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--record", type=Path, help="also run recorder_node writing this MCAP file")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the children (default: from the pid, 1..100)")
     parser.add_argument("--log-dir", type=Path, help="directory for the nodes' logs and parameter file (default: a temporary one)")
+    add_priority_option(parser)
     parser.set_defaults(handler=run)
 
 
@@ -30,7 +31,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     domain_id = default_domain_id() if args.domain_id is None else args.domain_id
     try:
-        result = run_graph(config, args.mode, domain_id, record=args.record, log_dir=args.log_dir)
+        result = run_graph(config, args.mode, domain_id, record=args.record, log_dir=args.log_dir,
+                           priority=args.priority)
     except BringupError as error:
         print(f"fts-control bringup: {error}", file=sys.stderr)
         return 1

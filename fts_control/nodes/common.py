@@ -62,6 +62,7 @@ class NodeOptions:
 
     mode: str = "lockstep"
     subscribers: int = 2
+    priority: int = 0
     ros_args: tuple[str, ...] = ()
 
 
@@ -74,9 +75,12 @@ def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
     parser.add_argument("--subscribers", type=int, default=2,
                         help="plant_node: start once /joint_states has this many subscribers "
                              "(observer and controller plus any listener such as a monitor or recorder)")
+    parser.add_argument("--priority", type=int, default=0, choices=range(0, 100), metavar="0-99",
+                        help="run the process (and the middleware threads it starts) under SCHED_FIFO "
+                             "with this priority, as a realtime control loop; 0: the default scheduler")
     own = remove_ros_args(list(argv))[1:]
     arguments = parser.parse_args(own)
-    return NodeOptions(arguments.mode, arguments.subscribers, tuple(argv))
+    return NodeOptions(arguments.mode, arguments.subscribers, arguments.priority, tuple(argv))
 
 
 def declare_schema_parameters(node: Node) -> dict[str, Any]:
@@ -185,6 +189,7 @@ class GraphNode(Node):
     def __init__(self, name: str, options: NodeOptions):
         super().__init__(name)
         self.options = options
+        self.fifo_priority = fifo_priority()
         self.config = load_config(self)
         self.period = self.config.control_period
         self.state_codec = JointStateCodec(self.config.joint_names, self.period)
@@ -232,7 +237,7 @@ class GraphNode(Node):
         return {"node": self.get_name(), "mode": self.options.mode, "step": self.step,
                 "outputs": self.output_rate.count, "rate_hz": self.output_rate.rate_hz,
                 "counters": dict(self.counters), "done": self.done,
-                "cpu_us_per_output": self.output_rate.cpu_us_per_tick}
+                "cpu_us_per_output": self.output_rate.cpu_us_per_tick, "fifo_priority": self.fifo_priority}
 
     def publish_status(self) -> None:
         try:
@@ -384,7 +389,7 @@ def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Seque
     """
     argv = list(sys.argv if argv is None else argv)
     options = parse_node_arguments(argv)
-    init(argv)
+    init(argv, options.priority)
     node = None
     try:
         try:
@@ -395,16 +400,41 @@ def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Seque
         spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok():
+            raise
+        # SIGTERM while the node was still being built invalidated the context: a normal stop
     finally:
         tear_down(node, name)
     return 0
 
 
-def init(argv: Sequence[str] | None) -> None:
+def init(argv: Sequence[str] | None, priority: int = 0) -> None:
     """rclpy.init, and SIGUSR1 dumps the process's Python stacks to its log (bring-up sends it
-    to a node that has not exited 5 s after SIGTERM, before it SIGKILLs it)."""
+    to a node that has not exited 5 s after SIGTERM, before it SIGKILLs it).
+
+    ``priority`` > 0: SCHED_FIFO for every thread so far (numpy's BLAS starts some at import)
+    and, set before rclpy.init, inherited by the middleware threads it starts; where that is not
+    permitted (no CAP_SYS_NICE or rtprio limit) the node warns and runs under the default
+    scheduler, as ros2_control's controller manager does.
+    """
     faulthandler.register(signal.SIGUSR1, all_threads=True)
+    refused = None
+    if priority > 0:
+        try:
+            for thread in os.listdir("/proc/self/task"):
+                os.sched_setscheduler(int(thread), os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as error:
+            refused = error
     rclpy.init(args=argv)
+    if refused is not None:
+        rclpy.logging.get_logger("fts_control").warning(
+            f"--priority {priority}: SCHED_FIFO refused ({refused.strerror}); running under the default scheduler")
+
+
+def fifo_priority() -> int:
+    """The process's SCHED_FIFO priority, 0 under any other policy."""
+    return os.sched_getparam(0).sched_priority if os.sched_getscheduler(0) == os.SCHED_FIFO else 0
 
 
 def spin(node: Node) -> None:
