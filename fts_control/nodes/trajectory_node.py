@@ -19,6 +19,7 @@ class TrajectoryNode(GraphNode):
     def __init__(self, options: NodeOptions):
         super().__init__(NAME, options)
         self.generator = TrajectoryGenerator(self.config)
+        self.generator.sample(0)  # load the compiled kernel now: ~190 ms at the first /clock otherwise
         self.block_steps = self.config.values["trajectory.block_steps"]
         self.block_codec = StampedArrayCodec(DESIRED_TRAJECTORY, self.config.joint_names, self.period, self.block_steps)
         self.publisher = self.create_graph_publisher(DESIRED_TRAJECTORY)
