@@ -232,10 +232,24 @@ class JointStateReader:
         self._template: JointStateArrays | None = None
         self._offsets: tuple[int, int, int] = (0, 0, 0)
 
+    def _same_layout(self, raw: bytes) -> bool:
+        return (self._template is not None and len(raw) == self._length
+                and all(raw.startswith(part, at) for at, part in self._fixed))
+
+    def read_block(self, raw: bytes) -> tuple[int, tuple[str, ...], np.ndarray] | None:
+        """For a message of the established layout: its stamp, names and the three arrays as one
+        block of 3n + 2 doubles (position, the velocity count and padding read as one tiny finite
+        double, velocity, the same for effort, effort); None otherwise (then use :meth:`read`)."""
+        if not self._same_layout(raw):
+            return None
+        sec, nanosec = _I32U32.unpack_from(raw, _BODY)
+        n = len(self._template.names)
+        return (sec * 1_000_000_000 + nanosec, self._template.names,
+                np.frombuffer(raw, "<f8", 3 * n + 2, self._offsets[0]))
+
     def read(self, raw: bytes) -> JointStateArrays:
         template = self._template
-        if (template is not None and len(raw) == self._length
-                and all(raw.startswith(part, at) for at, part in self._fixed)):
+        if self._same_layout(raw):
             sec, nanosec = _I32U32.unpack_from(raw, _BODY)
             n = len(template.names)
             p, v, e = self._offsets
@@ -249,6 +263,8 @@ class JointStateReader:
             base = np.frombuffer(raw, np.uint8).__array_interface__["data"][0]
             offsets = tuple(array.__array_interface__["data"][0] - base
                             for array in (state.position, state.velocity, state.effort))
+            if offsets[1] - offsets[0] != 8 * n + 8 or offsets[2] - offsets[1] != 8 * n + 8:
+                return state  # not CDR's 8-aligned layout (count + padding between arrays): no fast path
             starts = (_BODY + 8, *(offset + 8 * n for offset in offsets[:2]))
             self._fixed = tuple((start, bytes(raw[start:end])) for start, end in zip(starts, offsets))
             self._offsets = offsets  # type: ignore[assignment]
@@ -265,6 +281,14 @@ class Float64MultiArrayReader:
         self._length = -1
         self._prefix = b""
         self._template: MultiArray | None = None
+
+    def read_data(self, raw: bytes) -> tuple[MultiArray, np.ndarray] | None:
+        """For a message of the established layout: that layout's first message and this
+        message's data; None otherwise (then use :meth:`read`)."""
+        template = self._template
+        if template is not None and len(raw) == self._length and raw.startswith(self._prefix):
+            return template, np.frombuffer(raw, "<f8", template.data.size, len(self._prefix))
+        return None
 
     def read(self, raw: bytes) -> MultiArray:
         template = self._template

@@ -40,7 +40,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from .cdr import CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate
+from .cdr import (
+    CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate, MultiArray,
+)
 
 HEADER_LENGTH = 2  # data[0:2] = [step k, t_k] of every step-stamped Float64MultiArray
 NANOSECONDS = 1_000_000_000
@@ -235,6 +237,10 @@ class JointStateCodec:
         self.period = period
         self._template = JointStateTemplate(joint_names)
         self._reader = JointStateReader()
+        # the fast path, for a stream whose layout one message has passed every check with:
+        self._fast_names: tuple[str, ...] | None = None  # that message's joint names
+        self._fast_rows: tuple[np.ndarray, np.ndarray, np.ndarray] = ()  # configured joints in the block
+        self._fast_zeros = np.zeros(0)
 
     def encode(self, step: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> bytes:
         """The message of step k: stamp t_k, effort = the torque applied over [t_{k-1}, t_k]."""
@@ -243,6 +249,13 @@ class JointStateCodec:
 
     def decode(self, raw: bytes, require_effort: bool = True) -> JointSample:
         """q, dq (and effort; zeros when absent and not required); MessageError on any fault."""
+        block = self._reader.read_block(raw)
+        if block is not None and block[1] is self._fast_names and block[2].dot(self._fast_zeros) == 0.0:
+            # the validated layout again, every value finite (x * 0 is 0 unless x is NaN or inf)
+            stamp_ns, _, values = block
+            position, velocity, effort = self._fast_rows
+            step = int(round(stamp_ns / (self.period * NANOSECONDS)))
+            return JointSample(step, step_time(step, self.period), values[position], values[velocity], values[effort])
         try:
             state = self._reader.read(raw)
         except CdrError as error:
@@ -259,6 +272,10 @@ class JointStateCodec:
         position, velocity = state.position[index], state.velocity[index]
         effort = state.effort[index] if len(arrays) == 3 else np.zeros(len(self.joints))
         step = int(round(state.stamp_ns / (self.period * NANOSECONDS)))
+        if len(arrays) == 3 and self._reader.read_block(raw) is not None:  # this layout is the reader's
+            self._fast_names = state.names
+            self._fast_rows = (index, index + count + 1, index + 2 * count + 2)
+            self._fast_zeros = np.zeros(3 * count + 2)
         return JointSample(step, step_time(step, self.period), position, velocity, effort)
 
 
@@ -303,6 +320,10 @@ class StampedArrayCodec:
                                                    HEADER_LENGTH + (block_steps or 1) * len(topic.fields) * n)
         self._reader = Float64MultiArrayReader()
         self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int, int, int]] = {}
+        # decode's fast path, for a one-step layout one message has passed every check with:
+        self._fast_layout: MultiArray | None = None  # the reader's first message of that layout
+        self._fast_fields: tuple[tuple[str, np.ndarray], ...] = ()  # each field's values in data
+        self._fast_zeros = np.zeros(0)
 
     def _check_rows(self, rows: Sequence[np.ndarray]) -> None:
         if len(rows) != len(self.topic.fields):
@@ -375,9 +396,22 @@ class StampedArrayCodec:
 
     def decode(self, raw: bytes) -> StampedArray:
         """The sample of a one-step message; MessageError on any fault."""
+        read = self._reader.read_data(raw)
+        if read is not None and read[0] is self._fast_layout and read[1].dot(self._fast_zeros) == 0.0:
+            data = read[1]  # the validated layout again, every value finite (x * 0 is 0 unless NaN or inf)
+            first = data[0]
+            if first >= 0 and first == math.floor(first):
+                return StampedArray(int(first), float(data[1]), {field: data[index] for field, index in self._fast_fields})
         samples = self.decode_steps(raw)
         if len(samples) != 1:
             raise MessageError(f"{self.topic.name}: a block of {len(samples)} steps where one step was expected")
+        read = self._reader.read_data(raw)
+        if read is not None:  # the reader holds this layout now: take the fast path from here on
+            rows, columns, width, _, _ = self._layouts[(read[0].dims, read[0].data_offset)]
+            self._fast_layout = read[0]
+            self._fast_fields = tuple((field, HEADER_LENGTH + row * width + columns)
+                                      for field, row in zip(self.topic.fields, rows))
+            self._fast_zeros = np.zeros(read[1].size)
         return samples[0]
 
 

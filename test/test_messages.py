@@ -180,3 +180,33 @@ def test_float64_multi_array_template_takes_exactly_its_size():
     for pieces in (([1.0, 2.0],), ([1.0, 2.0], [3.0, 4.0]), (np.zeros(1),)):
         with pytest.raises(ValueError, match="expected 3"):
             template.encode(*pieces)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_stream_of_one_layout_still_has_every_value_checked(states, bad):
+    """After the first message a stream of the same layout takes the codecs' fast path: it must
+    give the same samples in configured joint order and reject NaN/inf in any field just the same."""
+    names = ["gripper", "joint2", "joint1"]
+    for step in (7, 8):  # the second one takes the fast path
+        sample = states.decode(state(names, [9.0, 2.0, 1.0], [0.0, 4.0, 3.0], [0.5, 6.0, 5.0], step=step))
+        assert sample.step == step and sample.position.tolist() == [1.0, 2.0]
+        assert sample.velocity.tolist() == [3.0, 4.0] and sample.effort.tolist() == [5.0, 6.0]
+    assert states._fast_names is not None  # the layout is established: what follows takes the fast path
+    for field in range(3):
+        rows = [[9.0, 2.0, 1.0], [0.0, 4.0, 3.0], [0.5, 6.0, 5.0]]
+        rows[field][2] = bad
+        with pytest.raises(m.MessageError, match="NaN or inf"):
+            states.decode(state(names, *rows, step=9))
+    codec = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, JOINTS, DT)
+    rows = [np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0])]
+    for step in (3, 4):
+        sample = codec.decode(codec.encode(step, rows))
+        assert sample.step == step and sample["d_hat"].tolist() == [1.0, 2.0] and sample.time == step * DT
+    assert codec._fast_layout is not None
+    rows[1] = np.array([bad, 4.0])
+    with pytest.raises(m.MessageError, match="NaN or inf"):
+        codec.decode(codec.encode(5, rows))
+    negative = codec.encode(0, [np.zeros(2)] * 3)
+    negative = negative[:-64] + struct.pack("<d", -1.0) + negative[-56:]  # data[0], the step, = -1
+    with pytest.raises(m.MessageError, match="not a non-negative integer"):
+        codec.decode(negative)
