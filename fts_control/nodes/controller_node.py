@@ -42,7 +42,7 @@ class ControllerNode(GraphNode):
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DESIRED_TRAJECTORY, self.on_trajectory, blocks=True)
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, lambda sample: self.on_input("estimate", sample))
-        self._normal_flag, self._safe_flag = np.zeros(len(self.joints)), np.ones(len(self.joints))
+        self._zeros, self._ones = np.zeros(len(self.joints)), np.ones(len(self.joints))  # flags, finite checks
         # realtime: a check one period after the newest command (and every period while none comes)
         self.watchdog = self.create_timer(self.period, self.check_inputs) if options.mode == "realtime" else None
 
@@ -115,17 +115,18 @@ class ControllerNode(GraphNode):
 
     # ---- outputs ---------------------------------------------------------------------------
     def compute(self, step: int, inputs: dict, trajectory: StampedArray) -> None:
-        for older in [k for k in self.pending if k <= step]:
-            del self.pending[older]
-            if older < step:
+        del self.pending[step]
+        if step != self.step + 1:  # steps were skipped: drop what is held for them (the usual next
+            for older in [k for k in self.pending if k < step]:  # step holds nothing older)
+                del self.pending[older]
                 self.count("incomplete")
-        for older in [k for k in self.trajectory if k < step]:
-            del self.trajectory[older]
-        state, estimate = (inputs[kind] for kind in INPUTS)
+            for older in [k for k in self.trajectory if k < step]:
+                del self.trajectory[older]
+        state, estimate = inputs["state"], inputs["estimate"]
         out = self.controller.step(state.position, state.velocity, trajectory["q_d"], trajectory["dq_d"],
                                    trajectory["ddq_d"], estimate["d_hat"])
         self.step = step
-        if not np.all(np.isfinite(self.controller.eta)):
+        if self.controller.eta.dot(self._zeros) != 0.0:  # x * 0 is 0 unless x is NaN or inf
             self.count("compensator_resets")  # an absurd input made eta non-finite: start afresh
             self.controller.eta = np.zeros(len(self.joints))
         if self.stale:
@@ -148,7 +149,7 @@ class ControllerNode(GraphNode):
         Returns False when the safe command was published instead.
         """
         command = saturate(np.asarray(command, dtype=np.float64), self.config.torque_limit)
-        if not np.all(np.isfinite(command)):
+        if command.dot(self._zeros) != 0.0:  # NaN or inf (x * 0 is 0 for every finite x)
             self.count("nonfinite_outputs")
             if safe:  # a safe command that is not finite: zero torque
                 command = np.zeros(len(self.joints))
@@ -160,7 +161,7 @@ class ControllerNode(GraphNode):
         # the stamped command first: the plant simulator waits for it (a real arm takes the plain
         # one, whose stamped twin then has no subscriber and costs ~15 us)
         self.publish_stamped(self.stamped_publisher, COMMAND_STAMPED, step,
-                             (command, self._safe_flag if safe else self._normal_flag))
+                             (command, self._ones if safe else self._zeros))  # the safe flag
         self.command_publisher.publish(self.command_codec.encode(command))
         self.output_rate.tick()
         if self.watchdog is not None:
