@@ -305,6 +305,10 @@ class WaitLoop:
         self._signal = SignalHandlerGuardCondition(self.context)
         self._key: tuple | None = None
         self._wait_set = None
+        # per entity what a wake-up needs, looked up once per (re)build rather than per wake-up
+        self._subscriptions: tuple = ()
+        self._timers: tuple = ()
+        self._services: tuple = ()
 
     def _entities(self) -> tuple:
         node = self.node
@@ -315,22 +319,26 @@ class WaitLoop:
         self._key = key
         self._wait_set = _rclpy.WaitSet(len(subscriptions), 1, len(timers), 0, len(services), 0,
                                         self.context.handle)
+        self._subscriptions = tuple(
+            (s.handle, s.msg_type, s.raw, s.callback, s._callback_type is not Subscription.CallbackType.MessageOnly)
+            for s in subscriptions)
+        self._timers = tuple((t.handle, t.callback) for t in timers)
+        self._services = tuple((s.handle, s) for s in services)
 
     def spin_once(self) -> bool:
         """Wait once and run what is ready; False once the context is shut down."""
         key = self._entities()
         if key != self._key:
             self._rebuild(key)
-        subscriptions, timers, services = key
         wait_set = self._wait_set
         wait_set.clear_entities()
-        try:
-            for subscription in subscriptions:
-                wait_set.add_subscription(subscription.handle)
-            for timer in timers:
-                wait_set.add_timer(timer.handle)
-            for service in services:
-                wait_set.add_service(service.handle)
+        try:  # added in this order, so an entity's index in the wait set is its index here
+            for handle, *_ in self._subscriptions:
+                wait_set.add_subscription(handle)
+            for handle, _ in self._timers:
+                wait_set.add_timer(handle)
+            for handle, _ in self._services:
+                wait_set.add_service(handle)
         except InvalidHandle:
             self._key = None  # destroyed meanwhile: rebuild next time
             return self.context.ok()
@@ -338,22 +346,17 @@ class WaitLoop:
         wait_set.wait(self.timeout_ns)
         if not self.context.ok():
             return False
-        if timers:
-            ready = wait_set.get_ready_entities("timer")
-            for timer in timers:
-                if timer.handle.pointer in ready:
-                    try:
-                        if timer.handle.is_timer_ready():
-                            timer.handle.call_timer()
-                            timer.callback()
-                    except InvalidHandle:
-                        pass  # destroyed by an earlier callback of this round
-        ready = wait_set.get_ready_entities("subscription")
-        for subscription in subscriptions:
-            if subscription.handle.pointer in ready:
-                handle, msg_type, raw, callback = (subscription.handle, subscription.msg_type,
-                                                   subscription.raw, subscription.callback)
-                with_info = subscription._callback_type is not Subscription.CallbackType.MessageOnly
+        is_ready = wait_set.is_ready
+        for index, (handle, callback) in enumerate(self._timers):
+            if is_ready("timer", index):
+                try:
+                    if handle.is_timer_ready():
+                        handle.call_timer()
+                        callback()
+                except InvalidHandle:
+                    pass  # destroyed by an earlier callback of this round
+        for index, (handle, msg_type, raw, callback, with_info) in enumerate(self._subscriptions):
+            if is_ready("subscription", index):
                 while True:  # drain: every sample waiting now, in order
                     taken = handle.take_message(msg_type, raw)
                     if taken is None:
@@ -362,13 +365,11 @@ class WaitLoop:
                         callback(*taken)
                     else:
                         callback(taken[0])
-        if services:
-            ready = wait_set.get_ready_entities("service")
-            for service in services:
-                if service.handle.pointer in ready:
-                    request, header = service.handle.service_take_request(service.srv_type.Request)
-                    if header is not None:
-                        service.send_response(service.callback(request, service.srv_type.Response()), header)
+        for index, (handle, service) in enumerate(self._services):
+            if is_ready("service", index):
+                request, header = handle.service_take_request(service.srv_type.Request)
+                if header is not None:
+                    service.send_response(service.callback(request, service.srv_type.Response()), header)
         return self.context.ok()
 
     def spin(self) -> None:
