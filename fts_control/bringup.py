@@ -29,7 +29,7 @@ import yaml
 
 from .core.parameters import SystemConfig
 from .messages import (
-    COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MONITOR_QOS, STATUS,
+    COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, STATUS, listener_qos,
     JointStateCodec, MessageError, StampedArrayCodec,
 )
 from .simulation import TRACE_NAMES, Trace
@@ -213,8 +213,8 @@ class GraphMonitor:
             for topic, handler in ((DESIRED_TRAJECTORY, self._on_trajectory),
                                    (DISTURBANCE_ESTIMATE, self._on_estimate),
                                    (COMMAND_STAMPED, self._on_command)):
-                self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler), MONITOR_QOS,
-                                               raw=True)
+                self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler),
+                                               listener_qos(topic), raw=True)
         self._executor = EventsExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._running = True
@@ -226,7 +226,7 @@ class GraphMonitor:
             self._executor.spin_once(timeout_sec=0.05)
             if self.trace and self._state_subscription is None and self._hears_graph():
                 self._state_subscription = self._node.create_subscription(
-                    JOINT_STATES.type, JOINT_STATES.name, self._on_state, MONITOR_QOS, raw=True)
+                    JOINT_STATES.type, JOINT_STATES.name, self._on_state, listener_qos(JOINT_STATES), raw=True)
 
     def missing_samples(self, steps: int) -> int:
         """Steps among 0..steps-1 with any traced topic not yet received."""

@@ -76,6 +76,17 @@ MONITOR_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+#: The desired trajectory, published in blocks ahead of /clock: transient local, so a reader
+#: that matches after a block went out (the controller at start-up) still receives it; without
+#: it the first blocks could go out before the controller's subscription was matched, and
+#: lockstep stalled at step 0.
+TRAJECTORY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=GRAPH_QOS.depth,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
 #: Node status (JSON in std_msgs/String, a few per second); latched (transient local, the
 #: newest per node) so a late listener sees the last one.
 STATUS_QOS = QoSProfile(
@@ -111,7 +122,7 @@ class Topic:
     @property
     def publisher_qos(self) -> QoSProfile:
         """What the topic's publisher offers: the deep history of MONITOR_QOS for step topics."""
-        return MONITOR_QOS if self.qos is GRAPH_QOS else self.qos
+        return self.qos if self.qos is STATUS_QOS else listener_qos(self)
 
 
 JOINT_STATES = Topic(
@@ -125,7 +136,7 @@ CLOCK = Topic(
 DESIRED_TRAJECTORY = Topic(
     "/desired_trajectory", Float64MultiArray, "trajectory_node",
     "q_d(t_k) [rad], dq_d(t_k) [rad/s], ddq_d(t_k) [rad/s^2] of trajectory.block_steps consecutive steps k0, k0 + 1, ...",
-    ("q_d", "dq_d", "ddq_d"),
+    ("q_d", "dq_d", "ddq_d"), qos=TRAJECTORY_QOS,
 )
 DISTURBANCE_ESTIMATE = Topic(
     "/disturbance_estimate", Float64MultiArray, "observer_node",
@@ -151,6 +162,16 @@ STATUS = Topic(
     "JSON: node, mode, step, rate_hz, counters, latency_ms (plant), done; about 2 Hz.",
     qos=STATUS_QOS,
 )
+
+def listener_qos(topic: Topic) -> QoSProfile:
+    """What a passive listener of ``topic`` (monitor, recorder) asks for: the topic's durability
+    with MONITOR_QOS's deep history (the newest status only, for the status topic)."""
+    if topic.qos is STATUS_QOS:
+        return STATUS_QOS
+    return MONITOR_QOS if topic.qos.durability == MONITOR_QOS.durability else QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=MONITOR_QOS.depth,
+        reliability=topic.qos.reliability, durability=topic.qos.durability)
+
 
 #: Every topic, for the recorder and the docs.
 TOPICS: dict[str, Topic] = {

@@ -300,3 +300,29 @@ def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_
     finally:  # stopped while it may still be building the node: that too is a clean stop
         code = process.stop()
         assert code in (0, -15), process.log_tail(20)
+
+
+def test_a_controller_that_subscribes_late_still_gets_the_trajectory_blocks_already_sent(ros_domain_id):
+    """/desired_trajectory is transient local: at start-up the trajectory node may publish its
+    first blocks before the controller's subscription is matched (lockstep then stalled at step 0)."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        node = rclpy.create_node("late_joiner_test", context=context)
+        codec = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, ("joint1", "joint2"), 0.001, 10)
+        publisher = node.create_publisher(m.DESIRED_TRAJECTORY.type, m.DESIRED_TRAJECTORY.name,
+                                          m.DESIRED_TRAJECTORY.publisher_qos)
+        publisher.publish(codec.encode_block(0, [[np.zeros(2)] * 3] * 10))
+        received = []
+        node.create_subscription(m.DESIRED_TRAJECTORY.type, m.DESIRED_TRAJECTORY.name,
+                                 lambda raw: received.append(codec.decode_steps(raw)),
+                                 m.DESIRED_TRAJECTORY.qos, raw=True)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        assert wait_for(lambda: bool(received), timeout=10, step=lambda: executor.spin_once(timeout_sec=0.05))
+        assert [sample.step for sample in received[0]] == list(range(10))
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -17,6 +17,15 @@ from .parameters import SystemConfig
 from .plant import plant_step
 from .references import desired_trajectory
 from .functions import saturate
+from .jit import entry_point
+
+
+def joint_vector(values, n: int) -> np.ndarray:
+    """``values`` as the float64, C-contiguous vector of n joints the kernels' entry points take."""
+    vector = np.ascontiguousarray(values, dtype=np.float64)
+    if vector.shape != (n,):
+        raise ValueError(f"expected {n} joint values, got an array of shape {vector.shape}")
+    return vector
 
 
 class TrajectoryGenerator:
@@ -39,6 +48,8 @@ class ManipulatorPlant:
         self.position = config.initial_position.copy()
         self.velocity = config.initial_velocity.copy()
         self.applied_torque = np.zeros_like(self.position)  # over [t_{k-1}, t_k]; 0 before k = 0
+        self._plant_step = entry_point(plant_step, config.model, config.scenario, 0.0, self.position, self.velocity,
+                                       self.applied_torque, config.control_period, config.substeps)
 
     @property
     def time(self) -> float:
@@ -47,8 +58,8 @@ class ManipulatorPlant:
     def apply(self, command: np.ndarray) -> None:
         """Hold sat(command) over one period (eq 11) and advance to the next step."""
         cfg = self.config
-        applied = saturate(np.asarray(command, dtype=np.float64), cfg.torque_limit)
-        self.position, self.velocity = plant_step(
+        applied = saturate(joint_vector(command, len(cfg.joint_names)), cfg.torque_limit)
+        self.position, self.velocity = self._plant_step(
             cfg.model, cfg.scenario, self.time, self.position, self.velocity, applied,
             cfg.control_period, cfg.substeps,
         )
@@ -66,14 +77,20 @@ class DisturbanceObserver:
         self.epsilon3 = np.full(n, config.epsilon3_initial)
         self.sliding_variable = np.zeros(n)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._n = n
+        zeros = np.zeros(n)
+        self._observer_update = entry_point(observer_update, config.model, config.observer, zeros, zeros,
+                                            zeros, zeros, zeros, zeros, config.control_period)
 
     def update(self, position: np.ndarray, velocity: np.ndarray, applied_torque: np.ndarray) -> np.ndarray:
         """d_hat at this step; ``applied_torque`` was held over the period that ended now."""
+        n = self._n
+        position, velocity = joint_vector(position, n), joint_vector(velocity, n)
         if self._previous is not None:
             previous_q, previous_dq = self._previous
-            self.estimate, self.epsilon3, self.sliding_variable = observer_update(
+            self.estimate, self.epsilon3, self.sliding_variable = self._observer_update(
                 self.config.model, self.config.observer, self.estimate, self.epsilon3,
-                previous_q, previous_dq, applied_torque, velocity, self.config.control_period,
+                previous_q, previous_dq, joint_vector(applied_torque, n), velocity, self.config.control_period,
             )
         self._previous = (position.copy(), velocity.copy())
         return self.estimate
@@ -100,13 +117,18 @@ class SaturatedController:
     def __init__(self, config: SystemConfig):
         self.config = config
         self.eta = np.zeros(len(config.joint_names))
+        self._n = n = len(config.joint_names)
+        zeros = np.zeros(n)
+        self._controller_step = entry_point(controller_step, config.model, config.controller, *[zeros] * 7,
+                                            config.control_period)
 
     def step(self, position, velocity, desired_position, desired_velocity, desired_acceleration,
              disturbance_estimate) -> ControlOutput:
-        eta = self.eta
-        command, saturated, surface, self.eta = controller_step(
-            self.config.model, self.config.controller, position, velocity, desired_position,
-            desired_velocity, desired_acceleration, disturbance_estimate, eta,
+        eta, n = self.eta, self._n
+        command, saturated, surface, self.eta = self._controller_step(
+            self.config.model, self.config.controller, joint_vector(position, n), joint_vector(velocity, n),
+            joint_vector(desired_position, n), joint_vector(desired_velocity, n),
+            joint_vector(desired_acceleration, n), joint_vector(disturbance_estimate, n), joint_vector(eta, n),
             self.config.control_period,
         )
         return ControlOutput(command, saturated, surface, eta)

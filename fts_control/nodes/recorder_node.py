@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError
-from ..messages import GRAPH_QOS, JOINT_STATES, MONITOR_QOS, TOPICS
+from ..messages import JOINT_STATES, STATUS, TOPICS, listener_qos
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import MODES, RunRecorder
 from .common import init, load_config, spin, tear_down
@@ -43,14 +43,14 @@ class RecorderNode(Node):
         # matches each topic on its own; a late match would lose the run's first samples).
         others = [topic for topic in TOPICS.values() if topic is not JOINT_STATES]
         subscriptions = {topic.name: self._subscribe(topic) for topic in others}
-        self.matching = [subscriptions[topic.name] for topic in others if topic.qos is GRAPH_QOS]  # the step topics
+        self.matching = [subscriptions[topic.name] for topic in others if topic is not STATUS]  # the step topics
         self.match_timer = self.create_timer(MATCH_CHECK_PERIOD, self._subscribe_states_when_matched)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
 
     def _subscribe(self, topic):
-        qos = topic.qos if topic.qos.durability != MONITOR_QOS.durability else MONITOR_QOS
         # Drops are counted as missing steps (run_recorder); no message_lost event callbacks.
-        return self.create_subscription(topic.type, topic.name, self._receiver(topic.name), qos, raw=True)
+        return self.create_subscription(topic.type, topic.name, self._receiver(topic.name), listener_qos(topic),
+                                        raw=True)
 
     def _subscribe_states_when_matched(self) -> None:
         if all(subscription.get_publisher_count() > 0 for subscription in self.matching):
