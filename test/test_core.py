@@ -226,3 +226,31 @@ def test_safe_commands_are_zero_or_the_saturated_nominal_gravity_hold():
     assert np.all(np.abs(gravity) > config.torque_limit)  # 17.6 and 10.6 N m: the hold saturates
     np.testing.assert_array_equal(hold, np.clip(gravity, -config.torque_limit, config.torque_limit))
     np.testing.assert_array_equal(controller.safe_command(None, "gravity"), np.zeros(2))  # no state yet
+
+
+def test_components_take_any_real_vector_layout_and_refuse_a_wrong_length():
+    """The components call the kernels' machine code directly (core.jit.entry_point), which reads
+    its vectors as float64 and contiguous: a strided, float32 or integer vector must give what
+    the plain float64 one gives, and a wrong length a ValueError, not a misread."""
+    from fts_control.core.components import DisturbanceObserver, ManipulatorPlant, SaturatedController
+
+    config = build({})
+    plain = [np.array([0.3, -0.2]), np.array([0.1, 0.4]), np.array([1.0, 2.0])]
+    strided = [np.repeat(v, 2)[::2] for v in plain]
+    single = [v.astype(np.float32) for v in plain]
+    results = []
+    for q, dq, other in (plain, strided, single):
+        controller, observer, plant = SaturatedController(config), DisturbanceObserver(config), ManipulatorPlant(config)
+        observer.update(q, dq, other)
+        estimate = observer.update(q, dq, other).copy()
+        out = controller.step(q, dq, other, dq, q, estimate)
+        plant.apply(out.saturated.astype(np.float32))
+        results.append(np.concatenate([estimate, out.command, plant.position]))
+    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=0)
+    np.testing.assert_allclose(results[2], results[0], rtol=1e-6)  # float32 inputs: their own rounding
+    plant = ManipulatorPlant(config)
+    plant.apply([1, 2])  # integers
+    with pytest.raises(ValueError, match="expected 2 joint values"):
+        SaturatedController(config).step(plain[0], plain[1], plain[2], plain[0], plain[1], np.zeros(3))
+    with pytest.raises(ValueError, match="expected 2 joint values"):
+        DisturbanceObserver(config).update(np.zeros((2, 2)), plain[1], plain[2])
