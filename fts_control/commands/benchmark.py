@@ -28,7 +28,7 @@ from ..recording.errors import LogError
 from ..recording.run_log import load_run
 from ..simulation import simulate
 from ..summary import format_summary, run_summary
-from .common import add_parameter_options, configured
+from .common import add_parameter_options, add_priority_option, configured
 
 EQUALITY_TOLERANCE = 1e-9  # rad, issue 3's criterion for "the graph is the simulation"
 COMPARED = ("position", "velocity", "applied_torque", "disturbance_estimate")
@@ -41,16 +41,18 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/benchmark"), help="output directory (default: out/benchmark)")
     parser.add_argument("--realtime-duration", type=float, help="length of the realtime run [s] (default: the case's duration)")
     parser.add_argument("--skip-realtime", action="store_true", help="run the lockstep part only")
+    add_priority_option(parser)
     parser.set_defaults(handler=run)
 
 
-def _graph_run(config, mode: str, out: Path) -> tuple[dict, object]:
+def _graph_run(config, mode: str, out: Path, priority: int) -> tuple[dict, object]:
     """Run, record and analyse one mode; returns (graph summary, recorded run)."""
     directory = out / mode
     directory.mkdir(parents=True, exist_ok=True)
     recording = out / f"{mode}.mcap"
     recording.unlink(missing_ok=True)
-    result = run_graph(config, mode, default_domain_id(), record=recording, trace=False, log_dir=directory / "logs")
+    result = run_graph(config, mode, default_domain_id(), record=recording, trace=False, log_dir=directory / "logs",
+                       priority=priority)
     graph = summarize(result)
     result.monitor.close()
     print(format_graph_summary(graph))
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     report: dict = {"parameters": config.values}
     failures: list[str] = []
     try:
-        lockstep, recorded = _graph_run(config, "lockstep", out)
+        lockstep, recorded = _graph_run(config, "lockstep", out, args.priority)
         reference = simulate(config)
         steps = min(recorded.steps, reference.time.shape[0])
         difference = {name: float(np.max(np.abs(getattr(recorded.trace, name)[:steps] - getattr(reference, name)[:steps])))
@@ -89,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         failures += lockstep["graph"]["failures"]
         if not args.skip_realtime:
             duration = args.realtime_duration or config.values["duration"]
-            realtime, _ = _graph_run(build({**config.values, "duration": duration}), "realtime", out)
+            realtime, _ = _graph_run(build({**config.values, "duration": duration}), "realtime", out, args.priority)
             report["realtime"] = realtime
             failures += realtime["graph"]["failures"]
     except (BringupError, LogError) as error:  # a node failed, or its recording cannot be read back
