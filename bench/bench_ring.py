@@ -23,8 +23,23 @@ import sys
 
 ROUND_TRIPS = 5000
 
-NODE = """
-import sys, time, rclpy
+# The counting process's part of both scripts: the rate over `trips` round trips, then stop.
+COUNTER = """
+import time, rclpy
+seen = {"n": 0, "start": 0.0}
+def round_trip_counted(trips):
+    seen["n"] += 1
+    if seen["n"] == 1:
+        seen["start"] = time.monotonic()
+    elif seen["n"] == trips:
+        print(f"{trips / (time.monotonic() - seen['start']):.0f}", flush=True)
+        rclpy.shutdown()
+        return False
+    return True
+"""
+
+NODE = COUNTER + """
+import sys
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray
 from fts_control.nodes.common import WaitLoop
@@ -32,17 +47,9 @@ role, inbox, outbox, trips = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv
 rclpy.init()
 node = rclpy.create_node(role)
 publisher = node.create_publisher(Float64MultiArray, outbox, QoSProfile(depth=10))
-seen = {"n": 0, "start": 0.0}
 def relay(message):
-    seen["n"] += 1
-    if role == "head":
-        if seen["n"] == 1:
-            seen["start"] = time.monotonic()
-        elif seen["n"] == trips:
-            print(f"{trips / (time.monotonic() - seen['start']):.0f}", flush=True)
-            rclpy.shutdown()
-            return
-    publisher.publish(message)
+    if role != "head" or round_trip_counted(trips):
+        publisher.publish(message)
 node.create_subscription(Float64MultiArray, inbox, relay, QoSProfile(depth=10), raw=True)
 if role == "head":
     def kick():
@@ -58,8 +65,8 @@ except Exception:
 """
 
 
-GRAPH_NODE = """
-import sys, time, rclpy
+GRAPH_NODE = COUNTER + """
+import sys
 import numpy as np
 from fts_control.messages import (COMMAND_STAMPED, DISTURBANCE_ESTIMATE, JOINT_STATES, JointStateCodec,
                                   StampedArrayCodec)
@@ -76,16 +83,9 @@ def stamped(topic):
     return StampedArrayCodec(topic, names, 0.001).encode(0, [zeros] * len(topic.fields))
 if role == "plant":
     state, out = JointStateCodec(names, 0.001).encode(0, zeros, zeros, zeros), publisher(JOINT_STATES)
-    seen = {"n": 0, "start": 0.0}
     def on_command(raw):
-        seen["n"] += 1
-        if seen["n"] == 1:
-            seen["start"] = time.monotonic()
-        elif seen["n"] == trips:
-            print(f"{trips / (time.monotonic() - seen['start']):.0f}", flush=True)
-            rclpy.shutdown()
-            return
-        out.publish(state)
+        if round_trip_counted(trips):
+            out.publish(state)
     subscribe(COMMAND_STAMPED, on_command)
     def kick():
         if (seen["n"] == 0 and out.get_subscription_count() >= 2 and node.count_publishers(COMMAND_STAMPED.name)
