@@ -50,6 +50,7 @@ class ManipulatorPlant:
         self.applied_torque = np.zeros_like(self.position)  # over [t_{k-1}, t_k]; 0 before k = 0
         self._plant_step = entry_point(plant_step, config.model, config.scenario, 0.0, self.position, self.velocity,
                                        self.applied_torque, config.control_period, config.substeps)
+        self._saturate = entry_point(saturate, self.applied_torque, config.torque_limit)
 
     @property
     def time(self) -> float:
@@ -58,7 +59,7 @@ class ManipulatorPlant:
     def apply(self, command: np.ndarray) -> None:
         """Hold sat(command) over one period (eq 11) and advance to the next step."""
         cfg = self.config
-        applied = saturate(joint_vector(command, len(cfg.joint_names)), cfg.torque_limit)
+        applied = self._saturate(joint_vector(command, len(cfg.joint_names)), cfg.torque_limit)
         self.position, self.velocity = self._plant_step(
             cfg.model, cfg.scenario, self.time, self.position, self.velocity, applied,
             cfg.control_period, cfg.substeps,
@@ -121,6 +122,11 @@ class SaturatedController:
         zeros = np.zeros(n)
         self._controller_step = entry_point(controller_step, config.model, config.controller, *[zeros] * 7,
                                             config.control_period)
+        self._saturate = entry_point(saturate, zeros, config.torque_limit)
+
+    def limit(self, command) -> np.ndarray:
+        """sat(command) (eq 11): what may be published, whatever ``command`` holds (NaN -> 0 N m)."""
+        return self._saturate(joint_vector(command, self._n), self.config.torque_limit)
 
     def step(self, position, velocity, desired_position, desired_velocity, desired_acceleration,
              disturbance_estimate) -> ControlOutput:

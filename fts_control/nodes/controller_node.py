@@ -8,7 +8,6 @@ import time
 import numpy as np
 
 from ..core.components import SaturatedController
-from ..core.functions import saturate
 from ..messages import (
     COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
     CommandCodec, JointSample, StampedArray,
@@ -148,7 +147,7 @@ class ControllerNode(GraphNode):
 
         Returns False when the safe command was published instead.
         """
-        command = saturate(np.asarray(command, dtype=np.float64), self.config.torque_limit)
+        command = self.controller.limit(command)
         if command.dot(self._zeros) != 0.0:  # NaN or inf (x * 0 is 0 for every finite x)
             self.count("nonfinite_outputs")
             if safe:  # a safe command that is not finite: zero torque
