@@ -40,7 +40,8 @@ class ObserverNode(GraphNode):
             if order is StepOrder.GAP:
                 self.count(order.value)
             estimate = self.observer.update(state.position, state.velocity, state.effort)
-            self.last_rows = (estimate.copy(), self.observer.epsilon3.copy(), self.observer.sliding_variable.copy())
+            # no copies: each update replaces the three arrays with new ones, never writes into them
+            self.last_rows = (estimate, self.observer.epsilon3, self.observer.sliding_variable)
             self.step = state.step
         self.publish_stamped(self.publisher, DISTURBANCE_ESTIMATE, self.step, self.last_rows)
         self.output_rate.tick()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -56,7 +57,7 @@ class PlantNode(GraphNode):
         plant, k = self.plant, self.plant.step_index
         message = self.state_codec.encode(k, plant.position, plant.velocity, plant.applied_torque)
         self.last_sent = time.monotonic()
-        first = np.isnan(self.published_at[k])
+        first = math.isnan(self.published_at[k])  # math: a tenth of np.isnan's cost on one value
         if first:
             self.published_at[k] = self.last_sent
         self.publisher.publish(message)
@@ -90,7 +91,7 @@ class PlantNode(GraphNode):
     # ---- commands --------------------------------------------------------------------------
     def on_command(self, command: StampedArray) -> None:
         k = command.step
-        if k < self.latency.size and np.isnan(self.latency[k]) and not np.isnan(self.published_at[k]):
+        if k < self.latency.size and math.isnan(self.latency[k]) and not math.isnan(self.published_at[k]):
             self.latency[k] = time.monotonic() - self.published_at[k]
         if self.done:
             return
