@@ -40,6 +40,8 @@ MODES = ("lockstep", "realtime")
 START_TIMEOUT = 120.0  # s for every node to report (a first numba compile takes ~15 s)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
+TEARDOWN_CUT_SHORT = -signal.SIGALRM  # a node's own alarm ended its hung rclpy teardown (nodes.common.tear_down)
+CLEAN_EXITS = (0, -signal.SIGTERM, TEARDOWN_CUT_SHORT)  # exit statuses of a node that stopped cleanly
 STACK_DUMP_TIME = 0.5  # s for a node that ignored SIGTERM to write its stacks before SIGKILL
 DRAIN_TIME = 1.0  # s to collect the last statuses after the plant is done
 DRAIN_TIMEOUT = 30.0  # s the monitor may take to receive every sample of a finished run (loaded host)
@@ -146,14 +148,6 @@ class NodeProcess:
             os.killpg(self.process.pid, signum)
         except (ProcessLookupError, PermissionError):
             pass
-
-    def teardown_forced(self) -> bool:
-        """Whether the node ended its hung rclpy teardown itself (nodes.common.tear_down)."""
-        from .nodes.common import TEARDOWN_FORCED
-        try:
-            return TEARDOWN_FORCED in self.log_path.read_text(errors="replace")
-        except OSError:
-            return False
 
     def log_tail(self, lines: int = 5) -> str:
         try:
@@ -407,7 +401,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     with monitor._lock:
         statuses = {name: dict(status) for name, status in monitor.statuses.items()}
     run = GraphRun(config, mode, monitor, statuses, exit_codes, time.monotonic() - started, log_path,
-                   [process.name for process in processes if process.teardown_forced()])
+                   [name for name, code in exit_codes.items() if code == TEARDOWN_CUT_SHORT])
     run.failures = _failures(run)
     return run
 
@@ -415,7 +409,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
 def _failures(run: GraphRun) -> list[str]:
     """A node that exited with an error, or (realtime) fell behind."""
     failures = [f"{name} exited with status {code}" for name, code in run.exit_codes.items()
-                if code not in (0, -signal.SIGTERM)]
+                if code not in CLEAN_EXITS]
     if run.mode != "realtime":
         return failures
     target = 1.0 / run.config.control_period

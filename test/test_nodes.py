@@ -224,31 +224,34 @@ def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_
 
 
 HUNG_TEARDOWN = """
-import sys, time
+import ctypes, sys
 import rclpy
 from fts_control.nodes.common import tear_down
 
 class HangingNode:
-    def destroy_node(self):
-        time.sleep(60)  # as Fast DDS's teardown sometimes does after SIGTERM
+    def destroy_node(self):  # as rcl's node destruction sometimes does after SIGTERM:
+        ctypes.PyDLL(None).sleep(60)  # a C call that never returns and holds the GIL
 
 rclpy.init()
-tear_down(HangingNode(), "hanging_node", timeout=0.5)
-sys.exit(7)  # not reached: tear_down ends the process
+tear_down(HangingNode(), timeout=1.0)
+sys.exit(7)  # not reached: the alarm ends the process
 """
 
 
-def test_a_hung_rclpy_teardown_ends_the_process_with_status_0_and_bringup_reports_it(tmp_path, ros_domain_id):
+def test_a_hung_rclpy_teardown_is_cut_short_with_its_stacks_in_the_log_and_counts_as_clean(tmp_path, ros_domain_id):
+    import signal
     import sys
-    from fts_control.bringup import NodeCommand, NodeProcess, graph_environment
+    from fts_control.bringup import CLEAN_EXITS, TEARDOWN_CUT_SHORT, NodeCommand, NodeProcess, graph_environment
 
     process = NodeProcess(NodeCommand("hanging_node", (sys.executable, "-c", HUNG_TEARDOWN)),
                           graph_environment(ros_domain_id), tmp_path)
     started = time.monotonic()
-    assert process.process.wait(30) == 0, process.log_tail()
+    assert process.process.wait(30) == -signal.SIGALRM == TEARDOWN_CUT_SHORT, process.log_tail()
     assert time.monotonic() - started < 20  # not the 60 s of the hung destroy_node
     process.stop()
-    assert process.teardown_forced(), process.log_tail()
+    log = process.log_path.read_text()
+    assert "most recent call first" in log and "destroy_node" in log, log  # where it hung
+    assert TEARDOWN_CUT_SHORT in CLEAN_EXITS
 
 
 IGNORES_SIGTERM = """
@@ -276,7 +279,7 @@ def test_a_node_that_ignores_sigterm_is_killed_after_writing_its_stacks_to_its_l
 
 def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_path, ros_domain_id):
     import os
-    from fts_control.bringup import NodeProcess, graph_environment, write_parameter_file
+    from fts_control.bringup import CLEAN_EXITS, NodeProcess, graph_environment, write_parameter_file
 
     try:  # this process may not be allowed to (no CAP_SYS_NICE): then neither may the node
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
@@ -299,7 +302,7 @@ def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_
         assert set(policies.values()) == {(os.SCHED_FIFO, 7)}, policies
     finally:  # stopped while it may still be building the node: that too is a clean stop
         code = process.stop()
-        assert code in (0, -15), process.log_tail(20)
+        assert code in CLEAN_EXITS, process.log_tail(20)
 
 
 def test_a_controller_that_subscribes_late_still_gets_the_trajectory_blocks_already_sent(ros_domain_id):

@@ -14,7 +14,6 @@ import json
 import os
 import signal
 import sys
-import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
@@ -44,7 +43,6 @@ STATUS_PERIOD = 0.5  # s between two status messages of a node
 WARNING_THROTTLE = 1.0  # s between two warnings about dropped inputs
 EXIT_PARAMETER_ERROR = 2
 TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once a node's work is out (bring-up's grace is 5 s)
-TEARDOWN_FORCED = "rclpy teardown did not finish"  # the line bring-up looks for in a node's log
 
 _PARAMETER_TYPES = {
     "double": ParameterType.PARAMETER_DOUBLE,
@@ -406,7 +404,7 @@ def run_node(factory: Callable[[NodeOptions], GraphNode], name: str, argv: Seque
             raise
         # SIGTERM while the node was still being built invalidated the context: a normal stop
     finally:
-        tear_down(node, name)
+        tear_down(node)
     return 0
 
 
@@ -451,24 +449,22 @@ def spin(node: Node) -> None:
         loop.destroy()
 
 
-def tear_down(node: Node | None, name: str, timeout: float = TEARDOWN_TIMEOUT) -> None:
-    """destroy_node + rclpy shutdown, bounded.
+def tear_down(node: Node | None, timeout: float = TEARDOWN_TIMEOUT) -> None:
+    """destroy_node + rclpy shutdown, bounded by the kernel.
 
-    Here, about one stop in six of a process with raw subscriptions never returned from this
-    teardown after SIGTERM (first the recorder, later the plant in CI), and bring-up had to
-    SIGKILL it. Everything the node had to deliver is out by now (published, or the recorder's
-    file closed), so a teardown still running after ``timeout`` ends the process with status 0
-    and the line TEARDOWN_FORCED on stderr, which bring-up reports.
+    Here the teardown of a process with raw subscriptions now and then never returns after
+    SIGTERM (the recorder about one stop in six; in CI the plant, and the controller stuck in
+    rcl's node destruction while holding the GIL, so no Python-level timeout can end it).
+    Everything the node had to deliver is out by now (published, or the recorder's file closed),
+    so a teardown still running after ``timeout`` has the process's Python stacks written to its
+    log and is ended by SIGALRM: exit status -SIGALRM, which bring-up reports as a forced
+    teardown, not a failure.
     """
-    def run() -> None:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-    worker = threading.Thread(target=run, daemon=True)
-    worker.start()
-    worker.join(timeout)
-    if worker.is_alive():
-        sys.stderr.write(f"{name}: {TEARDOWN_FORCED} in {timeout:g} s after its work was done; exiting\n")
-        sys.stderr.flush()
-        os._exit(0)
+    faulthandler.dump_traceback_later(0.9 * timeout)  # where it hangs, just before the alarm
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.setitimer(signal.ITIMER_REAL, timeout)
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    faulthandler.cancel_dump_traceback_later()

@@ -92,7 +92,7 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.close()  # the file is complete from here on
-        tear_down(node, NAME)
+        tear_down(node)
     return 0
 
 

@@ -99,7 +99,7 @@ def replay_main(log: str, rate: float = 1.0, start: float = 0.0, topics: Sequenc
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        tear_down(node, NAME)
+        tear_down(node)
     return 0
 
 
