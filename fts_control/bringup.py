@@ -180,8 +180,9 @@ class GraphMonitor:
 
     Arrays have ``steps + 1`` rows (state k = steps is the final one) and are NaN where no sample
     arrived. ``trace=False`` listens to the status only (for benchmarks). It subscribes to
-    /joint_states last, once it sees the publishers of its other topics: the plant (started
-    with one more ``--subscribers``) does not start before the monitor hears everything.
+    /joint_states last, once its other subscriptions are matched to their publishers: the plant
+    (started with one more ``--subscribers``) does not start before its /joint_states writer is
+    matched to every listener, so the monitor hears every step.
     """
 
     def __init__(self, config: SystemConfig, domain_id: int, trace: bool = True):
@@ -203,12 +204,12 @@ class GraphMonitor:
         self._node.create_subscription(STATUS.type, STATUS.name, self._on_status, STATUS.qos)
         self.trace = trace
         self._state_subscription = None
-        if trace:
+        self._inputs = [] if not trace else [
+            self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler), listener_qos(topic),
+                                           raw=True)
             for topic, handler in ((DESIRED_TRAJECTORY, self._on_trajectory),
                                    (DISTURBANCE_ESTIMATE, self._on_estimate),
-                                   (COMMAND_STAMPED, self._on_command)):
-                self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler),
-                                               listener_qos(topic), raw=True)
+                                   (COMMAND_STAMPED, self._on_command))]
         self._executor = EventsExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._running = True
@@ -231,8 +232,8 @@ class GraphMonitor:
         return int(steps - received.sum())
 
     def _hears_graph(self) -> bool:
-        topics = (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED)
-        return all(self._node.count_publishers(topic.name) >= 1 for topic in topics)
+        """Every traced topic's subscription is matched to its publisher (by the middleware)."""
+        return all(subscription.get_publisher_count() >= 1 for subscription in self._inputs)
 
     @property
     def listeners(self) -> int:

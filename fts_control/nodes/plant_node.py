@@ -40,8 +40,10 @@ class PlantNode(GraphNode):
         self.step_timer = None
 
     def start_when_connected(self) -> None:
-        if (self.count_subscribers(JOINT_STATES.name) < self.options.subscribers
-                or self.count_subscribers(CLOCK.name) < 1 or self.count_publishers(COMMAND_STAMPED.name) < 1):
+        # matched by the middleware, not only discovered: a state sent to a listener the writer has
+        # not matched yet is lost to it (the monitor then missed steps 0-2 of a run)
+        if (self.publisher.get_subscription_count() < self.options.subscribers
+                or self.clock_publisher.get_subscription_count() < 1 or self.count_publishers(COMMAND_STAMPED.name) < 1):
             return
         self.destroy_timer(self.start_timer)
         self.started_at = time.monotonic()
