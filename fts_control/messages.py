@@ -121,7 +121,8 @@ class Topic:
 
     @property
     def publisher_qos(self) -> QoSProfile:
-        """What the topic's publisher offers: the deep history of MONITOR_QOS for step topics."""
+        """What the topic's publisher offers: the deep history of MONITOR_QOS for step topics,
+        transient local for the step-stamped ones (see STAMPED_PUBLISHER_QOS)."""
         return self.qos if self.qos is STATUS_QOS else listener_qos(self)
 
 
@@ -163,14 +164,26 @@ STATUS = Topic(
     qos=STATUS_QOS,
 )
 
+#: The step-stamped topics' publishers (only fts_control nodes publish them) and their passive
+#: listeners: transient local with MONITOR_QOS's deep history, so a monitor or recorder whose
+#: subscription the publisher matches a little after the reader matched it still gets the first
+#: samples (matching is not symmetric: bring-up's monitor once lost steps 0-22 of the estimate
+#: this way). The graph's own volatile readers match these publishers as well.
+STAMPED_PUBLISHER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=MONITOR_QOS.depth,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+
+
 def listener_qos(topic: Topic) -> QoSProfile:
-    """What a passive listener of ``topic`` (monitor, recorder) asks for: the topic's durability
-    with MONITOR_QOS's deep history (the newest status only, for the status topic)."""
+    """What a passive listener of ``topic`` (monitor, recorder) asks for: for a step-stamped
+    topic, its publishers' history; for the others (which any driver may publish, volatile),
+    MONITOR_QOS; the newest status only, for the status topic."""
     if topic.qos is STATUS_QOS:
         return STATUS_QOS
-    return MONITOR_QOS if topic.qos.durability == MONITOR_QOS.durability else QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=MONITOR_QOS.depth,
-        reliability=topic.qos.reliability, durability=topic.qos.durability)
+    return STAMPED_PUBLISHER_QOS if topic.stamped else MONITOR_QOS
 
 
 #: Every topic, for the recorder and the docs.

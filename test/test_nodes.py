@@ -305,9 +305,16 @@ def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_
         assert code in CLEAN_EXITS, process.log_tail(20)
 
 
-def test_a_controller_that_subscribes_late_still_gets_the_trajectory_blocks_already_sent(ros_domain_id):
-    """/desired_trajectory is transient local: at start-up the trajectory node may publish its
-    first blocks before the controller's subscription is matched (lockstep then stalled at step 0)."""
+@pytest.mark.parametrize("topic, reader", [
+    (m.DESIRED_TRAJECTORY, "graph"),  # the controller's subscription
+    (m.DESIRED_TRAJECTORY, "listener"), (m.DISTURBANCE_ESTIMATE, "listener"),  # monitor, recorder
+    (m.COMMAND_STAMPED, "listener"), (m.CONTROLLER_INTERNALS, "listener"),
+])
+def test_a_reader_matched_late_still_gets_what_was_already_sent(ros_domain_id, topic, reader):
+    """Matching is not symmetric: a reader may be matched after the publisher sent its first
+    samples. /desired_trajectory's blocks (the controller once stalled at step 0) and every
+    step-stamped topic for passive listeners (bring-up's monitor once lost steps 0-22) are
+    transient local, so the samples already sent still arrive."""
     import rclpy
     from rclpy.context import Context
 
@@ -315,17 +322,18 @@ def test_a_controller_that_subscribes_late_still_gets_the_trajectory_blocks_alre
     rclpy.init(context=context, domain_id=ros_domain_id)
     try:
         node = rclpy.create_node("late_joiner_test", context=context)
-        codec = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, ("joint1", "joint2"), 0.001, 10)
-        publisher = node.create_publisher(m.DESIRED_TRAJECTORY.type, m.DESIRED_TRAJECTORY.name,
-                                          m.DESIRED_TRAJECTORY.publisher_qos)
-        publisher.publish(codec.encode_block(0, [[np.zeros(2)] * 3] * 10))
+        name = "/late_joiner_test" + topic.name  # the topic's QoS, away from the other tests' nodes
+        block = 10 if topic is m.DESIRED_TRAJECTORY else None
+        codec = m.StampedArrayCodec(topic, ("joint1", "joint2"), 0.001, block)
+        rows = [np.zeros(2)] * len(topic.fields)
+        publisher = node.create_publisher(topic.type, name, topic.publisher_qos)
+        publisher.publish(codec.encode_block(0, [rows] * 10) if block else codec.encode(0, rows))
         received = []
-        node.create_subscription(m.DESIRED_TRAJECTORY.type, m.DESIRED_TRAJECTORY.name,
-                                 lambda raw: received.append(codec.decode_steps(raw)),
-                                 m.DESIRED_TRAJECTORY.qos, raw=True)
+        qos = topic.qos if reader == "graph" else m.listener_qos(topic)
+        node.create_subscription(topic.type, name, lambda raw: received.append(codec.decode_steps(raw)), qos, raw=True)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         assert wait_for(lambda: bool(received), timeout=10, step=lambda: executor.spin_once(timeout_sec=0.05))
-        assert [sample.step for sample in received[0]] == list(range(10))
+        assert [sample.step for sample in received[0]] == list(range(block or 1))
     finally:
         rclpy.try_shutdown(context=context)

@@ -39,7 +39,7 @@ class ReplayNode(Node):
         self.schedule = schedule
         self.publishers_by_topic = {}
         for name, type_name in schedule.types.items():
-            qos: QoSProfile = TOPICS[name].qos if name in TOPICS else GRAPH_QOS
+            qos: QoSProfile = TOPICS[name].publisher_qos if name in TOPICS else GRAPH_QOS
             self.publishers_by_topic[name] = self.create_publisher(message_class(type_name), name, qos)
         self.published = 0
         self.late = 0

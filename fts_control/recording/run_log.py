@@ -69,7 +69,7 @@ def run_metadata(values: Mapping[str, Any], mode: str) -> dict[str, str]:
 def topic_qos_yaml(topic: Topic) -> str:
     """The offered QoS of ``topic``'s publisher as rosbag2 records it (history unknown, depth 0:
     the graph does not report them)."""
-    qos = topic.qos
+    qos = topic.publisher_qos
     return offered_qos_yaml([OfferedQos(reliability=qos.reliability.name.lower(),
                                         durability=qos.durability.name.lower())])
 
