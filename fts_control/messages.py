@@ -208,6 +208,11 @@ def step_time_ns(step: int, period: float) -> int:
     return int(round(step * period * NANOSECONDS))
 
 
+def step_from_stamp_ns(stamp_ns: int, period: float) -> int:
+    """The step k whose stamp t_k is ``stamp_ns`` (the inverse of :func:`step_time_ns`)."""
+    return int(round(stamp_ns / (period * NANOSECONDS)))
+
+
 # --------------------------------------------------------------------------------------------
 # Joint order by name
 # --------------------------------------------------------------------------------------------
@@ -288,7 +293,7 @@ class JointStateCodec:
             # the validated layout again, every value finite (x * 0 is 0 unless x is NaN or inf)
             stamp_ns, _, values = block
             position, velocity, effort = self._fast_rows
-            step = int(round(stamp_ns / (self.period * NANOSECONDS)))
+            step = step_from_stamp_ns(stamp_ns, self.period)
             return JointSample(step, step_time(step, self.period), values[position], values[velocity], values[effort])
         try:
             state = self._reader.read(raw)
@@ -305,7 +310,7 @@ class JointStateCodec:
             _finite(array, f"JointState.{what}")
         position, velocity = state.position[index], state.velocity[index]
         effort = state.effort[index] if len(arrays) == 3 else np.zeros(len(self.joints))
-        step = int(round(state.stamp_ns / (self.period * NANOSECONDS)))
+        step = step_from_stamp_ns(state.stamp_ns, self.period)
         if len(arrays) == 3 and self._reader.read_block(raw) is not None:  # this layout is the reader's
             self._fast_names = state.names
             self._fast_rows = (index, index + count + 1, index + 2 * count + 2)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..core.components import TrajectoryGenerator
-from ..messages import CLOCK, DESIRED_TRAJECTORY, NANOSECONDS, StampedArrayCodec
+from ..messages import CLOCK, DESIRED_TRAJECTORY, NANOSECONDS, StampedArrayCodec, step_from_stamp_ns
 from .common import GraphNode, NodeOptions, run_node
 
 NAME = "trajectory_node"
@@ -29,7 +29,7 @@ class TrajectoryNode(GraphNode):
     def on_clock(self, message) -> None:
         # A pure function of k: a repeated or late clock publishes nothing new.
         clock_ns = message.clock.sec * NANOSECONDS + message.clock.nanosec
-        self.step = max(self.step, int(round(clock_ns / (self.period * NANOSECONDS))))
+        self.step = max(self.step, step_from_stamp_ns(clock_ns, self.period))
         horizon = self.step + BLOCKS_AHEAD * self.block_steps
         while self.next_step < horizon:
             first = self.next_step

@@ -41,8 +41,8 @@ from ..core.components import DisturbanceObserver, TrajectoryGenerator
 from ..core.parameters import ParameterError, SystemConfig, build
 from ..messages import (
     CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
-    EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, TOPICS, CommandCodec, JointIndex, JointStateCodec, MessageError,
-    StampedArrayCodec, Topic, step_time_ns,
+    EFFORT_COMMAND, HEADER_LENGTH, JOINT_STATES, TOPICS, CommandCodec, JointIndex, JointStateCodec,
+    MessageError, StampedArrayCodec, Topic, step_from_stamp_ns, step_time, step_time_ns,
 )
 from ..simulation import DIVERGENCE_LIMIT, TRACE_NAMES, Trace, _true_disturbance
 from ..cdr import CdrError, Float64MultiArrayReader, JointStateReader, clock_cdr
@@ -141,12 +141,12 @@ class _StampedColumns:
             self.rows.append(array.data)
             self.layout_of_row.append(key)
             return
-        if array.data.size != 2 + steps * width:  # a block: one row [k, t_k, payload] per step
+        if array.data.size != HEADER_LENGTH + steps * width:  # a block: one row [k, t_k, payload] per step
             raise LogContentError(f"{self.path}: {self.topic.name} block of {array.data.size} values")
         first = int(array.data[0])
-        block = array.data[2:].reshape(steps, width)
+        block = array.data[HEADER_LENGTH:].reshape(steps, width)
         for j in range(steps):
-            self.rows.append(np.concatenate(((first + j, (first + j) * self.period), block[j])))
+            self.rows.append(np.concatenate(((first + j, step_time(first + j, self.period)), block[j])))
             self.layout_of_row.append(key)
 
     def _layout(self, raw: bytes, array) -> tuple[np.ndarray, np.ndarray, int, int]:
@@ -233,7 +233,7 @@ def load_run(path: str | Path) -> RecordedRun:
                             raise LogContentError(f"{path}: {error}") from None
                         checked_names.add(state.names)
                     index = joints.index(state.names)
-                    state_steps.append(int(round(state.stamp_ns / (config.control_period * NANOSECONDS))))
+                    state_steps.append(step_from_stamp_ns(state.stamp_ns, config.control_period))
                     state_rows.append((state.position[index], state.velocity[index]))
                 else:
                     stamped[channel.topic].add(message.data)

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..cdr import CdrError, Float64MultiArrayReader
-from ..messages import JOINT_STATES, NANOSECONDS, STEP_LABEL, TOPICS, Topic, step_time_ns
+from ..messages import JOINT_STATES, NANOSECONDS, STEP_LABEL, TOPICS, Topic, step_from_stamp_ns, step_time_ns
 from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
 from .writer import McapRecorder
 
@@ -89,7 +89,7 @@ class RunRecorder:
         try:
             if topic == JOINT_STATES.name:
                 sec, nanosec = _STAMP.unpack_from(data, 4)
-                step = int(round((sec * NANOSECONDS + nanosec) / (self.period * NANOSECONDS)))
+                step = step_from_stamp_ns(sec * NANOSECONDS + nanosec, self.period)
                 return step, step
             reader = self._readers.get(topic)
             if reader is None:
