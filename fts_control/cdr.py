@@ -183,17 +183,23 @@ class JointStateArrays:
     effort: np.ndarray
 
 
+def joint_state_stamp_ns(raw: bytes) -> int:
+    """The header stamp of a JointState CDR buffer in ns (builtin_interfaces/Time: sec, nanosec)."""
+    sec, nanosec = _I32U32.unpack_from(raw, _BODY)
+    return sec * 1_000_000_000 + nanosec
+
+
 def read_joint_state(raw: bytes) -> JointStateArrays:
     """Decode a sensor_msgs/JointState CDR buffer."""
     reader = _Reader(raw, "sensor_msgs/msg/JointState")
     if len(raw) < _BODY + 8:
         raise CdrError(f"sensor_msgs/msg/JointState: {len(raw)} bytes is too short")
-    sec, nanosec = _I32U32.unpack_from(raw, _BODY)
+    stamp_ns = joint_state_stamp_ns(raw)
     reader.offset += 8
     reader.string()  # frame_id
     names = tuple(reader.string() for _ in range(reader.u32()))
     position, velocity, effort = reader.doubles(), reader.doubles(), reader.doubles()
-    return JointStateArrays(sec * 1_000_000_000 + nanosec, names, position, velocity, effort)
+    return JointStateArrays(stamp_ns, names, position, velocity, effort)
 
 
 @dataclass(frozen=True)
@@ -242,19 +248,17 @@ class JointStateReader:
         double, velocity, the same for effort, effort); None otherwise (then use :meth:`read`)."""
         if not self._same_layout(raw):
             return None
-        sec, nanosec = _I32U32.unpack_from(raw, _BODY)
         n = len(self._template.names)
-        return (sec * 1_000_000_000 + nanosec, self._template.names,
+        return (joint_state_stamp_ns(raw), self._template.names,
                 np.frombuffer(raw, "<f8", 3 * n + 2, self._offsets[0]))
 
     def read(self, raw: bytes) -> JointStateArrays:
         template = self._template
         if self._same_layout(raw):
-            sec, nanosec = _I32U32.unpack_from(raw, _BODY)
             n = len(template.names)
             p, v, e = self._offsets
             return JointStateArrays(
-                sec * 1_000_000_000 + nanosec, template.names,
+                joint_state_stamp_ns(raw), template.names,
                 np.frombuffer(raw, "<f8", n, p), np.frombuffer(raw, "<f8", n, v), np.frombuffer(raw, "<f8", n, e),
             )
         state = read_joint_state(raw)

@@ -246,6 +246,12 @@ class JointIndex:
         return self._cached_index
 
 
+def all_finite(values: np.ndarray, zeros: np.ndarray) -> bool:
+    """No NaN or inf in ``values`` (``zeros``: as many zeros), by one dot product: x * 0 is 0
+    for every finite x and NaN otherwise (a tenth of isfinite().all() on a few values)."""
+    return values.dot(zeros) == 0.0
+
+
 def _finite(values: np.ndarray, what: str) -> np.ndarray:
     if not np.isfinite(values).all():
         raise MessageError(f"{what} contains NaN or inf: {values.tolist()}")
@@ -289,8 +295,8 @@ class JointStateCodec:
     def decode(self, raw: bytes, require_effort: bool = True) -> JointSample:
         """q, dq (and effort; zeros when absent and not required); MessageError on any fault."""
         block = self._reader.read_block(raw)
-        if block is not None and block[1] is self._fast_names and block[2].dot(self._fast_zeros) == 0.0:
-            # the validated layout again, every value finite (x * 0 is 0 unless x is NaN or inf)
+        if block is not None and block[1] is self._fast_names and all_finite(block[2], self._fast_zeros):
+            # the validated layout again, every value finite
             stamp_ns, _, values = block
             position, velocity, effort = self._fast_rows
             step = step_from_stamp_ns(stamp_ns, self.period)
@@ -436,8 +442,8 @@ class StampedArrayCodec:
     def decode(self, raw: bytes) -> StampedArray:
         """The sample of a one-step message; MessageError on any fault."""
         read = self._reader.read_data(raw)
-        if read is not None and read[0] is self._fast_layout and read[1].dot(self._fast_zeros) == 0.0:
-            data = read[1]  # the validated layout again, every value finite (x * 0 is 0 unless NaN or inf)
+        if read is not None and read[0] is self._fast_layout and all_finite(read[1], self._fast_zeros):
+            data = read[1]  # the validated layout again, every value finite
             first = data[0]
             if first >= 0 and first == math.floor(first):
                 return StampedArray(int(first), float(data[1]), {field: data[index] for field, index in self._fast_fields})

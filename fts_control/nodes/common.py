@@ -16,6 +16,7 @@ import signal
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -247,23 +248,15 @@ class GraphNode(Node):
 
     # ---- inputs (taken serialized and decoded by messages.py's codecs) -----------------------
     def subscribe_joint_states(self, callback: Callable[[JointSample], None], require_effort: bool = True) -> None:
-        decode = self.state_codec.decode
-
-        def receive(raw: bytes) -> None:
-            try:
-                sample = decode(raw, require_effort)
-            except MessageError as error:
-                self.drop_input(JOINT_STATES.name, error)
-                return
-            callback(sample)
-
-        self.create_subscription(JOINT_STATES.type, JOINT_STATES.name, receive, JOINT_STATES.qos, raw=True)
+        self._subscribe_decoded(JOINT_STATES, partial(self.state_codec.decode, require_effort=require_effort), callback)
 
     def subscribe_stamped(self, topic: Topic, callback: Callable[[StampedArray], None] | Callable[[list[StampedArray]], None],
                           blocks: bool = False) -> None:
         """``callback`` gets a StampedArray, or with ``blocks`` the list of a message's steps."""
-        decode = self.codec(topic).decode_steps if blocks else self.codec(topic).decode
+        self._subscribe_decoded(topic, self.codec(topic).decode_steps if blocks else self.codec(topic).decode, callback)
 
+    def _subscribe_decoded(self, topic: Topic, decode: Callable[[bytes], Any], callback: Callable[[Any], None]) -> None:
+        """A raw subscription whose messages reach ``callback`` decoded; a rejected one is dropped."""
         def receive(raw: bytes) -> None:
             try:
                 sample = decode(raw)

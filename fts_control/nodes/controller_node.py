@@ -10,7 +10,7 @@ import numpy as np
 from ..core.components import SaturatedController
 from ..messages import (
     COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
-    CommandCodec, JointSample, StampedArray,
+    CommandCodec, JointSample, StampedArray, all_finite,
 )
 from .common import GraphNode, NodeOptions, run_node
 
@@ -125,7 +125,7 @@ class ControllerNode(GraphNode):
         out = self.controller.step(state.position, state.velocity, trajectory["q_d"], trajectory["dq_d"],
                                    trajectory["ddq_d"], estimate["d_hat"])
         self.step = step
-        if self.controller.eta.dot(self._zeros) != 0.0:  # x * 0 is 0 unless x is NaN or inf
+        if not all_finite(self.controller.eta, self._zeros):
             self.count("compensator_resets")  # an absurd input made eta non-finite: start afresh
             self.controller.eta = np.zeros(len(self.joints))
         if self.stale:
@@ -148,7 +148,7 @@ class ControllerNode(GraphNode):
         Returns False when the safe command was published instead.
         """
         command = self.controller.limit(command)
-        if command.dot(self._zeros) != 0.0:  # NaN or inf (x * 0 is 0 for every finite x)
+        if not all_finite(command, self._zeros):
             self.count("nonfinite_outputs")
             if safe:  # a safe command that is not finite: zero torque
                 command = np.zeros(len(self.joints))

@@ -23,13 +23,12 @@ import struct
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..cdr import CdrError, Float64MultiArrayReader
-from ..messages import JOINT_STATES, NANOSECONDS, STEP_LABEL, TOPICS, Topic, step_from_stamp_ns, step_time_ns
+from ..cdr import CdrError, Float64MultiArrayReader, joint_state_stamp_ns
+from ..messages import JOINT_STATES, STEP_LABEL, TOPICS, Topic, step_from_stamp_ns, step_time_ns
 from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
 from .writer import McapRecorder
 
 MODES = ("lockstep", "realtime")
-_STAMP = struct.Struct("<iI")
 
 
 class RunRecorder:
@@ -88,8 +87,7 @@ class RunRecorder:
         topic without steps."""
         try:
             if topic == JOINT_STATES.name:
-                sec, nanosec = _STAMP.unpack_from(data, 4)
-                step = step_from_stamp_ns(sec * NANOSECONDS + nanosec, self.period)
+                step = step_from_stamp_ns(joint_state_stamp_ns(data), self.period)
                 return step, step
             reader = self._readers.get(topic)
             if reader is None:
