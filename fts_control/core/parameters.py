@@ -128,8 +128,14 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("compensator.lambda", "double_array", [1.0, 1.0], "Lambda = diag(lambda) of the printed law (not given in the paper).", POSITIVE, per_joint=True),
     # Analysis and the ROS adapters.
     Parameter("metrics.settling_band", "double", 0.01, "|e_i| band [rad] that defines the settling time.", POSITIVE),
-    Parameter("safety.input_timeout", "double", 0.005, "Inputs older than this [s] make the controller publish the safe command.", POSITIVE, read_only=False),
-    Parameter("safety.stale_action", "string", "zero", "Safe command on stale input: 'zero' torque or 'gravity' hold G0(q), saturated.", ("zero", "gravity"), read_only=False),
+    Parameter("safety.input_timeout", "double", 0.05, "realtime: no fresh /joint_states for this long [s], on the node's clock, and the controller publishes the safe command; also the longest state interval the observer and the compensator integrate over (docs/topics.md).", POSITIVE, read_only=False),
+    Parameter("safety.stale_action", "string", "gravity", "Safe command on a stale state: 'gravity' hold sat(G0(q)) at the newest q (default), or 'zero' torque.", ("gravity", "zero"), read_only=False),
+    Parameter("safety.estimate_max_age", "double", 0.02, "realtime: the controller uses the newest disturbance estimate only if its state is at most this much older [s] than the state it controls; else it controls without d_hat (no compensation) until estimates return.", POSITIVE, read_only=False),
+    Parameter("observer.torque_source", "string", "auto", "Torque the observer integrates: 'auto' (JointState.effort when the driver reports it, else the controller's last command), 'effort', or 'command' (the newest command on the effort command topic).", ("auto", "effort", "command")),
+    Parameter("controller.estimate_delay", "integer", 0, "Periods by which the controller's d_hat lags its state in simulate: 0 (lockstep's order), 1 (the pipelined realtime controller's: d_hat of the previous state).", (0, 1)),
+    Parameter("trajectory.lookahead", "double", 0.5, "realtime: trajectory_node keeps the goal published this far [s] ahead of its clock.", Range(0.0, 10.0, False, True)),
+    Parameter("driver.rate", "double", 1000.0, "mujoco_arm_node: state rate and real-time stepping rate [Hz] (ros2_control's update_rate).", Range(100.0, 1000.0, True, True)),
+    Parameter("driver.disturbance", "bool", True, "mujoco_arm_node: apply the scenario's external disturbance tau_d(t) (Section 5) to the simulated arm."),
     # Options beyond the paper (docs/study.md); the defaults are the paper's scheme.
     Parameter("surface.velocity_limit", "double", math.inf, "Saturation option: v [rad/s] bounds the far field of eq 31, s = de + sat_v(C1 Z(e) + C2 Sig^mu3(e)); .inf (default) is eq 31 as printed.", POSITIVE),
 )
