@@ -39,13 +39,19 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
 
 from .cdr import (
     CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate, MultiArray,
 )
 
-HEADER_LENGTH = 2  # data[0:2] = [step k, t_k] of every step-stamped Float64MultiArray
+HEADER_LENGTH = 2  # data[0:2] = [key, t] of every step-stamped Float64MultiArray (see stamp_key)
 NANOSECONDS = 1_000_000_000
+
+#: The two modes of every node (docs/topics.md). realtime, the default, drives hardware: time is
+#: each state's header.stamp on the node's clock. lockstep is the deterministic simulation.
+MODES = ("realtime", "lockstep")
+DEFAULT_MODE = "realtime"
 
 
 class MessageError(ValueError):
@@ -76,16 +82,9 @@ MONITOR_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: The desired trajectory, published in blocks ahead of /clock: transient local, so a reader
-#: that matches after a block went out (the controller at start-up) still receives it; without
-#: it the first blocks could go out before the controller's subscription was matched, and
-#: lockstep stalled at step 0.
-TRAJECTORY_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=GRAPH_QOS.depth,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+#: Goals: reliable, volatile, keep-last 10 like joint_trajectory_controller's subscription, so
+#: any goal sender's publisher matches it (trajectory_node publishes once matched).
+TRAJECTORY_QOS = GRAPH_QOS
 
 #: Node status (JSON in std_msgs/String, a few per second); latched (transient local, the
 #: newest per node) so a late listener sees the last one.
@@ -134,10 +133,20 @@ CLOCK = Topic(
     "/clock", Clock, "plant_node",
     "Simulation time t_k of every trajectory.block_steps-th step (the ROS sim-time clock); trajectory_node answers it.",
 )
+#: The controller's goal input, joint_trajectory_controller's topic and semantics: the node
+#: subscribes to ``~/joint_trajectory``; trajectory_node publishes to GOAL_TOPIC, relative, so
+#: both move with the namespace.
+JOINT_TRAJECTORY = Topic(
+    "/controller_node/joint_trajectory", JointTrajectory, "trajectory_node or any goal sender",
+    "trajectory_msgs/JointTrajectory goals (docs/topics.md, 'Goals'): zero stamp = now, points by time_from_start, joints by name.",
+    qos=TRAJECTORY_QOS,
+)
+GOAL_SUBSCRIPTION = "~/joint_trajectory"
+GOAL_TOPIC = "controller_node/joint_trajectory"
 DESIRED_TRAJECTORY = Topic(
-    "/desired_trajectory", Float64MultiArray, "trajectory_node",
-    "q_d(t_k) [rad], dq_d(t_k) [rad/s], ddq_d(t_k) [rad/s^2] of trajectory.block_steps consecutive steps k0, k0 + 1, ...",
-    ("q_d", "dq_d", "ddq_d"), qos=TRAJECTORY_QOS,
+    "/desired_trajectory", Float64MultiArray, "controller_node",
+    "q_d(t) [rad], dq_d(t) [rad/s], ddq_d(t) [rad/s^2] the controller sampled from its goal at the state's time t.",
+    ("q_d", "dq_d", "ddq_d"),
 )
 DISTURBANCE_ESTIMATE = Topic(
     "/disturbance_estimate", Float64MultiArray, "observer_node",
@@ -189,7 +198,7 @@ def listener_qos(topic: Topic) -> QoSProfile:
 #: Every topic, for the recorder and the docs.
 TOPICS: dict[str, Topic] = {
     topic.name: topic
-    for topic in (JOINT_STATES, CLOCK, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
+    for topic in (JOINT_STATES, CLOCK, JOINT_TRAJECTORY, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
                   COMMAND_STAMPED, CONTROLLER_INTERNALS, STATUS)
 }
 
@@ -206,6 +215,12 @@ def step_time(step: int, period: float) -> float:
 def step_time_ns(step: int, period: float) -> int:
     """t_k in ns, the stamp of state k (exact: t_k is k dt rounded to the ns)."""
     return int(round(step * period * NANOSECONDS))
+
+
+def stamp_key(stamp_ns: int) -> int:
+    """data[0] of a realtime step-stamped array: its state's stamp in whole microseconds, the key
+    that joins a state's estimate, command and internals (exact in a float64)."""
+    return stamp_ns // 1000
 
 
 def step_from_stamp_ns(stamp_ns: int, period: float) -> int:
@@ -264,13 +279,17 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class JointSample:
-    """One /joint_states sample in configured joint order."""
+    """One /joint_states sample in configured joint order. ``stamp_ns``: header.stamp;
+    ``step``: the lockstep step of that stamp; ``has_effort``: the message reported effort
+    (else ``effort`` holds zeros)."""
 
     step: int
     time: float
     position: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+    stamp_ns: int = 0
+    has_effort: bool = True
 
 
 class JointStateCodec:
@@ -289,7 +308,11 @@ class JointStateCodec:
 
     def encode(self, step: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> bytes:
         """The message of step k: stamp t_k, effort = the torque applied over [t_{k-1}, t_k]."""
-        sec, nanosec = divmod(step_time_ns(step, self.period), NANOSECONDS)
+        return self.encode_at(step_time_ns(step, self.period), position, velocity, effort)
+
+    def encode_at(self, stamp_ns: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> bytes:
+        """The message stamped ``stamp_ns`` (a driver's clock)."""
+        sec, nanosec = divmod(stamp_ns, NANOSECONDS)
         return self._template.encode(sec, nanosec, position, velocity, effort)
 
     def decode(self, raw: bytes, require_effort: bool = True) -> JointSample:
@@ -300,7 +323,8 @@ class JointStateCodec:
             stamp_ns, _, values = block
             position, velocity, effort = self._fast_rows
             step = step_from_stamp_ns(stamp_ns, self.period)
-            return JointSample(step, step_time(step, self.period), values[position], values[velocity], values[effort])
+            return JointSample(step, step_time(step, self.period), values[position], values[velocity], values[effort],
+                               stamp_ns)
         try:
             state = self._reader.read(raw)
         except CdrError as error:
@@ -321,7 +345,8 @@ class JointStateCodec:
             self._fast_names = state.names
             self._fast_rows = (index, index + count + 1, index + 2 * count + 2)
             self._fast_zeros = np.zeros(3 * count + 2)
-        return JointSample(step, step_time(step, self.period), position, velocity, effort)
+        return JointSample(step, step_time(step, self.period), position, velocity, effort, state.stamp_ns,
+                           len(arrays) == 3)
 
 
 @dataclass(frozen=True)
@@ -378,12 +403,13 @@ class StampedArrayCodec:
             if len(row) != n:
                 raise ValueError(f"{self.topic.name}: a row of {len(row)} values, expected {n}")
 
-    def encode(self, step: int, rows: Sequence[np.ndarray]) -> bytes:
-        """``data = [k, t_k, *rows]``; ``rows`` are the topic's fields, n values each."""
+    def encode(self, step: int, rows: Sequence[np.ndarray], time: float | None = None) -> bytes:
+        """``data = [k, t, *rows]``; ``rows`` are the topic's fields, n values each; ``t`` is t_k
+        unless ``time`` [s] is given (realtime: the stamp of the state the rows belong to)."""
         if self.block_steps is not None:
             raise ValueError(f"this {self.topic.name} codec writes blocks of {self.block_steps} steps: use encode_block")
         self._check_rows(rows)
-        return self._template.encode((float(step), step_time(step, self.period)), *rows)
+        return self._template.encode((float(step), step_time(step, self.period) if time is None else time), *rows)
 
     def encode_block(self, first_step: int, steps: Sequence[Sequence[np.ndarray]]) -> bytes:
         """``data = [k0, t_k0, *rows of k0, *rows of k0 + 1, ...]`` for ``block_steps`` steps."""
@@ -485,3 +511,30 @@ class CommandCodec:
         if data.size != self.size:
             raise MessageError(f"{EFFORT_COMMAND.name} has {data.size} values, expected {self.size}")
         return _finite(data, EFFORT_COMMAND.name).copy()
+
+
+# --------------------------------------------------------------------------------------------
+# Goals (trajectory_msgs/JointTrajectory)
+# --------------------------------------------------------------------------------------------
+
+def joint_trajectory_message(joint_names: Sequence[str], stamp_ns: int, times_from_start_ns: Sequence[int],
+                             positions: Sequence[np.ndarray], velocities: Sequence[np.ndarray] | None = None,
+                             accelerations: Sequence[np.ndarray] | None = None) -> JointTrajectory:
+    """A JointTrajectory goal: header.stamp ``stamp_ns`` (0: start now), one point per entry of
+    ``times_from_start_ns`` with its positions and, optionally, velocities and accelerations."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    message = JointTrajectory()
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(int(stamp_ns), NANOSECONDS)
+    message.joint_names = list(joint_names)
+    for j, offset in enumerate(times_from_start_ns):
+        sec, nanosec = divmod(int(offset), NANOSECONDS)
+        point = JointTrajectoryPoint(positions=np.asarray(positions[j], dtype=float).tolist(),
+                                     time_from_start=Duration(sec=sec, nanosec=nanosec))
+        if velocities is not None:
+            point.velocities = np.asarray(velocities[j], dtype=float).tolist()
+        if accelerations is not None:
+            point.accelerations = np.asarray(accelerations[j], dtype=float).tolist()
+        message.points.append(point)
+    return message

@@ -166,7 +166,8 @@ def test_plain_command_is_n_values_in_joint_order():
 
 
 def test_topic_table_names_every_topic_once():
-    assert set(m.TOPICS) == {"/joint_states", "/clock", "/desired_trajectory", "/disturbance_estimate",
+    assert set(m.TOPICS) == {"/joint_states", "/clock", "/controller_node/joint_trajectory", "/desired_trajectory",
+                             "/disturbance_estimate",
                              "/effort_controller/commands", "/controller/command_stamped",
                              "/controller/internals", "/fts_control/status"}
     assert m.TOPICS["/joint_states"].type_name == "sensor_msgs/msg/JointState"

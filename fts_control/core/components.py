@@ -38,6 +38,10 @@ class TrajectoryGenerator:
     def sample(self, step: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return desired_trajectory(self.scenario, step * self.period)
 
+    def sample_at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_d, dq_d, ddq_d at ``time`` [s] since the scenario's start."""
+        return desired_trajectory(self.scenario, time)
+
 
 class ManipulatorPlant:
     """The true arm with actuator saturation and the scenario's external disturbance."""
@@ -83,17 +87,27 @@ class DisturbanceObserver:
         self._observer_update = entry_point(observer_update, config.model, config.observer, zeros, zeros,
                                             zeros, zeros, zeros, zeros, config.control_period)
 
-    def update(self, position: np.ndarray, velocity: np.ndarray, applied_torque: np.ndarray) -> np.ndarray:
-        """d_hat at this step; ``applied_torque`` was held over the period that ended now."""
+    def update(self, position: np.ndarray, velocity: np.ndarray, applied_torque: np.ndarray,
+               interval: float | None = None) -> np.ndarray:
+        """d_hat at this state; ``applied_torque`` was held over the ``interval`` [s] (default:
+        the control period) since the previous state."""
         n = self._n
         position, velocity = joint_vector(position, n), joint_vector(velocity, n)
         if self._previous is not None:
             previous_q, previous_dq = self._previous
             self.estimate, self.epsilon3, self.sliding_variable = self._observer_update(
                 self.config.model, self.config.observer, self.estimate, self.epsilon3,
-                previous_q, previous_dq, joint_vector(applied_torque, n), velocity, self.config.control_period,
+                previous_q, previous_dq, joint_vector(applied_torque, n), velocity,
+                self.config.control_period if interval is None else interval,
             )
         self._previous = (position.copy(), velocity.copy())
+        return self.estimate
+
+    def restart(self, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """Take this state as the first of a new interval without updating (after a gap): the
+        estimate is kept."""
+        n = self._n
+        self._previous = (joint_vector(position, n).copy(), joint_vector(velocity, n).copy())
         return self.estimate
 
 
@@ -129,13 +143,15 @@ class SaturatedController:
         return self._saturate(joint_vector(command, self._n), self.config.torque_limit)
 
     def step(self, position, velocity, desired_position, desired_velocity, desired_acceleration,
-             disturbance_estimate) -> ControlOutput:
+             disturbance_estimate, interval: float | None = None) -> ControlOutput:
+        """tau of eq 41 at this state; eta advances over ``interval`` [s] (default: the control
+        period)."""
         eta, n = self.eta, self._n
         command, saturated, surface, self.eta = self._controller_step(
             self.config.model, self.config.controller, joint_vector(position, n), joint_vector(velocity, n),
             joint_vector(desired_position, n), joint_vector(desired_velocity, n),
             joint_vector(desired_acceleration, n), joint_vector(disturbance_estimate, n), joint_vector(eta, n),
-            self.config.control_period,
+            self.config.control_period if interval is None else interval,
         )
         return ControlOutput(command, saturated, surface, eta)
 

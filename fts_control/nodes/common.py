@@ -21,9 +21,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.executors import ExternalShutdownException
 from rclpy.exceptions import InvalidHandle
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -34,43 +32,34 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import remove_ros_args
 from std_msgs.msg import String
 
-from ..core.parameters import SCHEMA, ParameterError, SystemConfig, build, validate
+from ..core.parameters import ParameterError, SystemConfig, build
 from ..messages import (
-    JOINT_STATES, STATUS, JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec, Topic,
+    DEFAULT_MODE, JOINT_STATES, MODES, STATUS, JointSample, JointStateCodec, MessageError, StampedArray,
+    StampedArrayCodec, Topic,
 )
+from .ros_parameters import LiveParameters, declare_schema_parameters
 
-MODES = ("lockstep", "realtime")
 STATUS_PERIOD = 0.5  # s between two status messages of a node
 WARNING_THROTTLE = 1.0  # s between two warnings about dropped inputs
 EXIT_PARAMETER_ERROR = 2
 TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once a node's work is out (bring-up's grace is 5 s)
 
-_PARAMETER_TYPES = {
-    "double": ParameterType.PARAMETER_DOUBLE,
-    "integer": ParameterType.PARAMETER_INTEGER,
-    "bool": ParameterType.PARAMETER_BOOL,
-    "string": ParameterType.PARAMETER_STRING,
-    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
-    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
-}
-
-
 @dataclass(frozen=True)
 class NodeOptions:
     """The node's own command-line arguments (those outside ``--ros-args``)."""
 
-    mode: str = "lockstep"
+    mode: str = DEFAULT_MODE
     subscribers: int = 2
     priority: int = 0
     ros_args: tuple[str, ...] = ()
 
 
 def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
-    """``[--mode lockstep|realtime]`` before ``--ros-args``; the full argv goes to rclpy."""
+    """``[--mode realtime|lockstep]`` before ``--ros-args``; the full argv goes to rclpy."""
     parser = argparse.ArgumentParser(add_help=True)
-    parser.add_argument("--mode", choices=MODES, default="lockstep",
-                        help="lockstep: the plant waits for each command (simulation time); "
-                             "realtime: the plant steps on a wall-clock timer")
+    parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
+                        help="realtime (default, for hardware): time is each state's header.stamp on the "
+                             "node's clock; lockstep: the deterministic simulation, every sample numbered by its step")
     parser.add_argument("--subscribers", type=int, default=2,
                         help="plant_node: start once /joint_states has this many subscribers "
                              "(observer and controller plus any listener such as a monitor or recorder)")
@@ -82,32 +71,9 @@ def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
     return NodeOptions(arguments.mode, arguments.subscribers, arguments.priority, tuple(argv))
 
 
-def declare_schema_parameters(node: Node) -> dict[str, Any]:
-    """Declare every parameter of the schema (type, description, read-only) and read them."""
-    values: dict[str, Any] = {}
-    for parameter in SCHEMA:
-        descriptor = ParameterDescriptor(
-            name=parameter.name,
-            type=_PARAMETER_TYPES[parameter.kind],
-            description=parameter.description,
-            read_only=parameter.read_only,
-        )
-        try:
-            declared = node.declare_parameter(parameter.name, parameter.default, descriptor)
-        except InvalidParameterTypeException as error:
-            raise ParameterError(
-                f"parameter '{parameter.name}' is not of type {parameter.kind} ({error.args[0] if error.args else error}); "
-                f"write doubles with a decimal point, e.g. 200.0"
-            ) from error
-        values[parameter.name] = declared.value
-    return values
-
-
 def load_config(node: Node) -> SystemConfig:
     """The node's parameters, validated by the schema; ParameterError (one line) if invalid."""
-    values = declare_schema_parameters(node)
-    return build({name: list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
-                  for name, value in values.items()})
+    return build(declare_schema_parameters(node))
 
 
 class StepOrder(enum.Enum):
@@ -199,20 +165,13 @@ class GraphNode(Node):
         self.step = -1
         self.done = False
         self._last_warning = -float("inf")
-        self.live: dict[str, Any] = dict(self.config.values)  # tracks the writable parameters
-        self.add_on_set_parameters_callback(self._validate_change)
+        self.live = LiveParameters(self.config.values).attach(self)  # tracks the writable parameters
+        self.add_post_set_parameters_callback(lambda _: self.on_parameters_changed())
         self._status_publisher = self.create_publisher(STATUS.type, STATUS.name, STATUS.qos)
         self.create_timer(STATUS_PERIOD, self.publish_status)
 
-    def _validate_change(self, parameters) -> SetParametersResult:
-        """Accept a change of a writable parameter only if the schema accepts the result."""
-        changed = dict(self.live)
-        changed.update({parameter.name: parameter.value for parameter in parameters})
-        try:
-            self.live = validate(changed)
-        except ParameterError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        return SetParametersResult(successful=True)
+    def on_parameters_changed(self) -> None:
+        """A writable parameter changed (``self.live`` holds the new values); nodes override."""
 
     # ---- publishing ------------------------------------------------------------------------
     def create_graph_publisher(self, topic: Topic) -> Publisher:
@@ -225,8 +184,8 @@ class GraphNode(Node):
         return codec
 
     def publish_stamped(self, publisher: Publisher, topic: Topic, step: int,
-                        rows: Sequence[np.ndarray]) -> None:
-        publisher.publish(self.codec(topic).encode(step, rows))
+                        rows: Sequence[np.ndarray], time: float | None = None) -> None:
+        publisher.publish(self.codec(topic).encode(step, rows, time))
 
     def count(self, counter: str, amount: int = 1) -> None:
         self.counters[counter] = self.counters.get(counter, 0) + amount

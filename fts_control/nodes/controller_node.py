@@ -1,148 +1,180 @@
-"""controller_node: NFSMC + FTSC + saturation (eq 31-35, 41, 11) with the safety rules of docs/topics.md."""
+"""controller_node: NFSMC + FTSC + saturation (eq 31-35, 41, 11) with the safety rules of docs/topics.md.
+
+realtime (the default, for hardware): computes on the arrival of each fresh state, with the
+newest disturbance estimate it holds and the goal sampled at the state's stamp.
+lockstep: computes step k once state k, estimate k and a goal covering t_k are all in.
+"""
 
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 
 from ..core.components import SaturatedController
+from ..joint_trajectory import GoalError, JointTrajectoryGoal, TrajectoryFollower
+from ..lockstep import StepJoiner
 from ..messages import (
     COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
-    CommandCodec, JointSample, StampedArray, all_finite,
+    GOAL_SUBSCRIPTION, JOINT_TRAJECTORY, NANOSECONDS, CommandCodec, JointSample, StampedArray, all_finite,
+    stamp_key, step_time_ns,
 )
+from ..realtime import Arrival, EstimateHolder, Freshness, StateClock, Watchdog
 from .common import GraphNode, NodeOptions, run_node
 
 NAME = "controller_node"
-INPUTS = ("state", "estimate")  # one sample per step; the trajectory comes in blocks, ahead
-MAX_PENDING = 32  # incomplete steps kept while waiting for their other inputs
-MAX_TRAJECTORY = 10_000  # desired-trajectory steps kept ahead of the newest computed step
 
 
 class ControllerNode(GraphNode):
-    """Computes step k once state k, estimate k and trajectory k are all in, whatever their order."""
+    """The saturated controller between a driver's /joint_states and its effort command."""
 
     def __init__(self, options: NodeOptions):
         super().__init__(NAME, options)
         self.controller = SaturatedController(self.config)
         self._warm_up()
-        self.command_publisher = self.create_graph_publisher(EFFORT_COMMAND)
+        n = len(self.joints)
+        self._zeros, self._ones = np.zeros(n), np.ones(n)  # finite checks, the safe flag
+        self.realtime = options.mode == "realtime"
+        self.follower = TrajectoryFollower(self.config.joint_names)
         self.command_codec = CommandCodec(self.config.joint_names)
-        self.stamped_publisher = self.create_graph_publisher(COMMAND_STAMPED)
+        plain = self.create_graph_publisher(EFFORT_COMMAND)
+        stamped = self.create_graph_publisher(COMMAND_STAMPED)
+        # the first publisher is the one the loop waits for: the driver's plain command in
+        # realtime, the plant simulator's stamped one in lockstep
+        self.command_publishers = ((plain, stamped) if self.realtime else (stamped, plain))
+        self.plain_publisher = plain
         self.internals_publisher = self.create_graph_publisher(CONTROLLER_INTERNALS)
-        self.pending: dict[int, dict[str, JointSample | StampedArray]] = {}
-        self.trajectory: dict[int, StampedArray] = {}
-        self.trajectory_timeout_extra = self.config.values["trajectory.block_steps"] * self.period
-        self.last_command = np.zeros(len(self.joints))
+        self.desired_publisher = self.create_graph_publisher(DESIRED_TRAJECTORY)
+        self.last_command = self._zeros.copy()
         self.newest_state: JointSample | None = None
-        self.arrival: dict[str, float] = {}
-        self.stale = False
+        self.state_clock = StateClock(self.live["safety.input_timeout"])
+        self.watchdog = Watchdog(self.live["safety.input_timeout"])
+        self.estimates = EstimateHolder(self.live["safety.estimate_max_age"])
+        self.joiner = StepJoiner(("state", "estimate"))
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
-        self.subscribe_stamped(DESIRED_TRAJECTORY, self.on_trajectory, blocks=True)
-        self.subscribe_stamped(DISTURBANCE_ESTIMATE, lambda sample: self.on_input("estimate", sample))
-        self._zeros, self._ones = np.zeros(len(self.joints)), np.ones(len(self.joints))  # flags, finite checks
-        # realtime: a check one period after the newest command (and every period while none comes)
-        self.watchdog = self.create_timer(self.period, self.check_inputs) if options.mode == "realtime" else None
+        self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
+        self.create_subscription(JOINT_TRAJECTORY.type, GOAL_SUBSCRIPTION, self.on_goal, JOINT_TRAJECTORY.qos)
+        self.watchdog_timer = self.create_timer(self.period, self.check_state) if self.realtime else None
+        self.get_logger().info(
+            f"{options.mode} mode, joints {list(self.config.joint_names)}, controller {self.config.values['controller.variant']}, "
+            f"tau_max {self.config.torque_limit.tolist()} N m, goals on {self.resolve_topic_name(GOAL_SUBSCRIPTION)}, "
+            f"commands on {EFFORT_COMMAND.name}, safe action {self.live['safety.stale_action']} after "
+            f"{self.live['safety.input_timeout']} s without a state")
 
     def _warm_up(self) -> None:
-        """Load the compiled kernels now rather than at the first step."""
+        """Load the compiled kernels now rather than at the first state."""
         n = len(self.joints)
         SaturatedController(self.config).step(self.config.initial_position, self.config.initial_velocity,
                                               *(np.zeros(n) for _ in range(4)))
 
+    def on_parameters_changed(self) -> None:
+        self.watchdog.set_timeout(self.live["safety.input_timeout"])
+        self.estimates.set_max_age(self.live["safety.estimate_max_age"])
+
     # ---- inputs ----------------------------------------------------------------------------
+    def on_goal(self, message) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        try:
+            goal = JointTrajectoryGoal.from_message(message, self.config.joint_names, now_ns)
+        except GoalError as error:
+            self.count("rejected_goals")
+            self.get_logger().error(f"rejected goal on {GOAL_SUBSCRIPTION}: {error}; the current goal stays")
+            return
+        self.follower.accept(goal)
+        self.count("goals")
+        if not self.realtime:
+            self.compute_complete_steps()
+
+    def on_estimate(self, estimate: StampedArray) -> None:
+        if self.realtime:
+            self.estimates.offer(estimate["d_hat"], estimate.step * 1000)
+            return
+        self.count_outcome(self.joiner.add("estimate", estimate.step, estimate))
+        self.compute_complete_steps()
+
     def on_state(self, state: JointSample) -> None:
-        if self.newest_state is None or state.step >= self.newest_state.step:
-            self.newest_state = state
-        if state.step == self.step and not self.stale:
+        self.newest_state = state
+        if self.realtime:
+            self.on_realtime_state(state)
+        elif state.step == self.joiner.computed_step:
             self.count("duplicates")  # the plant resends a state whose command it did not get
             self.publish_command(self.step, self.last_command, safe=False)
+        else:
+            self.count_outcome(self.joiner.add("state", state.step, state))
+            self.compute_complete_steps()
+
+    def on_realtime_state(self, state: JointSample) -> None:
+        interval = self.state_clock.classify(state.stamp_ns)
+        if not interval.accepted:
+            self.count(interval.arrival.value)
             return
-        self.on_input("state", state)
-
-    def on_input(self, kind: str, sample: JointSample | StampedArray) -> None:
-        if sample.step <= self.step:
-            self.count("duplicates" if sample.step == self.step else "late")
-            return
-        self.arrival[kind] = time.monotonic()
-        inputs = self.pending.setdefault(sample.step, {})
-        if kind in inputs:
-            self.count("duplicates")
-        inputs[kind] = sample
-        if not self.try_compute(sample.step) and len(self.pending) > MAX_PENDING:
-            del self.pending[min(self.pending)]
-            self.count("incomplete")
-
-    def on_trajectory(self, samples: list[StampedArray]) -> None:
-        self.arrival["trajectory"] = time.monotonic()
-        for sample in samples:
-            if sample.step <= self.step:
-                self.count("late")
-            elif len(self.trajectory) >= MAX_TRAJECTORY and sample.step not in self.trajectory:
-                self.count("trajectory_overflow")  # a publisher far ahead: keep the nearest steps
-            else:
-                self.trajectory[sample.step] = sample
-        for step in sorted(self.pending):  # steps that were waiting for their trajectory
-            self.try_compute(step)
-
-    def try_compute(self, step: int) -> bool:
-        inputs = self.pending.get(step)
-        if inputs is None or len(inputs) < len(INPUTS) or step not in self.trajectory:
-            return False
-        self.compute(step, inputs, self.trajectory.pop(step))
-        return True
-
-    def check_inputs(self) -> None:
-        """Realtime watchdog, one period after the newest command and every period while no
-        command follows: the safe command while any input is stale."""
-        if not self.arrival:
-            return  # nothing received yet: nothing to be stale about
-        timeout = self.live["safety.input_timeout"]
-        age = time.monotonic() - min(self.arrival.get(kind, -np.inf) for kind in INPUTS)
-        trajectory_age = time.monotonic() - self.arrival.get("trajectory", -np.inf)
-        if age <= timeout and trajectory_age <= timeout + self.trajectory_timeout_extra:
-            return
-        if not self.stale:
-            self.stale = True
+        if self.watchdog.feed(self.get_clock().now().nanoseconds) is Freshness.FRESH_AGAIN:
+            self.get_logger().info("states again: control resumed")
+        if not self.follower.has_reference:
+            self.follower.hold(state.position, state.stamp_ns)  # no goal yet: hold where the arm is
+            self.get_logger().info(f"holding the start position {state.position.tolist()} until a goal comes")
+        estimate, change = self.estimates.for_state(state.stamp_ns)
+        if change is Freshness.WENT_STALE:
             self.get_logger().warning(
-                f"input older than safety.input_timeout = {self.live['safety.input_timeout']} s: "
-                f"publishing the safe command ({self.live['safety.stale_action']})"
-            )
-        self.count("safe_commands")
-        self.publish_safe_command()
+                f"no disturbance estimate within safety.estimate_max_age = {self.live['safety.estimate_max_age']} s "
+                f"of the state: controlling without compensation (d_hat = 0) until estimates return")
+        elif change is Freshness.FRESH_AGAIN:
+            self.get_logger().info("disturbance estimates again: compensation resumed")
+        if estimate is None:
+            self.count("without_estimate")
+            estimate = self._zeros
+        step = interval.interval if interval.arrival is Arrival.NEXT else None
+        self.compute(stamp_key(state.stamp_ns), state, estimate, step)
+        self.watchdog_timer.reset()  # the next check one period after this command
+
+    def count_outcome(self, outcome: str | None) -> None:
+        if outcome is not None:
+            self.count(outcome)
+
+    def compute_complete_steps(self) -> None:
+        """Lockstep: compute every step whose state and estimate are in and whose goal covers it."""
+        for step, inputs in self.joiner.complete():
+            if not self.follower.covers(step_time_ns(step, self.period)):
+                return  # wait for the goal's next block
+            dropped = self.joiner.computed(step)
+            if dropped:
+                self.count("incomplete", dropped)
+            self.compute(step, inputs["state"], inputs["estimate"]["d_hat"], None)
+
+    def check_state(self) -> None:
+        """Realtime watchdog, one period after the newest command and every period while no
+        state follows: the safe command while the state is stale."""
+        if self.watchdog.check(self.get_clock().now().nanoseconds) is Freshness.WENT_STALE:
+            self.get_logger().warning(
+                f"no state for safety.input_timeout = {self.live['safety.input_timeout']} s: "
+                f"publishing the safe command ({self.live['safety.stale_action']}) until states return")
+        if self.watchdog.stale:
+            self.count("safe_commands")
+            self.publish_safe_command()
 
     # ---- outputs ---------------------------------------------------------------------------
-    def compute(self, step: int, inputs: dict, trajectory: StampedArray) -> None:
-        del self.pending[step]
-        if step != self.step + 1:  # steps were skipped: drop what is held for them (the usual next
-            for older in [k for k in self.pending if k < step]:  # step holds nothing older)
-                del self.pending[older]
-                self.count("incomplete")
-            for older in [k for k in self.trajectory if k < step]:
-                del self.trajectory[older]
-        state, estimate = inputs["state"], inputs["estimate"]
-        out = self.controller.step(state.position, state.velocity, trajectory["q_d"], trajectory["dq_d"],
-                                   trajectory["ddq_d"], estimate["d_hat"])
-        self.step = step
+    def compute(self, key: int, state: JointSample, estimate: np.ndarray, interval: float | None) -> None:
+        """Control the state with ``estimate``; eta advances over ``interval`` (None: dt)."""
+        desired = self.follower.sample(state.stamp_ns)
+        out = self.controller.step(state.position, state.velocity, *desired, estimate, interval)
+        self.step = key
         if not all_finite(self.controller.eta, self._zeros):
             self.count("compensator_resets")  # an absurd input made eta non-finite: start afresh
-            self.controller.eta = np.zeros(len(self.joints))
-        if self.stale:
-            self.stale = False
-            self.get_logger().info(f"fresh input again at step {step}: control resumed")
-        if not self.publish_command(step, out.saturated, safe=False):
+            self.controller.eta = self._zeros.copy()
+        time = state.stamp_ns / NANOSECONDS
+        if not self.publish_command(key, out.saturated, safe=False, time=time):
             return
-        self.publish_stamped(self.internals_publisher, CONTROLLER_INTERNALS, step,
-                             (out.command, out.surface, out.eta, out.excess))
+        self.publish_stamped(self.internals_publisher, CONTROLLER_INTERNALS, key,
+                             (out.command, out.surface, out.eta, out.excess), time)
+        self.publish_stamped(self.desired_publisher, DESIRED_TRAJECTORY, key, desired, time)
 
     def publish_safe_command(self) -> None:
-        position = self.newest_state.position if self.newest_state is not None else None
-        step = self.newest_state.step if self.newest_state is not None else 0
-        command = self.controller.safe_command(position, self.live["safety.stale_action"])
-        self.publish_command(step, command, safe=True)
+        state = self.newest_state
+        command = self.controller.safe_command(None if state is None else state.position, self.live["safety.stale_action"])
+        key = 0 if state is None else (stamp_key(state.stamp_ns) if self.realtime else state.step)
+        self.publish_command(key, command, safe=True, time=None if state is None else state.stamp_ns / NANOSECONDS)
 
-    def publish_command(self, step: int, command: np.ndarray, safe: bool) -> bool:
+    def publish_command(self, key: int, command: np.ndarray, safe: bool, time: float | None = None) -> bool:
         """Publish sat(command) on both command topics; a non-finite command becomes the safe one.
 
         Returns False when the safe command was published instead.
@@ -151,21 +183,23 @@ class ControllerNode(GraphNode):
         if not all_finite(command, self._zeros):
             self.count("nonfinite_outputs")
             if safe:  # a safe command that is not finite: zero torque
-                command = np.zeros(len(self.joints))
+                command = self._zeros.copy()
             else:
                 self.publish_safe_command()
                 return False
         if not safe:
             self.last_command = command
-        # the stamped command first: the plant simulator waits for it (a real arm takes the plain
-        # one, whose stamped twin then has no subscriber and costs ~15 us)
-        self.publish_stamped(self.stamped_publisher, COMMAND_STAMPED, step,
-                             (command, self._ones if safe else self._zeros))  # the safe flag
-        self.command_publisher.publish(self.command_codec.encode(command))
+        stamped = self.codec(COMMAND_STAMPED).encode(key, (command, self._ones if safe else self._zeros), time)
+        for publisher in self.command_publishers:
+            publisher.publish(self.command_codec.encode(command) if publisher is self.plain_publisher else stamped)
         self.output_rate.tick()
-        if self.watchdog is not None:
-            self.watchdog.reset()  # the next check one period after this command
         return True
+
+    def status(self) -> dict:
+        status = super().status()
+        status.update({"state_stale": self.watchdog.stale, "estimate_available": self.estimates.available,
+                       "goal_end_s": self.follower.end_ns / NANOSECONDS if self.follower.end_ns is not None else None})
+        return status
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,27 +1,45 @@
-"""observer_node: the AFSMDO (eq 19-23) fed by /joint_states, publishing the disturbance estimate."""
+"""observer_node: the AFSMDO (eq 19-23) fed by /joint_states, publishing the disturbance estimate.
+
+realtime (default): integrates over the interval between consecutive state stamps (the rules
+for a first, repeated, out-of-order or late state are docs/topics.md's) and stamps each
+estimate with its state's time. lockstep: one update per step, a resent state gets the stored
+estimate again.
+"""
 
 from __future__ import annotations
 
 import sys
 
 from ..core.components import DisturbanceObserver
-from ..messages import DISTURBANCE_ESTIMATE, JointSample
-from .common import GraphNode, NodeOptions, StepOrder, StepTracker, run_node
+from ..lockstep import StepOrder, StepTracker
+from ..messages import DISTURBANCE_ESTIMATE, EFFORT_COMMAND, NANOSECONDS, CommandCodec, JointSample, stamp_key
+from ..realtime import Arrival, StateClock
+from .common import GraphNode, NodeOptions, run_node
 
 NAME = "observer_node"
 
 
 class ObserverNode(GraphNode):
-    """Updates the observer once per new step; a duplicate state gets the stored estimate again."""
+    """Updates the observer once per new state and publishes the estimate."""
 
     def __init__(self, options: NodeOptions):
         super().__init__(NAME, options)
         self.observer = DisturbanceObserver(self.config)
         self._warm_up()
+        self.realtime = options.mode == "realtime"
         self.publisher = self.create_graph_publisher(DISTURBANCE_ESTIMATE)
         self.tracker = StepTracker()
+        self.state_clock = StateClock(self.live["safety.input_timeout"])
+        self.torque_source = self.config.values["observer.torque_source"]
         self.last_rows: tuple | None = None
-        self.subscribe_joint_states(self.on_state)
+        self.newest_command = None
+        if self.torque_source != "effort":
+            codec = CommandCodec(self.config.joint_names)
+            self._subscribe_decoded(EFFORT_COMMAND, codec.decode, self.on_command)
+        self.subscribe_joint_states(self.on_state, require_effort=self.torque_source == "effort")
+        self.get_logger().info(
+            f"{options.mode} mode, joints {list(self.config.joint_names)}, torque from "
+            f"{ {'auto': 'JointState.effort when reported, else ' + EFFORT_COMMAND.name, 'effort': 'JointState.effort', 'command': EFFORT_COMMAND.name}[self.torque_source]}")
 
     def _warm_up(self) -> None:
         """Load the compiled kernels now rather than at the first step."""
@@ -29,7 +47,19 @@ class ObserverNode(GraphNode):
         for _ in range(2):
             observer.update(q, dq, 0.0 * q)
 
+    def on_command(self, command) -> None:
+        self.newest_command = command
+
+    def applied_torque(self, state: JointSample):
+        """The torque held over the interval that ended at ``state`` (None: not known yet)."""
+        if self.torque_source == "effort" or (self.torque_source == "auto" and state.has_effort):
+            return state.effort
+        return self.newest_command
+
     def on_state(self, state: JointSample) -> None:
+        if self.realtime:
+            self.on_realtime_state(state)
+            return
         order = self.tracker.classify(state.step)
         if order is StepOrder.LATE:
             self.count(order.value)
@@ -39,12 +69,32 @@ class ObserverNode(GraphNode):
         else:
             if order is StepOrder.GAP:
                 self.count(order.value)
-            estimate = self.observer.update(state.position, state.velocity, state.effort)
-            # no copies: each update replaces the three arrays with new ones, never writes into them
-            self.last_rows = (estimate, self.observer.epsilon3, self.observer.sliding_variable)
+            self.keep(self.observer.update(state.position, state.velocity, state.effort))
             self.step = state.step
         self.publish_stamped(self.publisher, DISTURBANCE_ESTIMATE, self.step, self.last_rows)
         self.output_rate.tick()
+
+    def on_realtime_state(self, state: JointSample) -> None:
+        interval = self.state_clock.classify(state.stamp_ns)
+        if not interval.accepted:
+            self.count(interval.arrival.value)
+            return
+        torque = self.applied_torque(state)
+        if interval.arrival is Arrival.NEXT and torque is not None:
+            estimate = self.observer.update(state.position, state.velocity, torque, interval.interval)
+        else:  # nothing to integrate over: the first state, one after a gap, or no torque known yet
+            self.count(interval.arrival.value if interval.arrival is not Arrival.NEXT else "without_torque")
+            estimate = self.observer.restart(state.position, state.velocity)
+        self.keep(estimate)
+        self.step = stamp_key(state.stamp_ns)
+        self.publish_stamped(self.publisher, DISTURBANCE_ESTIMATE, self.step, self.last_rows,
+                             state.stamp_ns / NANOSECONDS)
+        self.output_rate.tick()
+
+    def keep(self, estimate) -> None:
+        """The rows published with the estimate (resent as they are for a repeated state)."""
+        # no copies: each update replaces the three arrays with new ones, never writes into them
+        self.last_rows = (estimate, self.observer.epsilon3, self.observer.sliding_variable)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,4 +1,9 @@
-"""plant_node: the true arm (saturation, disturbance, RK4) stepping in lockstep or on a 1 kHz timer."""
+"""plant_node: the true arm (saturation, disturbance, RK4) stepping in lockstep or in real time.
+
+lockstep: publishes state k stamped t_k and waits for the stamped command of step k.
+realtime: behaves like a ros2_control driver: steps on a wall-clock timer, stamps each state with
+the node's clock and holds the newest plain effort command.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +15,7 @@ import numpy as np
 
 from ..core.components import ManipulatorPlant
 from ..cdr import clock_cdr
-from ..messages import CLOCK, COMMAND_STAMPED, JOINT_STATES, StampedArray, step_time_ns
+from ..messages import CLOCK, COMMAND_STAMPED, EFFORT_COMMAND, JOINT_STATES, CommandCodec, StampedArray, step_time_ns
 from .common import GraphNode, NodeOptions, latency_summary, run_node
 
 NAME = "plant_node"
@@ -29,11 +34,15 @@ class PlantNode(GraphNode):
         self.publisher = self.create_graph_publisher(JOINT_STATES)
         self.clock_publisher = self.create_graph_publisher(CLOCK)
         self.clock_every = self.config.values["trajectory.block_steps"]
-        self.subscribe_stamped(COMMAND_STAMPED, self.on_command)
+        if self.lockstep:
+            self.subscribe_stamped(COMMAND_STAMPED, self.on_command)
+        else:
+            self._subscribe_decoded(EFFORT_COMMAND, CommandCodec(self.config.joint_names).decode, self.on_plain_command)
+        self.newest_plain: np.ndarray | None = None
+        self.command_fresh = False  # realtime: a command arrived since the newest state went out
         steps = self.config.steps
         self.published_at = np.full(steps + 1, np.nan)  # monotonic time state k was first sent
         self.latency = np.full(steps + 1, np.nan)  # state k sent -> command k received [s]
-        self.newest_command: StampedArray | None = None
         self.started_at = self.finished_at = None
         self.last_sent = 0.0
         self.start_timer = self.create_timer(START_CHECK_PERIOD, self.start_when_connected)
@@ -42,8 +51,10 @@ class PlantNode(GraphNode):
     def start_when_connected(self) -> None:
         # matched by the middleware, not only discovered: a state sent to a listener the writer has
         # not matched yet is lost to it (the monitor then missed steps 0-2 of a run)
+        command_topic = COMMAND_STAMPED if self.lockstep else EFFORT_COMMAND
         if (self.publisher.get_subscription_count() < self.options.subscribers
-                or self.clock_publisher.get_subscription_count() < 1 or self.count_publishers(COMMAND_STAMPED.name) < 1):
+                or (self.lockstep and self.clock_publisher.get_subscription_count() < 1)
+                or self.count_publishers(command_topic.name) < 1):
             return
         self.destroy_timer(self.start_timer)
         self.started_at = time.monotonic()
@@ -57,14 +68,19 @@ class PlantNode(GraphNode):
     # ---- state -----------------------------------------------------------------------------
     def publish_state(self) -> None:
         plant, k = self.plant, self.plant.step_index
-        message = self.state_codec.encode(k, plant.position, plant.velocity, plant.applied_torque)
+        if self.lockstep:
+            message = self.state_codec.encode(k, plant.position, plant.velocity, plant.applied_torque)
+        else:
+            message = self.state_codec.encode_at(self.get_clock().now().nanoseconds, plant.position, plant.velocity,
+                                                 plant.applied_torque)
+            self.command_fresh = False
         self.last_sent = time.monotonic()
         first = math.isnan(self.published_at[k])  # math: a tenth of np.isnan's cost on one value
         if first:
             self.published_at[k] = self.last_sent
         self.publisher.publish(message)
-        if first and k % self.clock_every == 0:  # after the state, which the chain waits for: the
-            self.publish_clock(k)  # trajectory node keeps blocks ahead of the clock
+        if self.lockstep and first and k % self.clock_every == 0:  # after the state, which the chain waits
+            self.publish_clock(k)  # for: the trajectory node keeps blocks ahead of the clock
 
     def publish_clock(self, step: int) -> None:
         self.clock_publisher.publish(clock_cdr(step_time_ns(step, self.period)))
@@ -97,13 +113,18 @@ class PlantNode(GraphNode):
             self.latency[k] = time.monotonic() - self.published_at[k]
         if self.done:
             return
-        if not self.lockstep:
-            self.newest_command = command
-            return
         if k != self.plant.step_index:
             self.count("duplicates" if k < self.plant.step_index else "unexpected")
             return
         self.advance(command["command"])
+
+    def on_plain_command(self, command: np.ndarray) -> None:
+        """realtime: the newest command, held from the next tick on (as a driver does)."""
+        k = self.plant.step_index
+        if not self.command_fresh and k < self.latency.size and math.isnan(self.latency[k]):
+            self.latency[k] = time.monotonic() - self.published_at[k]
+        self.newest_plain = command
+        self.command_fresh = True
 
     def tick(self) -> None:
         """Realtime: hold the newest command over every period that has ended by now.
@@ -117,10 +138,9 @@ class PlantNode(GraphNode):
         if missed:
             self.count("caught_up", missed)
         while not self.done and self.plant.step_index < due:
-            newest = self.newest_command
-            if newest is None or newest.step != self.plant.step_index:
+            if not self.command_fresh:
                 self.count("late_commands")
-            self.advance(np.zeros(len(self.joints)) if newest is None else newest["command"])
+            self.advance(np.zeros(len(self.joints)) if self.newest_plain is None else self.newest_plain)
 
     def status(self) -> dict:
         status = super().status()

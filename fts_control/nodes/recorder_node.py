@@ -20,7 +20,8 @@ from rclpy.utilities import remove_ros_args
 from ..core.parameters import ParameterError
 from ..messages import JOINT_STATES, STATUS, TOPICS, listener_qos
 from ..recording.errors import RecorderError
-from ..recording.run_recorder import MODES, RunRecorder
+from ..messages import DEFAULT_MODE, MODES
+from ..recording.run_recorder import RunRecorder
 from .common import init, load_config, spin, tear_down
 
 NAME = "recorder_node"
@@ -70,7 +71,7 @@ class RecorderNode(Node):
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
     parser.add_argument("--output", metavar="RUN.mcap", help="the file to create (it must not exist)")
-    parser.add_argument("--mode", choices=MODES, default="lockstep",
+    parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
                         help="lockstep: log simulation time t_k; realtime: log receive time")
     return parser.parse_args(remove_ros_args(argv)[1:])
 

@@ -1,42 +1,103 @@
-"""trajectory_node: publishes q_d, dq_d, ddq_d of the configured scenario, one block ahead of /clock."""
+"""trajectory_node: the configured scenario as JointTrajectory goals for the controller.
+
+lockstep: answers the plant's /clock with blocks of trajectory.block_steps + 1 exact samples,
+one per step (each block starts where the previous one ends, so the controller samples every
+step exactly and lockstep equals ``simulate``). realtime: the scenario starts at the stamp of the
+first /joint_states; goals with a point every trajectory.block_steps periods keep it published
+trajectory.lookahead seconds ahead of the node's clock (the controller's quintic spline between
+the points is exact to rounding for the scenarios' smooth functions).
+"""
 
 from __future__ import annotations
 
 import sys
 
 from ..core.components import TrajectoryGenerator
-from ..messages import CLOCK, DESIRED_TRAJECTORY, NANOSECONDS, StampedArrayCodec, step_from_stamp_ns
+from ..messages import (
+    CLOCK, GOAL_TOPIC, JOINT_STATES, JOINT_TRAJECTORY, NANOSECONDS, joint_trajectory_message, step_from_stamp_ns,
+    step_time_ns,
+)
 from .common import GraphNode, NodeOptions, run_node
 
 NAME = "trajectory_node"
-BLOCKS_AHEAD = 2  # blocks published beyond the newest /clock step: the controller never waits
+BLOCKS_AHEAD = 2  # lockstep: blocks published beyond the newest /clock step, so the controller never waits
+RETRY_PERIOD = 0.01  # s between two attempts to publish what is due while the controller is not matched
+REFRESH_SHARE = 0.5  # realtime: a new goal once less than this share of the lookahead is left
 
 
 class TrajectoryNode(GraphNode):
-    """On /clock at step k, publishes every block of ``trajectory.block_steps`` steps not yet sent
-    that starts before k + BLOCKS_AHEAD blocks, so step k + B is out B steps before it is needed."""
+    """Publishes the scenario ahead of the controller's need, in either mode."""
 
     def __init__(self, options: NodeOptions):
         super().__init__(NAME, options)
         self.generator = TrajectoryGenerator(self.config)
-        self.generator.sample(0)  # load the compiled kernel now: ~190 ms at the first /clock otherwise
+        self.generator.sample(0)  # load the compiled kernel now rather than at the first goal
         self.block_steps = self.config.values["trajectory.block_steps"]
-        self.block_codec = StampedArrayCodec(DESIRED_TRAJECTORY, self.config.joint_names, self.period, self.block_steps)
-        self.publisher = self.create_graph_publisher(DESIRED_TRAJECTORY)
+        self.publisher = self.create_publisher(JOINT_TRAJECTORY.type, GOAL_TOPIC, JOINT_TRAJECTORY.qos)
         self.next_step = 0  # first step not yet published
-        self.create_subscription(CLOCK.type, CLOCK.name, self.on_clock, CLOCK.qos)
+        self.due_step = 0  # publish up to (not including) this step
+        self.origin_ns: int | None = None  # realtime: the scenario's t = 0 on the node's clock
+        if options.mode == "lockstep":
+            self.create_subscription(CLOCK.type, CLOCK.name, self.on_clock, CLOCK.qos)
+        else:
+            self.state_subscription = self.create_subscription(JOINT_STATES.type, JOINT_STATES.name,
+                                                               self.on_first_state, JOINT_STATES.qos)
+        self.create_timer(RETRY_PERIOD, self.publish_due)
+        self.get_logger().info(
+            f"{options.mode} mode, scenario {self.config.scenario}, joints {list(self.config.joint_names)}, "
+            f"goals on {self.resolve_topic_name(GOAL_TOPIC)}")
 
     def on_clock(self, message) -> None:
         # A pure function of k: a repeated or late clock publishes nothing new.
         clock_ns = message.clock.sec * NANOSECONDS + message.clock.nanosec
         self.step = max(self.step, step_from_stamp_ns(clock_ns, self.period))
-        horizon = self.step + BLOCKS_AHEAD * self.block_steps
-        while self.next_step < horizon:
+        self.due_step = self.step + BLOCKS_AHEAD * self.block_steps
+        self.publish_due()
+
+    def on_first_state(self, message) -> None:
+        self.origin_ns = message.header.stamp.sec * NANOSECONDS + message.header.stamp.nanosec
+        self.destroy_subscription(self.state_subscription)
+        self.get_logger().info(f"scenario {self.config.scenario} starts at the first state's stamp")
+        self.publish_due()
+
+    def publish_due(self) -> None:
+        if self.publisher.get_subscription_count() < 1:
+            return  # a goal sent before the controller's subscription is matched would be lost
+        if self.origin_ns is None:
+            self.publish_steps()
+        else:
+            self.publish_ahead()
+
+    def publish_steps(self) -> None:
+        """lockstep: blocks of exact samples at every step up to ``due_step``."""
+        while self.next_step < self.due_step:
             first = self.next_step
-            block = [self.generator.sample(k) for k in range(first, first + self.block_steps)]
-            self.publisher.publish(self.block_codec.encode_block(first, block))
+            steps = range(first, first + self.block_steps + 1)
+            self.publish_goal(step_time_ns(first, self.period), [step_time_ns(k, self.period) for k in steps],
+                              [self.generator.sample(k) for k in steps])
             self.next_step += self.block_steps
-            self.output_rate.tick(count=self.block_steps)
+
+    def publish_ahead(self) -> None:
+        """realtime: a new goal from the next point on once less than REFRESH_SHARE of the
+        lookahead is published ahead of the node's clock."""
+        spacing_ns = step_time_ns(self.block_steps, self.period)
+        lookahead_ns = int(self.config.values["trajectory.lookahead"] * NANOSECONDS)
+        now_ns = self.get_clock().now().nanoseconds
+        published_until = self.origin_ns + self.next_step * spacing_ns
+        if published_until - now_ns > REFRESH_SHARE * lookahead_ns:
+            return
+        first = max(self.next_step - 1, (now_ns - self.origin_ns) // spacing_ns, 0)  # the point at or before now
+        last = (now_ns + lookahead_ns - self.origin_ns) // spacing_ns + 1
+        points = range(first, last + 1)
+        self.publish_goal(self.origin_ns + first * spacing_ns, [self.origin_ns + j * spacing_ns for j in points],
+                          [self.generator.sample_at(j * spacing_ns / NANOSECONDS) for j in points])
+        self.next_step = last
+
+    def publish_goal(self, start_ns: int, times_ns: list[int], samples: list) -> None:
+        positions, velocities, accelerations = zip(*samples)
+        self.publisher.publish(joint_trajectory_message(
+            self.config.joint_names, start_ns, [t - start_ns for t in times_ns], positions, velocities, accelerations))
+        self.output_rate.tick(count=len(times_ns))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -42,7 +43,7 @@ from ..core.parameters import ParameterError, SystemConfig, build
 from ..messages import (
     CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
     EFFORT_COMMAND, HEADER_LENGTH, JOINT_STATES, TOPICS, CommandCodec, JointIndex, JointStateCodec,
-    MessageError, StampedArrayCodec, Topic, step_from_stamp_ns, step_time, step_time_ns,
+    MessageError, StampedArrayCodec, Topic, stamp_key, step_from_stamp_ns, step_time, step_time_ns,
 )
 from ..simulation import DIVERGENCE_LIMIT, TRACE_NAMES, Trace, _true_disturbance
 from ..cdr import CdrError, Float64MultiArrayReader, JointStateReader, clock_cdr
@@ -221,6 +222,8 @@ def load_run(path: str | Path) -> RecordedRun:
     checked_names: set[tuple[str, ...]] = set()
     state_reader = JointStateReader()
     state_codec = JointStateCodec(config.joint_names, config.control_period)
+    realtime = record.get("mode") == "realtime"
+    state_key = stamp_key if realtime else partial(step_from_stamp_ns, period=config.control_period)
     try:
         with path.open("rb") as file:
             for _, channel, message in make_reader(file).iter_messages(topics=list(TRACE_TOPICS), log_time_order=False):
@@ -233,7 +236,7 @@ def load_run(path: str | Path) -> RecordedRun:
                             raise LogContentError(f"{path}: {error}") from None
                         checked_names.add(state.names)
                     index = joints.index(state.names)
-                    state_steps.append(step_from_stamp_ns(state.stamp_ns, config.control_period))
+                    state_steps.append(state_key(state.stamp_ns))
                     state_rows.append((state.position[index], state.velocity[index]))
                 else:
                     stamped[channel.topic].add(message.data)
@@ -247,9 +250,12 @@ def load_run(path: str | Path) -> RecordedRun:
     firsts = {JOINT_STATES.name: (state_first, state_duplicates)}
     for name, (steps, _) in columns.items():
         firsts[name] = _first_per_step(steps, not_safe if name == COMMAND_STAMPED.name else None)
-    # The run is steps 0 .. config.steps - 1, as in simulate(); the graph may answer the plant's
-    # final state (step config.steps) too, which no simulated step matches.
-    complete = sorted(k for k in set.intersection(*(set(rows) for rows, _ in firsts.values())) if k < config.steps)
+    # lockstep: the run is steps 0 .. config.steps - 1, as in simulate(); the graph may answer the
+    # plant's final state (step config.steps) too, which no simulated step matches. realtime: every
+    # state (keyed by its stamp in µs) whose estimate, command, internals and desired were recorded.
+    last = None if realtime else config.steps
+    complete = sorted(k for k in set.intersection(*(set(rows) for rows, _ in firsts.values()))
+                      if last is None or k < last)
     every = set().union(*(set(rows) for rows, _ in firsts.values()))
     if not complete:
         raise LogContentError(f"{path} holds no step for which all of {sorted(TRACE_TOPICS)} were recorded.")
@@ -264,7 +270,8 @@ def load_run(path: str | Path) -> RecordedRun:
     trajectory, estimate = take(DESIRED_TRAJECTORY.name), take(DISTURBANCE_ESTIMATE.name)
     command, internals = take(COMMAND_STAMPED.name), take(CONTROLLER_INTERNALS.name)
     steps_array = np.asarray(complete, dtype=np.int64)
-    time = steps_array * config.control_period
+    # realtime: time from the stamps, t = 0 at the first controlled state
+    time = (steps_array - steps_array[0]) * 1e-6 if realtime else steps_array * config.control_period
     applied = command[:, 0]
     truth = np.array([
         _true_disturbance(config.model, config.scenario, t, q, dq, u)
@@ -315,25 +322,23 @@ def lockstep_messages(trace: Trace, config: SystemConfig):
     trajectory, observer = TrajectoryGenerator(config), DisturbanceObserver(config)
     state_codec, command_codec = JointStateCodec(names, dt), CommandCodec(names)
     codecs = {topic.name: StampedArrayCodec(topic, names, dt)
-              for topic in (DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
+              for topic in (DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY)}
     block = config.values["trajectory.block_steps"]
-    trajectory_codec = StampedArrayCodec(DESIRED_TRAJECTORY, names, dt, block)
     previous_applied = np.zeros(len(names))
     zeros = np.zeros(len(names))
     for k in range(trace.time.shape[0]):
         t_ns = step_time_ns(k, dt)
         q, dq, applied = trace.position[k], trace.velocity[k], trace.applied_torque[k]
         observer.update(q, dq, previous_applied)
-        if k % block == 0:  # the plant's clock and the trajectory node's block of steps k ..
+        if k % block == 0:  # the plant's clock
             yield CLOCK.name, clock_cdr(t_ns), t_ns
-            yield DESIRED_TRAJECTORY.name, trajectory_codec.encode_block(
-                k, [trajectory.sample(j) for j in range(k, k + block)]), t_ns
         yield JOINT_STATES.name, state_codec.encode(k, q, dq, previous_applied), t_ns
         for topic, rows in (
             (DISTURBANCE_ESTIMATE, (trace.disturbance_estimate[k], trace.epsilon3_estimate[k], observer.sliding_variable)),
             (EFFORT_COMMAND, None),
             (COMMAND_STAMPED, (applied, zeros)),
             (CONTROLLER_INTERNALS, (trace.command[k], trace.surface[k], trace.eta[k], trace.command[k] - applied)),
+            (DESIRED_TRAJECTORY, trajectory.sample(k)),
         ):
             raw = command_codec.encode(applied) if rows is None else codecs[topic.name].encode(k, rows)
             yield topic.name, raw, t_ns

@@ -12,8 +12,8 @@ Times (ns):
 * realtime: log time = receive time (wall clock, ns since the epoch), publish time = the
   middleware's source timestamp when the subscription gives it, else the receive time.
 
-Drops: for every step-stamped topic and /joint_states, a step that is skipped (k jumps by more
-than one) counts as ``missing``; the middleware's lost-message events count as ``lost``.
+Drops: in lockstep, for every step-stamped topic and /joint_states, a step that is skipped (k
+jumps by more than one) counts as ``missing`` (realtime samples carry stamps, not steps); the middleware's lost-message events count as ``lost``.
 """
 
 from __future__ import annotations
@@ -24,11 +24,9 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..cdr import CdrError, Float64MultiArrayReader, joint_state_stamp_ns
-from ..messages import JOINT_STATES, STEP_LABEL, TOPICS, Topic, step_from_stamp_ns, step_time_ns
+from ..messages import JOINT_STATES, MODES, STEP_LABEL, TOPICS, Topic, step_from_stamp_ns, step_time_ns
 from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
 from .writer import McapRecorder
-
-MODES = ("lockstep", "realtime")
 
 
 class RunRecorder:
@@ -60,7 +58,7 @@ class RunRecorder:
 
     def record(self, topic: str, data: bytes, receive_ns: int, source_ns: int | None = None) -> None:
         """Write one raw CDR message of ``topic`` received at ``receive_ns`` (wall clock)."""
-        steps = self._steps(topic, data)
+        steps = self._steps(topic, data) if self.mode == "lockstep" else None
         step = None
         if steps is not None:
             step, last = steps

@@ -1,0 +1,140 @@
+"""The decisions of the realtime (hardware) mode, as plain classes without ROS.
+
+In realtime a sample's time is its ``header.stamp`` on the node's clock (the wall clock, or
+``/clock`` with ``use_sim_time``) and a driver knows no step index. These classes decide what a
+node does with each state (integrate over its interval, restart, drop), when its input is stale,
+and which disturbance estimate the controller may use. docs/topics.md states the rules.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+NANOSECONDS = 1_000_000_000
+
+
+class Arrival(enum.Enum):
+    """How a state's stamp relates to the newest one accepted on the same stream."""
+
+    FIRST = "first"  # nothing before it: no interval to integrate over
+    NEXT = "next"  # newer, within the longest interval: integrate over it
+    RESUMED = "resumed"  # newer, after a gap longer than the longest interval: restart from it
+    REPEATED = "repeated"  # the same stamp again: nothing new
+    OUT_OF_ORDER = "out_of_order"  # older than the newest: dropped
+
+
+@dataclass(frozen=True)
+class StateInterval:
+    """A classified state: its arrival and the interval [s] since the newest accepted state
+    (0 unless NEXT)."""
+
+    arrival: Arrival
+    interval: float
+
+    @property
+    def accepted(self) -> bool:
+        """A new state (the node updates from it)."""
+        return self.arrival in (Arrival.FIRST, Arrival.NEXT, Arrival.RESUMED)
+
+
+class StateClock:
+    """Classifies the stamps of one state stream (nanoseconds on the node's clock).
+
+    ``longest_interval`` [s]: a newer state further than this from the previous one starts
+    afresh (RESUMED) instead of being integrated over the gap.
+    """
+
+    def __init__(self, longest_interval: float):
+        if not longest_interval > 0.0:
+            raise ValueError(f"longest_interval must be > 0 s, got {longest_interval}")
+        self.longest_interval_ns = int(longest_interval * NANOSECONDS)
+        self.newest_ns: int | None = None
+
+    def classify(self, stamp_ns: int) -> StateInterval:
+        newest = self.newest_ns
+        if newest is None:
+            self.newest_ns = stamp_ns
+            return StateInterval(Arrival.FIRST, 0.0)
+        if stamp_ns == newest:
+            return StateInterval(Arrival.REPEATED, 0.0)
+        if stamp_ns < newest:
+            return StateInterval(Arrival.OUT_OF_ORDER, 0.0)
+        self.newest_ns = stamp_ns
+        gap = stamp_ns - newest
+        if gap > self.longest_interval_ns:
+            return StateInterval(Arrival.RESUMED, 0.0)
+        return StateInterval(Arrival.NEXT, gap / NANOSECONDS)
+
+
+class Freshness(enum.Enum):
+    """What changed at a :class:`Watchdog` check or feed."""
+
+    UNCHANGED = "unchanged"
+    WENT_STALE = "went_stale"
+    FRESH_AGAIN = "fresh_again"
+
+
+class Watchdog:
+    """Staleness of an input on the node's clock: stale once ``timeout`` [s] has passed since
+    the newest arrival (never before the first one)."""
+
+    def __init__(self, timeout: float):
+        self.timeout_ns = int(timeout * NANOSECONDS)
+        self.newest_ns: int | None = None
+        self.stale = False
+
+    def set_timeout(self, timeout: float) -> None:
+        self.timeout_ns = int(timeout * NANOSECONDS)
+
+    def feed(self, now_ns: int) -> Freshness:
+        """An input arrived at ``now_ns``."""
+        self.newest_ns = now_ns
+        if self.stale:
+            self.stale = False
+            return Freshness.FRESH_AGAIN
+        return Freshness.UNCHANGED
+
+    def check(self, now_ns: int) -> Freshness:
+        """Whether the input went stale by ``now_ns`` (``self.stale`` says whether it is)."""
+        if self.newest_ns is None or self.stale or now_ns - self.newest_ns <= self.timeout_ns:
+            return Freshness.UNCHANGED
+        self.stale = True
+        return Freshness.WENT_STALE
+
+
+class EstimateHolder:
+    """The newest disturbance estimate and the stamp of the state it was computed from.
+
+    :meth:`for_state` gives it to the controller of a state at most ``max_age`` [s] newer, and
+    None otherwise (no estimate yet, or the observer fell silent): the controller then runs
+    without compensation. ``available`` reports the transitions for a log line.
+    """
+
+    def __init__(self, max_age: float):
+        self.max_age_ns = int(max_age * NANOSECONDS)
+        self.estimate: np.ndarray | None = None
+        self.stamp_ns: int | None = None
+        self.available = False
+
+    def set_max_age(self, max_age: float) -> None:
+        self.max_age_ns = int(max_age * NANOSECONDS)
+
+    def offer(self, estimate: np.ndarray, stamp_ns: int) -> bool:
+        """Keep ``estimate`` if it is newer than the one held; whether it was kept."""
+        if self.stamp_ns is not None and stamp_ns <= self.stamp_ns:
+            return False
+        self.estimate, self.stamp_ns = estimate, stamp_ns
+        return True
+
+    def for_state(self, stamp_ns: int) -> tuple[np.ndarray | None, Freshness]:
+        """The estimate usable for the state stamped ``stamp_ns`` (or None) and whether its
+        availability changed."""
+        usable = self.stamp_ns is not None and stamp_ns - self.stamp_ns <= self.max_age_ns
+        change = Freshness.UNCHANGED
+        if usable != self.available:
+            change = Freshness.FRESH_AGAIN if usable else Freshness.WENT_STALE
+            self.available = usable
+        return (self.estimate if usable else None), change
