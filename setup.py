@@ -5,7 +5,7 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = "fts_control"
-NODES = ("plant_node", "trajectory_node", "observer_node", "controller_node", "recorder_node", "replay_node")
+NODES = ("plant_node", "trajectory_node", "observer_node", "controller_node", "recorder_node", "replay_node", "mujoco_arm_node")
 
 setup(
     name=PACKAGE,

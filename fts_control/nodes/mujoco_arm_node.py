@@ -1,0 +1,125 @@
+"""mujoco_arm_node: the 2-link arm on MuJoCo behind ros2_control's interfaces, in real time.
+
+It behaves as joint_state_broadcaster plus an effort forward_command_controller on hardware:
+``joint_states`` (sensor_msgs/JointState: position, velocity, effort = the applied torque, stamp =
+the node's clock) at driver.rate, and the newest valid ``/effort_controller/commands``
+(std_msgs/Float64MultiArray, one torque per joint in joint_names order) held until the next one.
+The physics lives in :mod:`fts_control.mujoco_arm`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from ..cdr import JointStateTemplate
+from ..messages import EFFORT_COMMAND, NANOSECONDS, CommandCodec, MessageError
+from ..mujoco_arm import INTEGRATOR, MujocoArm
+from .common import GraphNode, NodeOptions, latency_summary, run_node
+
+NAME = "mujoco_arm_node"
+STATE_TOPIC = "joint_states"  # relative, as joint_state_broadcaster's: -r __ns:=/arm1 moves it
+COMMAND_TOPIC = EFFORT_COMMAND.name  # ~/commands of a forward_command_controller named effort_controller
+#: Both ros2_control controllers ask for rclcpp::SystemDefaultsQoS(), which the DDS middlewares
+#: resolve to reliable and volatile; the history depth is fixed here.
+DRIVER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+LATENCY_WINDOW = 10_000  # newest state -> command latencies the status summarises
+
+
+class MujocoArmNode(GraphNode):
+    """Each tick: advance the physics to the wall time since start, then publish the state."""
+
+    def __init__(self, options: NodeOptions):
+        super().__init__(NAME, options)
+        self.arm = MujocoArm(self.config)
+        self.rate = self.config.values["driver.rate"]
+        self.command = np.zeros(len(self.joints))  # zero torque until the first command
+        self.command_codec = CommandCodec(self.config.joint_names)
+        self.state_template = JointStateTemplate(self.config.joint_names)
+        self.publisher = self.create_publisher(JointState, STATE_TOPIC, DRIVER_QOS)
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self.on_command, DRIVER_QOS, raw=True)
+        self.periods = 0  # driver periods simulated
+        self.caught_up = 0  # periods stepped beyond one per tick, for ticks that came late
+        self.commands_received = 0
+        self.late_commands = 0
+        self.published_at: float | None = None  # monotonic time of the newest state
+        self.command_since_state = False
+        self.latency = np.full(LATENCY_WINDOW, np.nan)  # ring buffer, seconds
+        self.latency_count = 0
+        self.started_at = time.monotonic()
+        # on the steady clock: the physics follows the wall clock even with use_sim_time
+        self.create_timer(1.0 / self.rate, self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        disturbance = f"scenario {self.config.scenario}" if self.arm.disturbance else "off"
+        self.get_logger().info(
+            f"MuJoCo arm: joints {list(self.config.joint_names)}, {self.rate:g} Hz, "
+            f"tau_max {self.config.torque_limit.tolist()} N m, {INTEGRATOR} timestep {self.arm.timestep:g} s, "
+            f"disturbance {disturbance}; states on {self.publisher.topic_name}, commands on {COMMAND_TOPIC}")
+
+    def on_command(self, raw: bytes) -> None:
+        """Hold the newest valid command; one of the wrong size or with NaN/inf is dropped whole."""
+        try:
+            command = self.command_codec.decode(raw)
+        except MessageError as error:
+            self.drop_input(COMMAND_TOPIC, error)
+            return
+        self.command = command
+        self.commands_received += 1
+        if not self.command_since_state and self.published_at is not None:
+            self.record_latency(time.monotonic() - self.published_at)
+        self.command_since_state = True
+
+    def record_latency(self, seconds: float) -> None:
+        self.latency[self.latency_count % LATENCY_WINDOW] = seconds
+        self.latency_count += 1
+
+    def tick(self) -> None:
+        """Step every period that has ended by now (at least one), then publish the state."""
+        due = max(int((time.monotonic() - self.started_at) * self.rate), self.periods + 1)
+        self.caught_up += due - self.periods - 1
+        if self.commands_received and not self.command_since_state:
+            self.late_commands += 1
+        self.arm.step(self.command, (due - self.periods) / self.rate)
+        self.periods = self.step = due
+        self.publish_state()
+
+    def publish_state(self) -> None:
+        arm = self.arm
+        sec, nanosec = divmod(self.get_clock().now().nanoseconds, NANOSECONDS)
+        self.publisher.publish(self.state_template.encode(sec, nanosec, arm.position, arm.velocity,
+                                                          arm.applied_effort))
+        self.published_at = time.monotonic()
+        self.command_since_state = False
+        self.output_rate.tick(self.published_at)
+
+    def status(self) -> dict:
+        status = super().status()
+        status.update({
+            "mode": "realtime",
+            "rate_target_hz": self.rate,
+            "sim_time_s": self.arm.time,
+            "states_published": self.output_rate.count,
+            "commands_received": self.commands_received,
+            "late_commands": self.late_commands,
+            "caught_up": self.caught_up,
+            "latency_ms": latency_summary(self.latency[np.isfinite(self.latency)]),
+        })
+        return status
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(MujocoArmNode, NAME, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

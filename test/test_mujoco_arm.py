@@ -1,0 +1,243 @@
+"""The MuJoCo arm against the core's model of eq 53, and mujoco_arm_node against ros2_control's contract."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from conftest import wait_for
+
+from fts_control.core.models import forward_dynamics, manipulator_terms
+from fts_control.core.parameters import build
+from fts_control.core.plant import plant_step
+from fts_control.mujoco_arm import POINT_INERTIA, MujocoArm
+
+TERMS_RTOL = 1e-9  # relative to max(|term|, 1 N m or kg m^2)
+STATE_TOL = 1e-8  # rad and rad/s after 0.1 s
+HORIZON = 0.1  # s
+PERIOD = 0.001  # s: driver.rate 1000 Hz, the default
+
+
+def random_states(count: int, seed: int = 53):
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield rng.uniform(-math.pi, math.pi, 2), rng.uniform(-10.0, 10.0, 2)
+
+
+def close(actual: np.ndarray, expected: np.ndarray, rtol: float) -> bool:
+    return bool(np.all(np.abs(actual - expected) <= rtol * max(np.abs(expected).max(), 1.0)))
+
+
+# ---- (a) the model ----------------------------------------------------------------------------
+
+def test_mujoco_m_c_g_equal_eq_53_at_50_random_states():
+    config = build({})
+    arm = MujocoArm(config)
+    for q, dq in random_states(50):
+        arm.set_state(q, np.zeros(2))
+        inertia, gravity = arm.mass_matrix(), arm.bias_forces()
+        arm.set_state(q, dq)
+        coriolis_dq = arm.bias_forces() - gravity
+        expected_m, expected_c, expected_g = manipulator_terms(config.model, q, dq)
+        assert close(inertia, expected_m, TERMS_RTOL), (q, inertia, expected_m)
+        assert close(coriolis_dq, expected_c @ dq, TERMS_RTOL), (q, dq, coriolis_dq, expected_c @ dq)
+        assert close(gravity, expected_g, TERMS_RTOL), (q, gravity, expected_g)
+        # the point masses' rotational inertia is the only difference, bounded as documented
+        assert np.abs(inertia - expected_m).max() <= 2.0 * POINT_INERTIA + 1e-14
+
+
+def test_model_follows_configured_arm_parameters():
+    config = build({"arm.masses": [2.0, 0.7], "arm.lengths": [0.4, 1.3], "arm.inertias": [0.1, 0.02],
+                    "arm.gravity": 3.7})
+    arm = MujocoArm(config)
+    for q, dq in random_states(10, seed=7):
+        arm.set_state(q, dq)
+        expected_m, expected_c, expected_g = manipulator_terms(config.model, q, dq)
+        assert close(arm.mass_matrix(), expected_m, TERMS_RTOL)
+        assert close(arm.bias_forces(), expected_c @ dq + expected_g, TERMS_RTOL)
+
+
+# ---- (b) the torque limit ---------------------------------------------------------------------
+
+def test_mujoco_clamps_ten_times_tau_max_to_exactly_tau_max():
+    config = build({"tau_max": [200.0, 50.0]})
+    limit = config.torque_limit
+    over, at = MujocoArm(config), MujocoArm(config)
+    over.step(10.0 * limit * np.array([1.0, -1.0]), PERIOD)
+    at.step(limit * np.array([1.0, -1.0]), PERIOD)
+    assert over.applied_effort.tolist() == [200.0, -50.0]
+    assert over.command.tolist() == [2000.0, -500.0]  # the held command is what was sent
+    assert over.position.tolist() == at.position.tolist() and over.velocity.tolist() == at.velocity.tolist()
+
+
+def test_an_infinite_tau_max_leaves_the_joint_unlimited():
+    arm = MujocoArm(build({"tau_max": [math.inf, 200.0]}))
+    arm.step([5000.0, 5000.0], PERIOD)
+    assert arm.applied_effort.tolist() == [5000.0, 200.0]
+
+
+# ---- (c) an independent engine check ----------------------------------------------------------
+
+@pytest.mark.parametrize("scenario", [1, 2])
+@pytest.mark.parametrize("torque", [(0.0, 0.0), (50.0, -30.0)], ids=["free_fall", "held_torque"])
+def test_mujoco_agrees_with_the_core_rk4_plant_over_100_ms(scenario, torque):
+    config = build({"scenario": scenario, "driver.disturbance": True})
+    arm = MujocoArm(config)
+    q, dq, torque = config.initial_position, config.initial_velocity, np.array(torque)
+    steps = round(HORIZON / PERIOD)
+    for k in range(steps):
+        arm.step(torque, PERIOD)
+        q, dq = plant_step(config.model, scenario, k * PERIOD, q, dq, torque, PERIOD, config.substeps)
+    assert arm.time == pytest.approx(HORIZON, abs=1e-12)
+    assert np.abs(arm.position - q).max() < STATE_TOL
+    assert np.abs(arm.velocity - dq).max() < STATE_TOL
+    assert np.abs(arm.position - config.initial_position).max() > 1e-3  # the arm did move
+
+
+def test_without_disturbance_mujoco_agrees_with_rk4_of_eq_16_and_the_disturbance_matters():
+    config = build({"driver.disturbance": False})
+    arm, disturbed = MujocoArm(config), MujocoArm(build({"driver.disturbance": True}))
+    torque = np.array([50.0, -30.0])
+    q, dq = config.initial_position.copy(), config.initial_velocity.copy()
+    h = arm.timestep
+    for _ in range(round(HORIZON / h)):  # classical RK4 of eq 16 with tau_d = 0
+        k1q, k1v = dq, forward_dynamics(config.model, q, dq, torque)
+        k2q, k2v = dq + h / 2 * k1v, forward_dynamics(config.model, q + h / 2 * k1q, dq + h / 2 * k1v, torque)
+        k3q, k3v = dq + h / 2 * k2v, forward_dynamics(config.model, q + h / 2 * k2q, dq + h / 2 * k2v, torque)
+        k4q, k4v = dq + h * k3v, forward_dynamics(config.model, q + h * k3q, dq + h * k3v, torque)
+        q, dq = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q), dq + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    arm.step(torque, HORIZON)
+    disturbed.step(torque, HORIZON)
+    assert np.abs(arm.position - q).max() < STATE_TOL
+    assert np.abs(arm.velocity - dq).max() < STATE_TOL
+    assert np.abs(disturbed.position - q).max() > 1e-4
+
+
+# ---- (d) refused commands -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("command", [[math.nan, 0.0], [0.0, math.inf], [1.0], [1.0, 2.0, 3.0]],
+                         ids=["nan", "inf", "short", "long"])
+def test_an_invalid_command_raises_and_leaves_the_held_command_and_state_unchanged(command):
+    arm = MujocoArm(build({}))
+    arm.step([10.0, -5.0], PERIOD)
+    before = (arm.command.tolist(), arm.position.tolist(), arm.velocity.tolist(), arm.time)
+    with pytest.raises(ValueError, match="effort command"):
+        arm.step(command, PERIOD)
+    assert (arm.command.tolist(), arm.position.tolist(), arm.velocity.tolist(), arm.time) == before
+
+
+def test_a_duration_off_the_timestep_grid_is_refused():
+    arm = MujocoArm(build({}))
+    with pytest.raises(ValueError, match="whole number of timesteps"):
+        arm.step([0.0, 0.0], 1.5 * arm.timestep)
+    assert arm.time == 0.0
+
+
+# ---- (e) the node -------------------------------------------------------------------------------
+
+RATE = 250.0
+START_TIMEOUT = 60.0  # s: the first start loads the numba kernels
+MEASURE = 2.0  # s of states whose rate is measured
+
+
+class Probe:
+    """A plain rclpy node in its own context: subscribes the arm's states, publishes commands."""
+
+    def __init__(self, domain_id: int):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from fts_control.nodes.mujoco_arm_node import COMMAND_TOPIC, DRIVER_QOS
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("mujoco_arm_probe", context=self.context)
+        self.states: list[tuple[float, object]] = []  # (time.time() at arrival, message)
+        self.lock = threading.Lock()
+        self.node.create_subscription(JointState, "/joint_states", self._on_state, DRIVER_QOS)
+        self.publisher = self.node.create_publisher(Float64MultiArray, COMMAND_TOPIC, DRIVER_QOS)
+        self.message_type = Float64MultiArray
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on_state(self, message) -> None:
+        with self.lock:
+            self.states.append((time.time(), message))
+
+    def spin(self, seconds: float = 0.02) -> None:
+        end = time.monotonic() + seconds
+        while (remaining := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=remaining)
+
+    def command(self, values) -> None:
+        self.publisher.publish(self.message_type(data=[float(v) for v in values]))
+
+    def newest_effort(self) -> list[float] | None:
+        return list(self.states[-1][1].effort) if self.states else None
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def test_node_publishes_wall_stamped_states_at_its_rate_and_applies_the_clamped_command(ros_domain_id, tmp_path):
+    from fts_control.bringup import graph_environment
+
+    log_path = tmp_path / "mujoco_arm_node.log"
+    command = [sys.executable, "-m", "fts_control.nodes.mujoco_arm_node", "--ros-args", "-p", f"driver.rate:={RATE}"]
+    with open(log_path, "wb") as log:
+        process = subprocess.Popen(command, env=graph_environment(ros_domain_id), stdout=log, stderr=subprocess.STDOUT,
+                                   start_new_session=True)
+    probe = Probe(ros_domain_id)
+    try:
+        assert wait_for(lambda: len(probe.states) > 10, START_TIMEOUT, probe.spin), log_path.read_text()
+        first = len(probe.states)
+        probe.spin(MEASURE)
+        window = probe.states[first:]
+        arrival_rate = (len(window) - 1) / (window[-1][0] - window[0][0])
+        stamps = [message.header.stamp.sec + message.header.stamp.nanosec * 1e-9 for _, message in window]
+        stamp_rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+        assert 0.8 * RATE < arrival_rate < 1.2 * RATE and 0.8 * RATE < stamp_rate < 1.2 * RATE, (arrival_rate, stamp_rate)
+        assert all(abs(arrived - stamp) < 1.0 for (arrived, _), stamp in zip(window, stamps))
+        assert all(list(message.name) == ["joint1", "joint2"] and message.header.frame_id == "" for _, message in window)
+        assert probe.newest_effort() == [0.0, 0.0]  # zero torque before the first command
+
+        tau_max = build({}).torque_limit
+        ten_times = [10.0 * tau_max[0], 0.0]
+
+        def applied(values, expected) -> bool:
+            probe.command(values)  # again until the subscription has matched
+            probe.spin(0.05)
+            return probe.newest_effort() == expected
+
+        assert wait_for(lambda: applied(ten_times, [200.0, 0.0]), 10.0), probe.newest_effort()
+        for invalid in ([math.nan, 0.0], [1.0, 2.0, 3.0]):  # dropped whole: the held command stays
+            probe.command(invalid)
+            probe.spin(0.1)
+            assert probe.newest_effort() == [200.0, 0.0]
+        assert process.poll() is None, log_path.read_text()
+
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(15.0) == 0, log_path.read_text()
+        assert "MuJoCo arm: joints ['joint1', 'joint2'], 250 Hz" in log_path.read_text()
+        assert "dropped input on /effort_controller/commands" in log_path.read_text()
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        try:
+            os.killpg(process.pid, signal.SIGKILL)  # anything the node left in its group
+        except (ProcessLookupError, PermissionError):
+            pass
