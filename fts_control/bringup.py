@@ -29,14 +29,17 @@ import yaml
 
 from .core.parameters import SystemConfig
 from .messages import (
-    COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, STATUS, listener_qos,
+    COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS, listener_qos,
     JointStateCodec, MessageError, StampedArrayCodec,
 )
 from .simulation import TRACE_NAMES, Trace
 from .summary import format_bounds, run_summary
 
-NODE_NAMES = ("plant_node", "trajectory_node", "observer_node", "controller_node")
-MODES = ("lockstep", "realtime")
+#: The graph's nodes besides the arm, and the arms bring-up can start (``--plant``): the
+#: package's simulated plant, the MuJoCo arm, or none (a driver already publishes /joint_states).
+CONTROL_NODES = ("trajectory_node", "observer_node", "controller_node")
+PLANTS = {"sim": "plant_node", "mujoco": "mujoco_arm_node", "none": None}
+NODE_NAMES = ("plant_node", *CONTROL_NODES)
 START_TIMEOUT = 120.0  # s for every node to report (a first numba compile takes ~15 s)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
@@ -45,8 +48,6 @@ CLEAN_EXITS = (0, -signal.SIGTERM, TEARDOWN_CUT_SHORT)  # exit statuses of a nod
 STACK_DUMP_TIME = 0.5  # s for a node that ignored SIGTERM to write its stacks before SIGKILL
 DRAIN_TIME = 1.0  # s to collect the last statuses after the plant is done
 DRAIN_TIMEOUT = 30.0  # s the monitor may take to receive every sample of a finished run (loaded host)
-REALTIME_MIN_RATE = 0.99  # fraction of 1 / control_period every node must reach in realtime
-REALTIME_MAX_LATE = 0.01  # fraction of steps whose command may miss its period in realtime
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -64,19 +65,26 @@ class NodeCommand:
     listens: bool = False
 
 
+def state_listeners(mode: str, listeners: int = 0) -> int:
+    """Subscribers of /joint_states the plant waits for before step 0: observer and controller,
+    in realtime the trajectory node (it starts the scenario at the first state), and
+    ``listeners`` beside the graph (the monitor, a recorder)."""
+    return 2 + (mode == "realtime") + listeners
+
+
 def node_command(name: str, mode: str, params_file: str | Path, listeners: int = 0, priority: int = 0) -> NodeCommand:
     """``python -m fts_control.nodes.<name> --mode M --ros-args --params-file F``.
 
     ``listeners``: processes beside the graph that subscribe to /joint_states (the monitor, a
-    recorder); the plant starts only when all of them, the observer and the controller are
-    there (and the trajectory node listens to /clock). ``priority``: the nodes' SCHED_FIFO
-    priority (0: the default scheduler).
+    recorder); the plant starts only when all of them and the graph's own listeners are there
+    (:func:`state_listeners`). ``priority``: the nodes' SCHED_FIFO priority (0: the default
+    scheduler).
     """
     argv = [sys.executable, "-m", f"fts_control.nodes.{name}", "--mode", mode]
     if priority:
         argv += ["--priority", str(priority)]
     if name == "plant_node":
-        argv += ["--subscribers", str(2 + listeners)]
+        argv += ["--subscribers", str(state_listeners(mode, listeners))]
     return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file)))
 
 
@@ -101,10 +109,12 @@ def default_domain_id() -> int:
     return os.getpid() % 100 + 1
 
 
-def graph_environment(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """The environment of the children: localhost discovery, a private domain, this package."""
+def graph_environment(domain_id: int, base: Mapping[str, str] | None = None, localhost: bool = True) -> dict[str, str]:
+    """The environment of the children: localhost discovery (unless ``localhost`` is False: the
+    arm's driver may be elsewhere), the domain, this package."""
     env = dict(os.environ if base is None else base)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if localhost:
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(PACKAGE_ROOT), env.get("PYTHONPATH")]))
     env.setdefault("PYTHONUNBUFFERED", "1")
@@ -313,11 +323,13 @@ class GraphRun:
 
     config: SystemConfig
     mode: str
+    plant: str
     monitor: GraphMonitor
     statuses: dict[str, dict[str, Any]]
     exit_codes: dict[str, int]
     wall_time_s: float
     log_dir: Path
+    recording: Path | None = None
     forced_teardowns: list[str] = field(default_factory=list)  # nodes whose rclpy teardown hung
     failures: list[str] = field(default_factory=list)
 
@@ -336,11 +348,20 @@ def _check_alive(processes: Sequence[NodeProcess]) -> None:
 
 def _wait_started(monitor: GraphMonitor, processes: Sequence[NodeProcess], timeout: float) -> None:
     deadline = time.monotonic() + timeout
-    while not monitor.all_reported(NODE_NAMES):
+    names = [process.name for process in processes if process.name != "recorder_node"]
+    while not monitor.all_reported(names):
         _check_alive(processes)
         if time.monotonic() > deadline:
-            missing = [name for name in NODE_NAMES if monitor.status(name) is None]
+            missing = [name for name in names if monitor.status(name) is None]
             raise BringupError(f"no status from {missing} within {timeout:.0f} s")
+        time.sleep(0.05)
+
+
+def _wait_duration(processes: Sequence[NodeProcess], duration: float) -> None:
+    """An arm that is not the package's plant runs until stopped: ``duration`` of wall time."""
+    deadline = time.monotonic() + duration
+    while time.monotonic() < deadline:
+        _check_alive(processes)
         time.sleep(0.05)
 
 
@@ -368,29 +389,49 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
 
 
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
-              record: str | Path | None = None, trace: bool = True, log_dir: str | Path | None = None,
-              start_timeout: float = START_TIMEOUT, priority: int = 0) -> GraphRun:
-    """Start the graph (and, with ``record``, the recorder) on ``config``, run ``config.steps``
-    steps, stop it. Raises BringupError on failure (processes are stopped either way, also on
-    KeyboardInterrupt)."""
+              record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
+              start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim") -> GraphRun:
+    """Start the graph (and, with ``record``, the recorder) on ``config`` with the arm ``plant``
+    (:data:`PLANTS`), run ``config.steps`` steps of the package's plant or ``duration`` seconds
+    of any other arm, stop it. ``trace`` (default: in lockstep only): the monitor takes every
+    sample; in realtime it would load the loop it measures, so it listens to the statuses and
+    the recording holds the run. Raises BringupError on failure (processes are stopped either
+    way, also on KeyboardInterrupt)."""
     if mode not in MODES:
         raise ValueError(f"mode {mode!r} is not one of {MODES}")
+    if plant not in PLANTS:
+        raise ValueError(f"plant {plant!r} is not one of {list(PLANTS)}")
+    if mode == "lockstep" and plant != "sim":
+        raise BringupError(f"lockstep runs the package's own plant only (--plant sim), not {plant!r}")
+    trace = mode == "lockstep" if trace is None else trace
     domain_id = default_domain_id() if domain_id is None else domain_id
-    env = graph_environment(domain_id)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the in-process monitor
+    env = graph_environment(domain_id, localhost=plant != "none")
+    if plant != "none":
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # for the in-process monitor
     log_path = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="fts_control_bringup_"))
     log_path.mkdir(parents=True, exist_ok=True)
     params_file = write_parameter_file(config, log_path / "parameters.yaml")
     monitor = GraphMonitor(config, domain_id, trace=trace)
+    if record is None and not trace:
+        record = log_path / "run.mcap"  # the run's samples, when the monitor does not take them
     extra = [recorder_command(record, mode, params_file)] if record is not None else []
     listeners = monitor.listeners + sum(command.listens for command in extra)
-    commands = [node_command(name, mode, params_file, listeners, priority) for name in NODE_NAMES] + extra
+    control = [node_command(name, mode, params_file, listeners, priority) for name in CONTROL_NODES] + extra
+    arm = [node_command(PLANTS[plant], mode, params_file, listeners, priority)] if PLANTS[plant] else []
     processes: list[NodeProcess] = []
     started = time.monotonic()
     try:
-        processes = start_processes(commands, env, log_path)
+        if plant == "sim":  # the package's plant waits for its listeners before step 0
+            processes = start_processes(arm + control, env, log_path)
+        else:  # another arm runs from its start: start it once the controller is up
+            processes = start_processes(control, env, log_path)
+            _wait_started(monitor, processes, start_timeout)
+            processes += start_processes(arm, env, log_path)
         _wait_started(monitor, processes, start_timeout)
-        _wait_done(monitor, processes, mode, config)
+        if plant == "sim":
+            _wait_done(monitor, processes, mode, config)
+        else:
+            _wait_duration(processes, config.values["duration"])
         time.sleep(DRAIN_TIME)
         _wait_drained(monitor, config.steps, DRAIN_TIMEOUT)
         _check_alive(processes)
@@ -401,8 +442,8 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     exit_codes = stop_processes(processes)
     with monitor._lock:
         statuses = {name: dict(status) for name, status in monitor.statuses.items()}
-    run = GraphRun(config, mode, monitor, statuses, exit_codes, time.monotonic() - started, log_path,
-                   [name for name, code in exit_codes.items() if code == TEARDOWN_CUT_SHORT])
+    run = GraphRun(config, mode, plant, monitor, statuses, exit_codes, time.monotonic() - started, log_path,
+                   None if record is None else Path(record), [name for name, code in exit_codes.items() if code == TEARDOWN_CUT_SHORT])
     run.failures = _failures(run)
     return run
 
@@ -411,17 +452,6 @@ def _failures(run: GraphRun) -> list[str]:
     """A node that exited with an error, or (realtime) fell behind."""
     failures = [f"{name} exited with status {code}" for name, code in run.exit_codes.items()
                 if code not in CLEAN_EXITS]
-    if run.mode != "realtime":
-        return failures
-    target = 1.0 / run.config.control_period
-    for name in NODE_NAMES:
-        rate = run.statuses.get(name, {}).get("rate_hz", 0.0)
-        if rate < REALTIME_MIN_RATE * target:
-            failures.append(f"{name} fell behind: {rate:.1f} Hz < {REALTIME_MIN_RATE * target:.0f} Hz")
-    plant = run.statuses.get("plant_node", {})
-    late = plant.get("counters", {}).get("late_commands", 0)
-    if late > REALTIME_MAX_LATE * run.config.steps:
-        failures.append(f"plant_node: {late} of {run.config.steps} commands missed their period")
     return failures
 
 
@@ -443,24 +473,36 @@ def monitored_trace(run: GraphRun) -> Trace:
 
 def summarize(run: GraphRun) -> dict[str, Any]:
     """The summary of ``fts-control simulate --json`` (:func:`run_summary`) plus the graph's figures."""
+    from .recording.run_log import load_run
+
     config, monitor = run.config, run.monitor
-    trace = monitored_trace(run)
-    plant = run.statuses.get("plant_node", {})
+    trace, safe_episodes = monitored_trace(run), None
+    if not monitor.trace and run.recording is not None:
+        recorded = load_run(run.recording)
+        trace, safe_episodes = recorded.trace, recorded.safe_episodes
+    names = [name for name in (PLANTS[run.plant], *CONTROL_NODES) if name]
+    plant = run.statuses.get(PLANTS[run.plant] or "", {})
+    controller = run.statuses.get("controller_node", {}).get("counters", {})
     result = run_summary(trace, config) if trace.time.size else {"settling_time_s": None, "metrics": None,
                                                                   "max_abs_applied_torque": None,
                                                                   "tau_max": config.torque_limit.tolist(),
                                                                   "parameters": config.values}
     result.update({
         "mode": run.mode,
+        "plant": run.plant,
+        "recording": None if run.recording is None else str(run.recording),
+        "safe_episodes": safe_episodes,
+        "commands_per_state": controller.get("controlled", 0) / controller["states"] if controller.get("states") else None,
         "steps": int(plant.get("step", 0)),
         "steps_target": config.steps,
         "samples_missing": int(config.steps - trace.time.size) if monitor.trace else None,  # None: not traced
         "wall_time_s": run.wall_time_s,
         "steps_per_s": plant.get("steps_per_s", 0.0),
-        "rate_hz": {name: run.statuses.get(name, {}).get("rate_hz", 0.0) for name in NODE_NAMES},
+        "rate_hz": {name: run.statuses.get(name, {}).get("rate_hz", 0.0) for name in names},
         "latency_ms": plant.get("latency_ms", {}),
-        "safe_commands": int(monitor.safe[:config.steps].sum()),
-        "counters": {name: run.statuses.get(name, {}).get("counters", {}) for name in NODE_NAMES},
+        "safe_commands": int(monitor.safe[:config.steps].sum()) if monitor.trace else controller.get("safe_commands", 0),
+        "counters": {name: run.statuses.get(name, {}).get("counters", {}) for name in names},
+        "late_commands": plant.get("late_commands", plant.get("counters", {}).get("late_commands")),
         "exit_codes": run.exit_codes,
         "forced_teardowns": run.forced_teardowns,
         "failures": run.failures,

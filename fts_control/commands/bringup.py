@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
-from ..bringup import MODES, BringupError, default_domain_id, format_summary, run_graph, summarize
+from ..bringup import PLANTS, BringupError, default_domain_id, format_summary, run_graph, summarize
+from ..messages import MODES
 from .common import add_parameter_options, add_priority_option, configured
 
 
@@ -16,7 +18,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                                    description=__doc__)
     add_parameter_options(parser)
     parser.add_argument("--mode", choices=MODES, default="lockstep",
-                        help="lockstep: deterministic, simulation time; realtime: 1 kHz wall clock")
+                        help="lockstep: deterministic, simulation time; realtime: the wall clock, "
+                             "as on hardware (docs/topics.md)")
+    parser.add_argument("--plant", choices=list(PLANTS), default="sim",
+                        help="sim: the package's plant_node; mujoco: mujoco_arm_node (realtime); none: whatever "
+                             "already publishes /joint_states (realtime; --duration ends the run)")
     parser.add_argument("--json", type=Path, help="write the summary as JSON here")
     parser.add_argument("--record", type=Path, help="also run recorder_node writing this MCAP file")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the children (default: from the pid, 1..100)")
@@ -29,10 +35,15 @@ def run(args: argparse.Namespace) -> int:
     config = configured(args)
     if config is None:
         return 2
-    domain_id = default_domain_id() if args.domain_id is None else args.domain_id
+    if args.domain_id is not None:
+        domain_id = args.domain_id
+    elif args.plant == "none":  # the driver's domain
+        domain_id = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    else:
+        domain_id = default_domain_id()
     try:
         result = run_graph(config, args.mode, domain_id, record=args.record, log_dir=args.log_dir,
-                           priority=args.priority)
+                           priority=args.priority, plant=args.plant)
     except BringupError as error:
         print(f"fts-control bringup: {error}", file=sys.stderr)
         return 1

@@ -308,7 +308,13 @@ class WaitLoop:
         for index, (handle, msg_type, raw, callback, with_info) in enumerate(self._subscriptions):
             if is_ready("subscription", index):
                 while True:  # drain: every sample waiting now, in order
-                    taken = handle.take_message(msg_type, raw)
+                    try:
+                        taken = handle.take_message(msg_type, raw)
+                    except (InvalidHandle, RCLError):
+                        if self.context.ok():  # destroyed by a callback of this round: rebuild
+                            self._key = None
+                            break
+                        raise
                     if taken is None:
                         break
                     if with_info:

@@ -20,7 +20,7 @@ from ..messages import (
     stamp_key, step_time_ns,
 )
 from ..realtime import Arrival, EstimateHolder, Freshness, StateClock, Watchdog
-from .common import GraphNode, NodeOptions, run_node
+from .common import WARNING_THROTTLE, GraphNode, NodeOptions, run_node
 
 NAME = "controller_node"
 
@@ -36,6 +36,10 @@ class ControllerNode(GraphNode):
         self._zeros, self._ones = np.zeros(n), np.ones(n)  # finite checks, the safe flag
         self.realtime = options.mode == "realtime"
         self.follower = TrajectoryFollower(self.config.joint_names)
+        self.early_goals: list[JointTrajectoryGoal] | None = []  # realtime: goals before the first state
+        if not self.realtime:  # simulation time starts at rest at the initial position
+            self.follower.hold(self.config.initial_position, 0)
+            self.early_goals = None
         self.command_codec = CommandCodec(self.config.joint_names)
         plain = self.create_graph_publisher(EFFORT_COMMAND)
         stamped = self.create_graph_publisher(COMMAND_STAMPED)
@@ -72,16 +76,27 @@ class ControllerNode(GraphNode):
         self.estimates.set_max_age(self.live["safety.estimate_max_age"])
 
     # ---- inputs ----------------------------------------------------------------------------
+    def now_ns(self) -> int:
+        """The node's time: its clock in realtime, the newest state's simulation time in lockstep."""
+        if self.realtime:
+            return self.get_clock().now().nanoseconds
+        return 0 if self.newest_state is None else self.newest_state.stamp_ns
+
     def on_goal(self, message) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self.now_ns()
         try:
-            goal = JointTrajectoryGoal.from_message(message, self.config.joint_names, now_ns)
+            goal = JointTrajectoryGoal.from_message(
+                message, self.config.joint_names, now_ns,
+                allow_nonzero_velocity_at_end=self.live["allow_nonzero_velocity_at_trajectory_end"])
         except GoalError as error:
             self.count("rejected_goals")
             self.get_logger().error(f"rejected goal on {GOAL_SUBSCRIPTION}: {error}; the current goal stays")
             return
-        self.follower.accept(goal)
         self.count("goals")
+        if self.early_goals is not None:
+            self.early_goals.append(goal)  # accepted once the first state says where the arm is
+            return
+        self.follower.accept(goal)
         if not self.realtime:
             self.compute_complete_steps()
 
@@ -108,18 +123,26 @@ class ControllerNode(GraphNode):
         if not interval.accepted:
             self.count(interval.arrival.value)
             return
+        self.count("states")
         if self.watchdog.feed(self.get_clock().now().nanoseconds) is Freshness.FRESH_AGAIN:
             self.get_logger().info("states again: control resumed")
-        if not self.follower.has_reference:
-            self.follower.hold(state.position, state.stamp_ns)  # no goal yet: hold where the arm is
-            self.get_logger().info(f"holding the start position {state.position.tolist()} until a goal comes")
+        if self.early_goals is not None:  # the first state: hold where the arm is until a goal starts
+            self.follower.hold(state.position, state.stamp_ns)
+            for goal in self.early_goals:
+                self.follower.accept(goal)
+            self.get_logger().info(f"first state: holding {state.position.tolist()} rad until a goal starts "
+                                   f"({len(self.early_goals)} received)")
+            self.early_goals = None
         estimate, change = self.estimates.for_state(state.stamp_ns)
         if change is Freshness.WENT_STALE:
+            self.count("estimate_lost")
             self.get_logger().warning(
                 f"no disturbance estimate within safety.estimate_max_age = {self.live['safety.estimate_max_age']} s "
-                f"of the state: controlling without compensation (d_hat = 0) until estimates return")
+                f"of the state: controlling without compensation (d_hat = 0) until estimates return "
+                f"({self.counters['estimate_lost']} such episodes)", throttle_duration_sec=WARNING_THROTTLE)
         elif change is Freshness.FRESH_AGAIN:
-            self.get_logger().info("disturbance estimates again: compensation resumed")
+            self.get_logger().info("disturbance estimates again: compensation resumed",
+                                   throttle_duration_sec=WARNING_THROTTLE)
         if estimate is None:
             self.count("without_estimate")
             estimate = self._zeros
@@ -164,6 +187,7 @@ class ControllerNode(GraphNode):
         time = state.stamp_ns / NANOSECONDS
         if not self.publish_command(key, out.saturated, safe=False, time=time):
             return
+        self.count("controlled")
         self.publish_stamped(self.internals_publisher, CONTROLLER_INTERNALS, key,
                              (out.command, out.surface, out.eta, out.excess), time)
         self.publish_stamped(self.desired_publisher, DESIRED_TRAJECTORY, key, desired, time)
@@ -198,7 +222,8 @@ class ControllerNode(GraphNode):
     def status(self) -> dict:
         status = super().status()
         status.update({"state_stale": self.watchdog.stale, "estimate_available": self.estimates.available,
-                       "goal_end_s": self.follower.end_ns / NANOSECONDS if self.follower.end_ns is not None else None})
+                       "goal_end_s": None if self.early_goals is not None or self.follower.active_goal_end_ns is None
+                       else self.follower.active_goal_end_ns / NANOSECONDS})
         return status
 
 

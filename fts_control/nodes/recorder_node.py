@@ -18,9 +18,8 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError
-from ..messages import JOINT_STATES, STATUS, TOPICS, listener_qos
+from ..messages import DEFAULT_MODE, JOINT_STATES, MODES, TOPICS, listener_qos
 from ..recording.errors import RecorderError
-from ..messages import DEFAULT_MODE, MODES
 from ..recording.run_recorder import RunRecorder
 from .common import init, load_config, spin, tear_down
 
@@ -44,7 +43,8 @@ class RecorderNode(Node):
         # matches each topic on its own; a late match would lose the run's first samples).
         others = [topic for topic in TOPICS.values() if topic is not JOINT_STATES]
         subscriptions = {topic.name: self._subscribe(topic) for topic in others}
-        self.matching = [subscriptions[topic.name] for topic in others if topic is not STATUS]  # the step topics
+        # the step-stamped topics, which fts_control's nodes publish in either mode (/clock and goals need not)
+        self.matching = [subscriptions[topic.name] for topic in others if topic.stamped]
         self.match_timer = self.create_timer(MATCH_CHECK_PERIOD, self._subscribe_states_when_matched)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
 

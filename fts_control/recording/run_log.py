@@ -93,6 +93,7 @@ class RecordedRun:
     recorder: dict[str, Any] = field(default_factory=dict)
     desired_acceleration: np.ndarray | None = None  # ddq_d of each trace step (not in Trace)
     steps_recorded: np.ndarray | None = None  # the step index k of each trace row
+    safe_episodes: int = 0  # runs of safe commands that control followed (not the one after the last state)
 
     @property
     def steps(self) -> int:
@@ -247,6 +248,9 @@ def load_run(path: str | Path) -> RecordedRun:
     columns = {name: collector.columns() for name, collector in stamped.items()}
     command_steps, command_values = columns[COMMAND_STAMPED.name]
     not_safe = command_values[:, 1, 0] == 0.0 if len(command_steps) else np.zeros(0, dtype=bool)
+    episode_starts = np.flatnonzero(~not_safe & np.concatenate(([True], not_safe))[:len(not_safe)])
+    newest_state = max(state_steps, default=-1)
+    safe_episodes = int(np.count_nonzero(command_steps[episode_starts] < newest_state))
     firsts = {JOINT_STATES.name: (state_first, state_duplicates)}
     for name, (steps, _) in columns.items():
         firsts[name] = _first_per_step(steps, not_safe if name == COMMAND_STAMPED.name else None)
@@ -286,6 +290,7 @@ def load_run(path: str | Path) -> RecordedRun:
         duplicates={name: duplicates for name, (_, duplicates) in firsts.items() if duplicates},
         incomplete_steps=len(every) - len(complete), recorder=recorder,
         desired_acceleration=trajectory[: trace.time.shape[0], 2], steps_recorded=steps_array[: trace.time.shape[0]],
+        safe_episodes=safe_episodes,
     )
 
 
