@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-EXECUTABLES = ("plant_node", "trajectory_node", "observer_node", "controller_node", "recorder_node", "replay_node", "fts-control")
+EXECUTABLES = ("plant_node", "mujoco_arm_node", "trajectory_node", "observer_node", "controller_node", "recorder_node",
+               "replay_node", "fts-control")
 
 
 @pytest.fixture(scope="module")

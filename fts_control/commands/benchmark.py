@@ -3,13 +3,17 @@
 1. lockstep: the four node processes run the case deterministically in simulation time while
    the recorder writes ``lockstep.mcap``; the run is read back from the file and compared with
    ``fts-control simulate`` sample by sample (the proof that the graph is the paper's controller);
-2. realtime: the same graph on the 1 kHz wall clock, recorded to ``realtime.mcap``, with the
-   achieved rates and the state->command latency;
+2. realtime: trajectory, observer and controller nodes drive ``mujoco_arm_node`` (the eq 53 arm
+   on the MuJoCo engine, behaving like a ros2_control driver) on the wall clock, recorded to
+   ``realtime.mcap``;
 3. each recording is analysed from the file alone: summary JSON, metrics and PNG figures in
    ``OUT/lockstep/`` and ``OUT/realtime/``; ``OUT/benchmark.json`` gathers everything.
 
-Exit status 0 only if both runs completed, the graph equals the simulation (<= 1e-9 rad) and
-no node died or fell behind.
+Exit status 0 only if both runs completed, no node died, the lockstep graph equals the
+simulation (<= 1e-9 rad), and the realtime controller tracked and stayed safe: a command for
+at least 99.9 % of the arm's states, no safe-command episode, |e| <= 0.01 rad on every joint for
+99 % of the states from 1 s on and never above 0.05 rad. Rates, latency and late commands are
+reported as measurements of the platform, not judged.
 """
 
 from __future__ import annotations
@@ -32,6 +36,11 @@ from .common import add_parameter_options, add_priority_option, configured
 
 EQUALITY_TOLERANCE = 1e-9  # rad, issue 3's criterion for "the graph is the simulation"
 COMPARED = ("position", "velocity", "applied_torque", "disturbance_estimate")
+TRACKING_FROM = 1.0  # s: the realtime run's tracking is judged from here on
+TRACKING_BOUND = 0.01  # rad: |e| for 99 % of the states from TRACKING_FROM on
+TRACKING_PEAK = 0.05  # rad: |e| never above this from TRACKING_FROM on
+MIN_COMMANDS_PER_STATE = 0.999
+DEFAULT_REALTIME_DURATION = 10.0  # s
 
 
 def add_parser(subparsers) -> None:
@@ -39,20 +48,21 @@ def add_parser(subparsers) -> None:
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_parameter_options(parser)
     parser.add_argument("--out", type=Path, default=Path("out/benchmark"), help="output directory (default: out/benchmark)")
-    parser.add_argument("--realtime-duration", type=float, help="length of the realtime run [s] (default: the case's duration)")
+    parser.add_argument("--realtime-duration", type=float, default=DEFAULT_REALTIME_DURATION,
+                        help=f"length of the realtime run [s] (default: {DEFAULT_REALTIME_DURATION:g})")
     parser.add_argument("--skip-realtime", action="store_true", help="run the lockstep part only")
     add_priority_option(parser)
     parser.set_defaults(handler=run)
 
 
-def _graph_run(config, mode: str, out: Path, priority: int) -> tuple[dict, object]:
+def _graph_run(config, mode: str, out: Path, priority: int, plant: str) -> tuple[dict, object]:
     """Run, record and analyse one mode; returns (graph summary, recorded run)."""
     directory = out / mode
     directory.mkdir(parents=True, exist_ok=True)
     recording = out / f"{mode}.mcap"
     recording.unlink(missing_ok=True)
     result = run_graph(config, mode, default_domain_id(), record=recording, trace=False, log_dir=directory / "logs",
-                       priority=priority)
+                       priority=priority, plant=plant)
     graph = summarize(result)
     result.monitor.close()
     print(format_graph_summary(graph))
@@ -68,6 +78,25 @@ def _graph_run(config, mode: str, out: Path, priority: int) -> tuple[dict, objec
     return {"graph": graph, "from_recording": analysed}, recorded
 
 
+def judge_realtime(graph: dict, recorded) -> dict:
+    """Tracking and safety of the realtime run, from its recording and the controller's counts."""
+    trace = recorded.trace
+    after = np.abs(trace.error[trace.time >= TRACKING_FROM])
+    p99 = np.percentile(after, 99, axis=0).tolist() if after.size else None
+    peak = after.max(axis=0).tolist() if after.size else None
+    judged = {"commands_per_state": graph["commands_per_state"], "safe_episodes": recorded.safe_episodes,
+              "error_p99_rad": p99, "error_max_rad": peak, "failures": []}
+    failures = judged["failures"]
+    if graph["commands_per_state"] is None or graph["commands_per_state"] < MIN_COMMANDS_PER_STATE:
+        failures.append(f"realtime: commands per state {graph['commands_per_state']} < {MIN_COMMANDS_PER_STATE}")
+    if recorded.safe_episodes:
+        failures.append(f"realtime: {recorded.safe_episodes} safe-command episodes while the arm ran")
+    if p99 is None or max(p99) > TRACKING_BOUND or max(peak) > TRACKING_PEAK:
+        failures.append(f"realtime: |e| from {TRACKING_FROM:g} s on: p99 {p99}, max {peak} rad "
+                        f"(bounds {TRACKING_BOUND}, {TRACKING_PEAK})")
+    return judged
+
+
 def run(args: argparse.Namespace) -> int:
     config = configured(args)
     if config is None:
@@ -77,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     report: dict = {"parameters": config.values}
     failures: list[str] = []
     try:
-        lockstep, recorded = _graph_run(config, "lockstep", out, args.priority)
+        lockstep, recorded = _graph_run(config, "lockstep", out, args.priority, "sim")
         reference = simulate(config)
         steps = min(recorded.steps, reference.time.shape[0])
         difference = {name: float(np.max(np.abs(getattr(recorded.trace, name)[:steps] - getattr(reference, name)[:steps])))
@@ -90,10 +119,13 @@ def run(args: argparse.Namespace) -> int:
             failures.append(f"lockstep graph differs from simulate ({recorded.steps} of {config.steps} steps, {difference})")
         failures += lockstep["graph"]["failures"]
         if not args.skip_realtime:
-            duration = args.realtime_duration or config.values["duration"]
-            realtime, _ = _graph_run(build({**config.values, "duration": duration}), "realtime", out, args.priority)
+            realtime_config = build({**config.values, "duration": args.realtime_duration})
+            realtime, recorded = _graph_run(realtime_config, "realtime", out, args.priority, "mujoco")
+            realtime["judged"] = judge_realtime(realtime["graph"], recorded)
             report["realtime"] = realtime
-            failures += realtime["graph"]["failures"]
+            print("realtime controller driving mujoco_arm_node: " + ", ".join(
+                f"{name} {value}" for name, value in realtime["judged"].items() if name != "failures"))
+            failures += realtime["graph"]["failures"] + realtime["judged"]["failures"]
     except (BringupError, LogError) as error:  # a node failed, or its recording cannot be read back
         failures.append(str(error))
     report["failures"] = failures
