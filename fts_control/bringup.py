@@ -473,13 +473,17 @@ def monitored_trace(run: GraphRun) -> Trace:
 
 def summarize(run: GraphRun) -> dict[str, Any]:
     """The summary of ``fts-control simulate --json`` (:func:`run_summary`) plus the graph's figures."""
+    from .recording.errors import LogError
     from .recording.run_log import load_run
 
     config, monitor = run.config, run.monitor
     trace, safe_episodes = monitored_trace(run), None
     if not monitor.trace and run.recording is not None:
-        recorded = load_run(run.recording)
-        trace, safe_episodes = recorded.trace, recorded.safe_episodes
+        try:
+            recorded = load_run(run.recording)
+            trace, safe_episodes = recorded.trace, recorded.safe_episodes
+        except LogError as error:
+            run.failures.append(f"the run's recording holds no complete state: {error}")
     names = [name for name in (PLANTS[run.plant], *CONTROL_NODES) if name]
     plant = run.statuses.get(PLANTS[run.plant] or "", {})
     controller = run.statuses.get("controller_node", {}).get("counters", {})

@@ -1,24 +1,31 @@
 """Launch the fts_control graph on a full ROS 2 Jazzy install (what `fts-control bringup` does here).
 
-    ros2 launch fts_control fts_control.launch.py params:=/path/to/params.yaml mode:=realtime record:=run.mcap
-    ros2 launch fts_control fts_control.launch.py mode:=realtime priority:=50   # SCHED_FIFO nodes
+    ros2 launch fts_control fts_control.launch.py                                  # lockstep simulation
+    ros2 launch fts_control fts_control.launch.py mode:=realtime plant:=mujoco     # the MuJoCo arm, wall clock
+    ros2 launch fts_control fts_control.launch.py mode:=realtime plant:=none params:=/path/to/arm.yaml
+        # a real arm: its ros2_control driver publishes /joint_states and takes /effort_controller/commands
+    ros2 launch fts_control fts_control.launch.py record:=run.mcap priority:=50
+
+With the package's plant (plant:=sim) the launch ends when the plant's run is done; the recorder
+closes its file on that shutdown. Any other arm runs until Ctrl-C.
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
-from launch.conditions import LaunchConfigurationNotEquals
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-NODES = ("plant_node", "trajectory_node", "observer_node", "controller_node")
+CONTROL_NODES = ("trajectory_node", "observer_node", "controller_node")
+PLANTS = {"sim": "plant_node", "mujoco": "mujoco_arm_node"}  # plant:=none starts no arm
 
 
 def generate_launch_description() -> LaunchDescription:
-    params = LaunchConfiguration("params")
-    mode = LaunchConfiguration("mode")
-    record = LaunchConfiguration("record")
-    priority = LaunchConfiguration("priority")
+    params, mode, plant = LaunchConfiguration("params"), LaunchConfiguration("mode"), LaunchConfiguration("plant")
+    record, priority = LaunchConfiguration("record"), LaunchConfiguration("priority")
     arguments = [
         DeclareLaunchArgument(
             "params",
@@ -26,20 +33,31 @@ def generate_launch_description() -> LaunchDescription:
             description="ROS 2 params YAML for every node",
         ),
         DeclareLaunchArgument("mode", default_value="lockstep", choices=["lockstep", "realtime"],
-                              description="lockstep (simulation time) or realtime (1 kHz wall clock)"),
+                              description="lockstep (deterministic simulation) or realtime (the node's clock, hardware)"),
+        DeclareLaunchArgument("plant", default_value="sim", choices=["sim", "mujoco", "none"],
+                              description="the arm: the package's plant_node, mujoco_arm_node, or none (a driver)"),
         DeclareLaunchArgument("record", default_value="", description="MCAP file to record the run to (empty: no recording)"),
         DeclareLaunchArgument("priority", default_value="0",
-                              description="SCHED_FIFO priority of the four nodes, 1-99 (0: the default scheduler)"),
+                              description="SCHED_FIFO priority of the nodes, 1-99 (0: the default scheduler)"),
     ]
-    # The plant starts once every listener of /joint_states is there: observer and controller, + the recorder.
-    subscribers = PythonExpression(["'3' if '", record, "' else '2'"])
-    nodes = [
+    recording = IfCondition(PythonExpression(["'", record, "' != ''"]))
+    # bringup.state_listeners: the plant starts once observer and controller (and, in realtime,
+    # the trajectory node; and the recorder) subscribe to /joint_states.
+    subscribers = PythonExpression(["str(2 + ('", mode, "' == 'realtime') + ('", record, "' != ''))"])
+    control = [
         Node(package="fts_control", executable=name, name=name, output="screen", parameters=[params],
-             arguments=["--mode", mode, "--priority", priority]
-             + (["--subscribers", subscribers] if name == "plant_node" else []))
-        for name in NODES
+             arguments=["--mode", mode, "--priority", priority])
+        for name in CONTROL_NODES
     ]
+    arms = {
+        key: Node(package="fts_control", executable=executable, name=executable, output="screen", parameters=[params],
+                  arguments=["--mode", mode, "--priority", priority]
+                  + (["--subscribers", subscribers, "--exit-when-done"] if key == "sim" else []),
+                  condition=IfCondition(PythonExpression(["'", plant, f"' == '{key}'"])))
+        for key, executable in PLANTS.items()
+    }
+    end_with_the_run = RegisterEventHandler(OnProcessExit(
+        target_action=arms["sim"], on_exit=[EmitEvent(event=Shutdown(reason="plant_node finished its run"))]))
     recorder = Node(package="fts_control", executable="recorder_node", name="recorder_node", output="screen",
-                    parameters=[params], arguments=["--output", record, "--mode", mode],
-                    condition=LaunchConfigurationNotEquals("record", ""))
-    return LaunchDescription(arguments + nodes + [recorder])
+                    parameters=[params], arguments=["--output", record, "--mode", mode], condition=recording)
+    return LaunchDescription(arguments + control + list(arms.values()) + [recorder, end_with_the_run])

@@ -50,8 +50,10 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("fts-control bringup: interrupted; nodes stopped", file=sys.stderr)
         return 130
-    summary = summarize(result)
-    result.monitor.close()
+    try:
+        summary = summarize(result)
+    finally:
+        result.monitor.close()
     print(format_summary(summary))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")

@@ -51,6 +51,7 @@ class NodeOptions:
     mode: str = DEFAULT_MODE
     subscribers: int = 2
     priority: int = 0
+    exit_when_done: bool = False
     ros_args: tuple[str, ...] = ()
 
 
@@ -66,9 +67,11 @@ def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
     parser.add_argument("--priority", type=int, default=0, choices=range(0, 100), metavar="0-99",
                         help="run the process (and the middleware threads it starts) under SCHED_FIFO "
                              "with this priority, as a realtime control loop; 0: the default scheduler")
+    parser.add_argument("--exit-when-done", action="store_true",
+                        help="plant_node: end the process once its run is done (the launch file then ends)")
     own = remove_ros_args(list(argv))[1:]
     arguments = parser.parse_args(own)
-    return NodeOptions(arguments.mode, arguments.subscribers, arguments.priority, tuple(argv))
+    return NodeOptions(arguments.mode, arguments.subscribers, arguments.priority, arguments.exit_when_done, tuple(argv))
 
 
 def load_config(node: Node) -> SystemConfig:

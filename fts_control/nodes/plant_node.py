@@ -105,6 +105,8 @@ class PlantNode(GraphNode):
             self.destroy_timer(self.step_timer)
             self.get_logger().info(f"done: {self.step} steps")
             self.publish_status()
+            if self.options.exit_when_done:
+                self.context.shutdown()  # ends the spin loop: a clean exit, 0
 
     # ---- commands --------------------------------------------------------------------------
     def on_command(self, command: StampedArray) -> None:
