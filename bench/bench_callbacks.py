@@ -19,7 +19,7 @@ import numpy as np
 import rclpy
 
 from fts_control import messages as m
-from fts_control.nodes.common import NodeOptions
+from fts_control.nodes.arguments import NodeOptions
 from fts_control.nodes.controller_node import ControllerNode
 from fts_control.nodes.observer_node import ObserverNode
 from fts_control.nodes.plant_node import PlantNode

@@ -1,6 +1,6 @@
 """Calibration: how many round trips per second trivial rclpy processes reach here.
 
-``--hops N``: a ring of N processes; each runs fts_control's WaitLoop and republishes every
+``--hops N``: a ring of N processes; each spins as fts_control's nodes do (nodes.process.spin) and republishes every
 std_msgs/Float64MultiArray it receives to the next, serialized (raw=True, as the graph's nodes
 do); the head counts 5000 round trips.
 
@@ -42,7 +42,7 @@ NODE = COUNTER + """
 import sys
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray
-from fts_control.nodes.common import WaitLoop
+from fts_control.nodes.process import spin
 role, inbox, outbox, trips = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 rclpy.init()
 node = rclpy.create_node(role)
@@ -59,7 +59,7 @@ if role == "head":
             publisher.publish(Float64MultiArray(data=[0.0] * 8))
     timer = node.create_timer(0.1, kick)
 try:
-    WaitLoop(node).spin()
+    spin(node)
 except Exception:
     pass
 """
@@ -70,7 +70,7 @@ import sys
 import numpy as np
 from fts_control.messages import (COMMAND_STAMPED, DISTURBANCE_ESTIMATE, JOINT_STATES, JointStateCodec,
                                   StampedArrayCodec)
-from fts_control.nodes.common import WaitLoop
+from fts_control.nodes.process import spin
 role, trips = sys.argv[1], int(sys.argv[2])
 names, zeros = ["joint1", "joint2"], np.zeros(2)
 rclpy.init()
@@ -107,7 +107,7 @@ else:
     subscribe(JOINT_STATES, lambda raw: hold("state"))
     subscribe(DISTURBANCE_ESTIMATE, lambda raw: hold("estimate"))
 try:
-    WaitLoop(node).spin()
+    spin(node)
 except Exception:
     pass
 """

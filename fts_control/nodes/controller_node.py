@@ -20,7 +20,9 @@ from ..messages import (
     stamp_key, step_time_ns,
 )
 from ..realtime import Arrival, EstimateHolder, Freshness, StateClock, Watchdog
-from .common import WARNING_THROTTLE, GraphNode, NodeOptions, run_node
+from .arguments import NodeOptions
+from .graph_node import WARNING_THROTTLE, GraphNode
+from .process import run_node
 
 NAME = "controller_node"
 

@@ -21,7 +21,10 @@ from std_msgs.msg import Float64MultiArray
 from ..cdr import JointStateTemplate
 from ..messages import EFFORT_COMMAND, NANOSECONDS, CommandCodec, MessageError
 from ..mujoco_arm import INTEGRATOR, MujocoArm
-from .common import GraphNode, NodeOptions, latency_summary, run_node
+from ..rates import latency_summary
+from .arguments import NodeOptions
+from .graph_node import GraphNode
+from .process import run_node
 
 NAME = "mujoco_arm_node"
 STATE_TOPIC = "joint_states"  # relative, as joint_state_broadcaster's: -r __ns:=/arm1 moves it

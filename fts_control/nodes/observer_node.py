@@ -14,7 +14,9 @@ from ..core.components import DisturbanceObserver
 from ..lockstep import StepOrder, StepTracker
 from ..messages import DISTURBANCE_ESTIMATE, EFFORT_COMMAND, NANOSECONDS, CommandCodec, JointSample, stamp_key
 from ..realtime import Arrival, StateClock
-from .common import GraphNode, NodeOptions, run_node
+from .arguments import NodeOptions
+from .graph_node import GraphNode
+from .process import run_node
 
 NAME = "observer_node"
 

@@ -16,7 +16,10 @@ import numpy as np
 from ..core.components import ManipulatorPlant
 from ..cdr import clock_cdr
 from ..messages import CLOCK, COMMAND_STAMPED, EFFORT_COMMAND, JOINT_STATES, CommandCodec, StampedArray, step_time_ns
-from .common import GraphNode, NodeOptions, latency_summary, run_node
+from ..rates import latency_summary
+from .arguments import NodeOptions
+from .graph_node import GraphNode
+from .process import run_node
 
 NAME = "plant_node"
 START_CHECK_PERIOD = 0.01  # s between two checks that the graph is connected

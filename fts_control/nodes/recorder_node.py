@@ -21,7 +21,8 @@ from ..core.parameters import ParameterError
 from ..messages import DEFAULT_MODE, JOINT_STATES, MODES, TOPICS, listener_qos
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
-from .common import init, load_config, spin, tear_down
+from .graph_node import load_config
+from .process import init, spin, tear_down
 
 NAME = "recorder_node"
 EXIT_ERROR = 2

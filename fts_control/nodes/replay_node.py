@@ -23,7 +23,7 @@ from rclpy.utilities import remove_ros_args
 from ..messages import GRAPH_QOS, TOPICS
 from ..recording.errors import LogError
 from ..recording.replay import ReplaySchedule, message_class
-from .common import init, tear_down
+from .process import init, tear_down
 
 NAME = "replay_node"
 EXIT_ERROR = 2

@@ -17,7 +17,9 @@ from ..messages import (
     CLOCK, GOAL_TOPIC, JOINT_STATES, JOINT_TRAJECTORY, NANOSECONDS, joint_trajectory_message, step_from_stamp_ns,
     step_time_ns,
 )
-from .common import GraphNode, NodeOptions, run_node
+from .arguments import NodeOptions
+from .graph_node import GraphNode
+from .process import run_node
 
 NAME = "trajectory_node"
 BLOCKS_AHEAD = 2  # lockstep: blocks published beyond the newest /clock step, so the controller never waits

@@ -1,0 +1,269 @@
+"""foxglove_node: the graph's topics, live, on a Foxglove WebSocket server (foxglove-sdk).
+
+    foxglove_node [--port 8765] --ros-args [--params-file F] [-p k:=v]
+
+A passive listener like recorder_node, in its own process: serialized subscriptions with
+``messages.listener_qos`` to /joint_states, the four step-stamped topics and the status. Each is
+decoded by joint and field name with messages.py's codecs and logged as JSON, with a JSON schema,
+on a Foxglove channel of the same name, served on ws://127.0.0.1:PORT (foxglove-sdk's subprotocol
+``foxglove.sdk.v1``, the Foxglove WebSocket protocol v1 under its current name).
+
+* Time: every stamped message carries its step's time in ``header.stamp`` ({sec, nsec}) and as
+  its log time, and the server's clock (the ``time`` capability) is the newest forwarded
+  /joint_states stamp, so Foxglove plots q_k and q_d,k of one step at the same x.
+* Load: at most one message per FORWARD_PERIOD per topic is decoded and forwarded (the status, a
+  few per second, always is); a channel no client subscribes to is not decoded at all, except
+  /joint_states, which drives the clock.
+
+SIGINT/SIGTERM stop the server and the node (exit 0); exit 2 on invalid parameters or a port in use.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import foxglove
+import rclpy
+from foxglove.websocket import Capability
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rclpy.utilities import remove_ros_args
+
+from ..core.parameters import ParameterError, SystemConfig
+from ..exit_codes import EXIT_PARAMETER_ERROR
+from ..messages import (
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, NANOSECONDS,
+    STATUS, JointStateCodec, MessageError, StampedArrayCodec, Topic, listener_qos,
+)
+from .graph_node import WARNING_THROTTLE, load_config
+from .process import init, spin, tear_down
+
+NAME = "foxglove_node"
+HOST = "127.0.0.1"
+DEFAULT_PORT = 8765
+FORWARD_PERIOD = 0.01  # s: at most 100 messages per second per topic reach the server
+STAMPED_TOPICS = (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)
+
+Message = dict[str, Any] | str  # a JSON object, or its text (the status is JSON already)
+
+
+class ServerError(RuntimeError):
+    """The WebSocket server could not start; the text names the address."""
+
+
+# --------------------------------------------------------------------------------------------
+# ROS message -> JSON message, by joint and field name
+# --------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class JsonBridge:
+    """One topic as a Foxglove JSON channel: its JSON schema and ``encode``, which turns the
+    topic's CDR bytes into the JSON message and its stamp in ns (None: unstamped) or raises
+    MessageError. ``throttled``: forwarded at most once per FORWARD_PERIOD."""
+
+    topic: Topic
+    schema: dict[str, Any]
+    encode: Callable[[bytes], tuple[Message, int | None]]
+    throttled: bool = True
+
+
+def _numbers(description: str) -> dict[str, Any]:
+    return {"type": "array", "items": {"type": "number"}, "description": description}
+
+
+_STRINGS = {"type": "array", "items": {"type": "string"}}
+_HEADER = {
+    "type": "object",
+    "properties": {"stamp": {"type": "object", "description": "the step's time t_k",
+                             "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}},
+}
+
+
+def _schema(topic: Topic, properties: dict[str, Any]) -> dict[str, Any]:
+    return {"type": "object", "title": f"fts_control{topic.name}", "description": topic.description,
+            "properties": properties}
+
+
+def _header(stamp_ns: int) -> dict[str, Any]:
+    sec, nsec = divmod(stamp_ns, NANOSECONDS)
+    return {"stamp": {"sec": sec, "nsec": nsec}}
+
+
+def joint_state_bridge(config: SystemConfig) -> JsonBridge:
+    """/joint_states as {header, name, position, velocity, effort} in configured joint order
+    (effort empty when the publisher sends none)."""
+    codec = JointStateCodec(config.joint_names, config.control_period)
+    names = list(config.joint_names)
+    schema = _schema(JOINT_STATES, {
+        "header": _HEADER, "name": _STRINGS, "position": _numbers("q [rad]"), "velocity": _numbers("dq [rad/s]"),
+        "effort": _numbers("torque applied over the previous period [N m]"),
+    })
+
+    def encode(raw: bytes) -> tuple[Message, int]:
+        state = codec.decode(raw, require_effort=False)
+        return {"header": _header(state.stamp_ns), "name": names, "position": state.position.tolist(),
+                "velocity": state.velocity.tolist(),
+                "effort": state.effort.tolist() if state.has_effort else []}, state.stamp_ns
+
+    return JsonBridge(JOINT_STATES, schema, encode)
+
+
+def stamped_bridge(topic: Topic, config: SystemConfig) -> JsonBridge:
+    """A step-stamped topic as {header, key, time, joint_names, <field>: [per joint]} in
+    configured joint order; of a block of steps, its first step."""
+    codec = StampedArrayCodec(topic, config.joint_names, config.control_period)
+    names = list(config.joint_names)
+    schema = _schema(topic, {
+        "header": _HEADER,
+        "key": {"type": "integer", "description": "data[0]: step k (lockstep) or the state's stamp in us (realtime)"},
+        "time": {"type": "number", "description": "data[1]: t_k [s]"},
+        "joint_names": _STRINGS,
+        **{field: _numbers(f"{field}, per joint") for field in topic.fields},
+    })
+
+    def encode(raw: bytes) -> tuple[Message, int]:
+        sample = codec.decode_steps(raw)[0]
+        stamp_ns = round(sample.time * NANOSECONDS)
+        message = {"header": _header(stamp_ns), "key": sample.step, "time": sample.time, "joint_names": names}
+        message.update((field, sample[field].tolist()) for field in topic.fields)
+        return message, stamp_ns
+
+    return JsonBridge(topic, schema, encode)
+
+
+def status_bridge() -> JsonBridge:
+    """The status JSON of every node, as published (a few per second: not throttled)."""
+    schema = _schema(STATUS, {
+        "node": {"type": "string"}, "mode": {"type": "string"}, "step": {"type": "integer"},
+        "rate_hz": {"type": "number"}, "done": {"type": "boolean"}, "counters": {"type": "object"},
+    })
+
+    def encode(raw: bytes) -> tuple[Message, None]:
+        text = deserialize_message(raw, STATUS.type).data
+        try:
+            if not isinstance(json.loads(text), dict):
+                raise ValueError("not a JSON object")
+        except ValueError as error:
+            raise MessageError(f"{STATUS.name}: {error}: {text[:80]!r}") from None
+        return text, None
+
+    return JsonBridge(STATUS, schema, encode, throttled=False)
+
+
+def bridges(config: SystemConfig) -> tuple[JsonBridge, ...]:
+    """Every channel the node serves."""
+    return (joint_state_bridge(config), *(stamped_bridge(topic, config) for topic in STAMPED_TOPICS), status_bridge())
+
+
+class Throttle:
+    """Lets an event through when at least ``period`` seconds passed since the last one it let through."""
+
+    def __init__(self, period: float):
+        self.period = period
+        self._last = -math.inf
+
+    def __call__(self, now: float) -> bool:
+        if now - self._last < self.period:
+            return False
+        self._last = now
+        return True
+
+
+# --------------------------------------------------------------------------------------------
+# The node
+# --------------------------------------------------------------------------------------------
+
+class FoxgloveNode(Node):
+    """Raw subscriptions to the graph's topics, each forwarded to its channel on the server."""
+
+    def __init__(self, port: int):
+        super().__init__(NAME)
+        config = load_config(self)
+        self.context_foxglove = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(name="fts_control", host=HOST, port=port, capabilities=[Capability.Time],
+                                                context=self.context_foxglove)
+        except RuntimeError as error:
+            raise ServerError(f"{NAME}: cannot serve on {HOST}:{port} ({error}); choose another --port") from None
+        self.dropped = 0
+        self._last_warning = -math.inf
+        for bridge in bridges(config):
+            self._forward(bridge)
+        self.get_logger().info(f"serving {len(config.joint_names)} joints' topics on ws://{HOST}:{self.server.port}")
+
+    def _forward(self, bridge: JsonBridge) -> None:
+        channel = foxglove.Channel(bridge.topic.name, schema=bridge.schema, context=self.context_foxglove)
+        throttle = Throttle(FORWARD_PERIOD if bridge.throttled else 0.0)
+        clock = bridge.topic is JOINT_STATES  # the server's time follows the plant's stamps
+        server, monotonic = self.server, time.monotonic
+
+        def receive(raw: bytes) -> None:
+            if not (clock or channel.has_sinks()) or not throttle(monotonic()):
+                return
+            try:
+                message, stamp_ns = bridge.encode(raw)
+            except MessageError as error:
+                self.drop_input(bridge.topic.name, error)
+                return
+            if clock:
+                server.broadcast_time(stamp_ns)
+            channel.log(message, log_time=stamp_ns)
+
+        self.create_subscription(bridge.topic.type, bridge.topic.name, receive, listener_qos(bridge.topic), raw=True)
+
+    def drop_input(self, topic: str, error: Exception) -> None:
+        """Count a message that cannot be decoded and warn, at most once per WARNING_THROTTLE seconds."""
+        self.dropped += 1
+        now = time.monotonic()
+        if now - self._last_warning >= WARNING_THROTTLE:
+            self._last_warning = now
+            self.get_logger().warning(f"dropped input on {topic}: {error} ({self.dropped} dropped so far)")
+
+    def close(self) -> None:
+        self.server.stop()
+
+
+def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
+    parser.add_argument("--port", type=int, default=DEFAULT_PORT,
+                        help=f"TCP port of the WebSocket server on {HOST} (default {DEFAULT_PORT}; 0: any free port)")
+    arguments = parser.parse_args(remove_ros_args(list(argv))[1:])
+    if not 0 <= arguments.port <= 65535:
+        parser.error(f"--port {arguments.port} is not a TCP port (0-65535)")
+    return arguments
+
+
+def main(args: list[str] | None = None) -> int:
+    argv = list(sys.argv if args is None else args)
+    options = parse_arguments(argv)
+    init(argv)
+    node = None
+    try:
+        try:
+            node = FoxgloveNode(options.port)
+        except (ParameterError, ServerError) as error:
+            rclpy.logging.get_logger(NAME).fatal(str(error))
+            return EXIT_PARAMETER_ERROR
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # SIGTERM while the node was still being built invalidated the context: a normal stop
+    finally:
+        if node is not None:
+            node.close()
+        tear_down(node)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""The base of the graph's nodes: parameters, joint index, counters, status, decoded inputs.
+
+A node file holds one small class (its publishers, subscriptions and one callback per input)
+and ``main()``; the decisions live in plain classes (:mod:`fts_control.realtime`,
+:mod:`fts_control.lockstep`, :mod:`fts_control.joint_trajectory`) and every computation in
+:mod:`fts_control.core.components`.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from functools import partial
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from std_msgs.msg import String
+
+from ..core.parameters import SystemConfig, build
+from ..messages import (
+    JOINT_STATES, STATUS, JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec, Topic,
+)
+from ..rates import RateMeter
+from .arguments import NodeOptions
+from .ros_parameters import LiveParameters, declare_schema_parameters
+from .process import fifo_priority
+
+STATUS_PERIOD = 0.5  # s between two status messages of a node
+WARNING_THROTTLE = 1.0  # s between two warnings about dropped inputs
+
+
+def load_config(node: Node) -> SystemConfig:
+    """The node's parameters, validated by the schema; ParameterError (one line) if invalid."""
+    return build(declare_schema_parameters(node))
+
+
+class GraphNode(Node):
+    """Base of the four nodes: parameters, joint index, counters, status, input decoding."""
+
+    def __init__(self, name: str, options: NodeOptions):
+        super().__init__(name)
+        self.options = options
+        self.fifo_priority = fifo_priority()
+        self.config = load_config(self)
+        self.period = self.config.control_period
+        self.state_codec = JointStateCodec(self.config.joint_names, self.period)
+        self.joints = self.state_codec.joints
+        self._codecs: dict[str, StampedArrayCodec] = {}
+        self.counters: dict[str, int] = {"invalid": 0}
+        self.output_rate = RateMeter()
+        self.step = -1
+        self.done = False
+        self._last_warning = -float("inf")
+        self.live = LiveParameters(self.config.values).attach(self)  # tracks the writable parameters
+        self.add_post_set_parameters_callback(lambda _: self.on_parameters_changed())
+        self._status_publisher = self.create_publisher(STATUS.type, STATUS.name, STATUS.qos)
+        self.create_timer(STATUS_PERIOD, self.publish_status)
+
+    def on_parameters_changed(self) -> None:
+        """A writable parameter changed (``self.live`` holds the new values); nodes override."""
+
+    # ---- publishing ------------------------------------------------------------------------
+    def create_graph_publisher(self, topic: Topic) -> Publisher:
+        return self.create_publisher(topic.type, topic.name, topic.publisher_qos)
+
+    def codec(self, topic: Topic) -> StampedArrayCodec:
+        codec = self._codecs.get(topic.name)
+        if codec is None:
+            codec = self._codecs[topic.name] = StampedArrayCodec(topic, self.config.joint_names, self.period)
+        return codec
+
+    def publish_stamped(self, publisher: Publisher, topic: Topic, step: int,
+                        rows: Sequence[np.ndarray], time: float | None = None) -> None:
+        publisher.publish(self.codec(topic).encode(step, rows, time))
+
+    def count(self, counter: str, amount: int = 1) -> None:
+        self.counters[counter] = self.counters.get(counter, 0) + amount
+
+    def status(self) -> dict[str, Any]:
+        """What the node reports on /fts_control/status; nodes extend it."""
+        return {"node": self.get_name(), "mode": self.options.mode, "step": self.step,
+                "outputs": self.output_rate.count, "rate_hz": self.output_rate.rate_hz,
+                "counters": dict(self.counters), "done": self.done,
+                "cpu_us_per_output": self.output_rate.cpu_us_per_tick, "fifo_priority": self.fifo_priority}
+
+    def publish_status(self) -> None:
+        try:
+            self._status_publisher.publish(String(data=json.dumps(self.status())))
+        except Exception:
+            if self.context.ok():
+                raise
+            # SIGTERM shut the context down between the timer firing and this publish: no status
+
+    # ---- inputs (taken serialized and decoded by messages.py's codecs) -----------------------
+    def subscribe_joint_states(self, callback: Callable[[JointSample], None], require_effort: bool = True) -> None:
+        self._subscribe_decoded(JOINT_STATES, partial(self.state_codec.decode, require_effort=require_effort), callback)
+
+    def subscribe_stamped(self, topic: Topic, callback: Callable[[StampedArray], None] | Callable[[list[StampedArray]], None],
+                          blocks: bool = False) -> None:
+        """``callback`` gets a StampedArray, or with ``blocks`` the list of a message's steps."""
+        self._subscribe_decoded(topic, self.codec(topic).decode_steps if blocks else self.codec(topic).decode, callback)
+
+    def _subscribe_decoded(self, topic: Topic, decode: Callable[[bytes], Any], callback: Callable[[Any], None]) -> None:
+        """A raw subscription whose messages reach ``callback`` decoded; a rejected one is dropped."""
+        def receive(raw: bytes) -> None:
+            try:
+                sample = decode(raw)
+            except MessageError as error:
+                self.drop_input(topic.name, error)
+                return
+            callback(sample)
+
+        self.create_subscription(topic.type, topic.name, receive, topic.qos, raw=True)
+
+    def drop_input(self, topic: str, error: Exception) -> None:
+        """Count a rejected message and warn, at most once per WARNING_THROTTLE seconds."""
+        self.count("invalid")
+        now = time.monotonic()
+        if now - self._last_warning >= WARNING_THROTTLE:
+            self._last_warning = now
+            self.get_logger().warning(
+                f"dropped input on {topic}: {error} ({self.counters['invalid']} dropped so far)"
+            )

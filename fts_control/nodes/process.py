@@ -1,0 +1,118 @@
+"""A node's process: rclpy init (with SCHED_FIFO when asked), spin, a bounded teardown, exit status."""
+
+from __future__ import annotations
+
+import faulthandler
+import os
+import signal
+import sys
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+from ..core.parameters import ParameterError
+from ..exit_codes import EXIT_PARAMETER_ERROR
+from .arguments import NodeOptions, parse_node_arguments
+
+TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once a node's work is out (bring-up's grace is 5 s)
+
+
+def run_node(factory: Callable[[NodeOptions], Node], name: str, argv: Sequence[str] | None = None) -> int:
+    """``main()`` of every node: init, build the node, spin it (:func:`spin`), shut down.
+
+    Exits 2 with the one-line message when the parameters are invalid; 0 on SIGINT/SIGTERM.
+    """
+    argv = list(sys.argv if argv is None else argv)
+    options = parse_node_arguments(argv)
+    init(argv, options.priority)
+    node = None
+    try:
+        try:
+            node = factory(options)
+        except ParameterError as error:
+            rclpy.logging.get_logger(name).fatal(str(error))
+            return EXIT_PARAMETER_ERROR
+        spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # SIGTERM while the node was still being built invalidated the context: a normal stop
+    finally:
+        tear_down(node)
+    return 0
+
+
+def init(argv: Sequence[str] | None, priority: int = 0) -> None:
+    """rclpy.init, and SIGUSR1 dumps the process's Python stacks to its log (bring-up sends it
+    to a node that has not exited 5 s after SIGTERM, before it SIGKILLs it).
+
+    ``priority`` > 0: SCHED_FIFO for every thread so far (numpy's BLAS starts some at import)
+    and, set before rclpy.init, inherited by the middleware threads it starts; where that is not
+    permitted (no CAP_SYS_NICE or rtprio limit) the node warns and runs under the default
+    scheduler, as ros2_control's controller manager does.
+    """
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    refused = None
+    if priority > 0:
+        try:
+            for thread in os.listdir("/proc/self/task"):
+                os.sched_setscheduler(int(thread), os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as error:
+            refused = error
+    rclpy.init(args=argv)
+    if refused is not None:
+        rclpy.logging.get_logger("fts_control").warning(
+            f"--priority {priority}: SCHED_FIFO refused ({refused.strerror}); running under the default scheduler")
+
+
+def fifo_priority() -> int:
+    """The process's SCHED_FIFO priority, 0 under any other policy."""
+    return os.sched_getparam(0).sched_priority if os.sched_getscheduler(0) == os.SCHED_FIFO else 0
+
+
+def spin(node: Node, timeout_sec: float = 0.1) -> None:
+    """Run ``node`` on rclpy's EventsExecutor until SIGINT/SIGTERM shuts the context down.
+
+    Of rclpy's public executors, the EventsExecutor (callbacks queued as the middleware signals
+    them, no wait set rebuilt per wake-up) is the fastest on the graph (docs/topics.md,
+    "Spinning"). It is driven by ``spin_once``: its ``spin()`` in rclpy 7.1.6 runs no callback.
+    """
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=timeout_sec)
+    except ExternalShutdownException:
+        pass
+    except Exception:
+        if node.context.ok():
+            raise
+        # a callback published while SIGTERM was shutting the context down: a normal stop
+    finally:
+        executor.shutdown()
+
+
+def tear_down(node: Node | None, timeout: float = TEARDOWN_TIMEOUT) -> None:
+    """destroy_node + rclpy shutdown, bounded by the kernel.
+
+    Here the teardown of a process with raw subscriptions now and then never returns after
+    SIGTERM (the recorder about one stop in six; in CI the plant, and the controller stuck in
+    rcl's node destruction while holding the GIL, so no Python-level timeout can end it).
+    Everything the node had to deliver is out by now (published, or the recorder's file closed),
+    so a teardown still running after ``timeout`` has the process's Python stacks written to its
+    log and is ended by SIGALRM: exit status -SIGALRM, which bring-up reports as a forced
+    teardown, not a failure.
+    """
+    faulthandler.dump_traceback_later(0.9 * timeout)  # where it hangs, just before the alarm
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.setitimer(signal.ITIMER_REAL, timeout)
+    if node is not None:
+        node.destroy_node()
+    rclpy.try_shutdown()
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    faulthandler.cancel_dump_traceback_later()
