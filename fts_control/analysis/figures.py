@@ -16,11 +16,11 @@ import numpy as np
 from .study import DEFAULT_TAU_MAX, GROUPS, StudyResult
 
 QUANTITIES = {
-    "position": ("position [rad]", lambda tr: tr["position"]),
-    "velocity": ("velocity [rad/s]", lambda tr: tr["velocity"]),
-    "error": ("e = q - q_d [rad]", lambda tr: tr["position"] - tr["desired_position"]),
-    "torque": ("sat(tau) [N m]", lambda tr: tr["applied_torque"]),
-    "disturbance": ("d_hat [rad/s^2]", lambda tr: tr["disturbance_estimate"]),
+    "position": ("position [rad]", lambda trace: trace["position"]),
+    "velocity": ("velocity [rad/s]", lambda trace: trace["velocity"]),
+    "error": ("e = q - q_d [rad]", lambda trace: trace["position"] - trace["desired_position"]),
+    "torque": ("sat(tau) [N m]", lambda trace: trace["applied_torque"]),
+    "disturbance": ("d_hat [rad/s^2]", lambda trace: trace["disturbance_estimate"]),
 }
 
 
@@ -35,11 +35,11 @@ def _pyplot():
 
 def _group_figure(plt, result: StudyResult, group: str, quantity: str, path: Path) -> Path:
     label, values = QUANTITIES[quantity]
-    cases = [c for c in result.cases if c.group == group]
+    cases = [case for case in result.cases if case.group == group]
     figure, axes = plt.subplots(2, 1, sharex=True, figsize=(8, 5.2))
     diverged = []
     for index, case in enumerate(cases):
-        run = result.run(case.key, DEFAULT_TAU_MAX)
+        run = result.run(case.key)
         if run.diverged:
             diverged.append(case.label)
             continue
@@ -50,8 +50,7 @@ def _group_figure(plt, result: StudyResult, group: str, quantity: str, path: Pat
             if quantity == "disturbance":
                 axes[joint].plot(trace["time"], trace["true_disturbance"][:, joint], color=color,
                                  linewidth=0.5, linestyle=":", label=f"d (true), {case.label}")
-    reference = next((result.run(c.key, DEFAULT_TAU_MAX).trace for c in cases
-                      if not result.run(c.key, DEFAULT_TAU_MAX).diverged), None)
+    reference = next((result.run(case.key).trace for case in cases if not result.run(case.key).diverged), None)
     for joint in range(2):
         axis = axes[joint]
         if reference is not None and quantity in ("position", "velocity"):
@@ -77,7 +76,7 @@ def _group_figure(plt, result: StudyResult, group: str, quantity: str, path: Pat
 
 
 def _bar_figure(plt, result: StudyResult, group: str, names: tuple[str, ...], path: Path) -> Path:
-    cases = [c for c in result.cases if c.group == group and not result.run(c.key).diverged]
+    cases = [case for case in result.cases if case.group == group and not result.run(case.key).diverged]
     if not cases:  # every run of the group diverged: nothing to draw, say so
         figure, axis = plt.subplots(figsize=(4, 2))
         axis.text(0.5, 0.5, f"{GROUPS[group]}: every run diverged", ha="center", va="center", fontsize=8)
@@ -88,11 +87,11 @@ def _bar_figure(plt, result: StudyResult, group: str, names: tuple[str, ...], pa
     figure, axes = plt.subplots(1, len(names), figsize=(3.4 * len(names), 3.6), squeeze=False)
     for axis, name in zip(axes[0], names):
         for joint in range(2):
-            heights = [result.run(c.key).metrics[name][joint] for c in cases]
-            bottoms = [0.0] * len(cases) if joint == 0 else [result.run(c.key).metrics[name][0] for c in cases]
+            heights = [result.run(case.key).metrics[name][joint] for case in cases]
+            bottoms = [0.0] * len(cases) if joint == 0 else [result.run(case.key).metrics[name][0] for case in cases]
             axis.bar(range(len(cases)), heights, bottom=bottoms, label=f"joint {joint + 1}", color=f"C{joint}")
         axis.set_xticks(range(len(cases)))
-        axis.set_xticklabels([c.label.replace(" + ", "\n+ ").replace(" without", "\nwithout") for c in cases],
+        axis.set_xticklabels([case.label.replace(" + ", "\n+ ").replace(" without", "\nwithout") for case in cases],
                              fontsize=6, rotation=30, ha="right")
         axis.set_title(name, fontsize=9)
         axis.grid(True, axis="y", linewidth=0.3)
@@ -106,17 +105,19 @@ def _bar_figure(plt, result: StudyResult, group: str, names: tuple[str, ...], pa
 
 def _sweep_figure(plt, result: StudyResult, path: Path) -> Path:
     figure, axis = plt.subplots(figsize=(8, 4.5))
-    finite = [t if math.isfinite(t) else 10 * max(x for x in result.sweep if math.isfinite(x)) for t in result.sweep]
+    # "no limit" is drawn one decade beyond the largest finite tau_max of the sweep.
+    largest = max(tau_max for tau_max in result.sweep if math.isfinite(tau_max))
+    positions = [tau_max if math.isfinite(tau_max) else 10 * largest for tau_max in result.sweep]
     for index, case in enumerate(result.cases):
-        ys = []
-        for t in result.sweep:
-            run = result.long_runs.get((case.key, t)) or result.run(case.key, t)
-            ys.append(run.settling_max if run.settled else np.nan)
-        axis.plot(finite, ys, marker="o", linewidth=0.8, label=case.key, color=f"C{index % 10}",
+        settling = []
+        for tau_max in result.sweep:
+            run = result.longest_run(case.key, tau_max)
+            settling.append(run.settling_max if run.settled else np.nan)
+        axis.plot(positions, settling, marker="o", linewidth=0.8, label=case.key, color=f"C{index % 10}",
                   linestyle="-" if index < 10 else "--")
     axis.set_xscale("log")
-    axis.set_xticks(finite)
-    axis.set_xticklabels([f"{t:g}" if math.isfinite(t) else "no limit" for t in result.sweep])
+    axis.set_xticks(positions)
+    axis.set_xticklabels([f"{tau_max:g}" if math.isfinite(tau_max) else "no limit" for tau_max in result.sweep])
     axis.set_xlabel("tau_max [N m]")
     axis.set_ylabel("settling time, slower joint [s] (gap: not settled or diverged)")
     axis.set_yscale("log")

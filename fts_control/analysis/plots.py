@@ -22,7 +22,6 @@ def plot_run(trace, joint_names: tuple[str, ...], torque_limit: np.ndarray, out_
     plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t = trace.time
     panels = {
         "position": [("q", trace.position, "-"), ("q_d", trace.desired_position, "--")],
         "error": [("e", trace.error, "-")],
@@ -38,7 +37,7 @@ def plot_run(trace, joint_names: tuple[str, ...], torque_limit: np.ndarray, out_
         for j, joint in enumerate(joint_names):
             axis = axes[j, 0]
             for label, values, style in series:
-                axis.plot(t, values[:, j], style, label=label, linewidth=1)
+                axis.plot(trace.time, values[:, j], style, label=label, linewidth=1)
             if name == "torque" and np.isfinite(torque_limit[j]):
                 axis.axhline(torque_limit[j], color="k", linewidth=0.5)
                 axis.axhline(-torque_limit[j], color="k", linewidth=0.5)
