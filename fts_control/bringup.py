@@ -72,7 +72,8 @@ def state_listeners(mode: str, listeners: int = 0) -> int:
     return 2 + (mode == "realtime") + listeners
 
 
-def node_command(name: str, mode: str, params_file: str | Path, listeners: int = 0, priority: int = 0) -> NodeCommand:
+def node_command(name: str, mode: str, params_file: str | Path, listeners: int = 0, priority: int = 0,
+                 namespace: str = "") -> NodeCommand:
     """``python -m fts_control.nodes.<name> --mode M --ros-args --params-file F``.
 
     ``listeners``: processes beside the graph that subscribe to /joint_states (the monitor, a
@@ -85,14 +86,19 @@ def node_command(name: str, mode: str, params_file: str | Path, listeners: int =
         argv += ["--priority", str(priority)]
     if name == "plant_node":
         argv += ["--subscribers", str(state_listeners(mode, listeners))]
-    return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file)))
+    return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace)))
 
 
-def recorder_command(path: str | Path, mode: str, params_file: str | Path) -> NodeCommand:
+def namespace_arguments(namespace: str) -> tuple[str, ...]:
+    """``-r __ns:=NS`` (every topic of the graph is relative, so it moves with the node)."""
+    return ("-r", f"__ns:={namespace}") if namespace else ()
+
+
+def recorder_command(path: str | Path, mode: str, params_file: str | Path, namespace: str = "") -> NodeCommand:
     """The recorder node for ``--record PATH``, started beside the graph (the plant waits for
     its /joint_states subscription before step 0)."""
     argv = (sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(path), "--mode", mode,
-            "--ros-args", "--params-file", str(params_file))
+            "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace))
     return NodeCommand("recorder_node", argv, listens=True)
 
 
@@ -195,7 +201,7 @@ class GraphMonitor:
     matched to every listener, so the monitor hears every step.
     """
 
-    def __init__(self, config: SystemConfig, domain_id: int, trace: bool = True):
+    def __init__(self, config: SystemConfig, domain_id: int, trace: bool = True, namespace: str = ""):
         import rclpy
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
@@ -210,12 +216,12 @@ class GraphMonitor:
         self._lock = threading.Lock()
         self._context = Context()
         rclpy.init(context=self._context, domain_id=domain_id)
-        self._node = rclpy.create_node("fts_control_bringup_monitor", context=self._context)
-        self._node.create_subscription(STATUS.type, STATUS.name, self._on_status, STATUS.qos)
+        self._node = rclpy.create_node("fts_control_bringup_monitor", context=self._context, namespace=namespace or None)
+        self._node.create_subscription(STATUS.type, STATUS.local, self._on_status, STATUS.qos)
         self.trace = trace
         self._state_subscription = None
         self._inputs = [] if not trace else [
-            self._node.create_subscription(topic.type, topic.name, self._wrap(topic, handler), listener_qos(topic),
+            self._node.create_subscription(topic.type, topic.local, self._wrap(topic, handler), listener_qos(topic),
                                            raw=True)
             for topic, handler in ((DESIRED_TRAJECTORY, self._on_trajectory),
                                    (DISTURBANCE_ESTIMATE, self._on_estimate),
@@ -231,7 +237,7 @@ class GraphMonitor:
             self._executor.spin_once(timeout_sec=0.05)
             if self.trace and self._state_subscription is None and self._hears_graph():
                 self._state_subscription = self._node.create_subscription(
-                    JOINT_STATES.type, JOINT_STATES.name, self._on_state, listener_qos(JOINT_STATES), raw=True)
+                    JOINT_STATES.type, JOINT_STATES.local, self._on_state, listener_qos(JOINT_STATES), raw=True)
 
     def missing_samples(self, steps: int) -> int:
         """Steps among 0..steps-1 with any traced topic not yet received."""
@@ -390,10 +396,12 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
 
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
               record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
-              start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim") -> GraphRun:
+              start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim",
+              namespace: str = "") -> GraphRun:
     """Start the graph (and, with ``record``, the recorder) on ``config`` with the arm ``plant``
     (:data:`PLANTS`), run ``config.steps`` steps of the package's plant or ``duration`` seconds
-    of any other arm, stop it. ``trace`` (default: in lockstep only): the monitor takes every
+    of any other arm, stop it; ``namespace`` (e.g. ``/arm1``) puts every node and topic in it.
+    ``trace`` (default: in lockstep only): the monitor takes every
     sample; in realtime it would load the loop it measures, so it listens to the statuses and
     the recording holds the run. Raises BringupError on failure (processes are stopped either
     way, also on KeyboardInterrupt)."""
@@ -411,13 +419,13 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     log_path = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="fts_control_bringup_"))
     log_path.mkdir(parents=True, exist_ok=True)
     params_file = write_parameter_file(config, log_path / "parameters.yaml")
-    monitor = GraphMonitor(config, domain_id, trace=trace)
+    monitor = GraphMonitor(config, domain_id, trace=trace, namespace=namespace)
     if record is None and not trace:
         record = log_path / "run.mcap"  # the run's samples, when the monitor does not take them
-    extra = [recorder_command(record, mode, params_file)] if record is not None else []
+    extra = [recorder_command(record, mode, params_file, namespace)] if record is not None else []
     listeners = monitor.listeners + sum(command.listens for command in extra)
-    control = [node_command(name, mode, params_file, listeners, priority) for name in CONTROL_NODES] + extra
-    arm = [node_command(PLANTS[plant], mode, params_file, listeners, priority)] if PLANTS[plant] else []
+    control = [node_command(name, mode, params_file, listeners, priority, namespace) for name in CONTROL_NODES] + extra
+    arm = [node_command(PLANTS[plant], mode, params_file, listeners, priority, namespace)] if PLANTS[plant] else []
     processes: list[NodeProcess] = []
     started = time.monotonic()
     try:

@@ -119,6 +119,13 @@ class Topic:
         return bool(self.fields)
 
     @property
+    def local(self) -> str:
+        """The name nodes publish and subscribe with: relative, so it follows the node's namespace
+        (``-r __ns:=/arm1`` gives ``/arm1/joint_states``); ``name`` is its form in the root
+        namespace, the channel name of a recording."""
+        return self.name.lstrip("/")
+
+    @property
     def publisher_qos(self) -> QoSProfile:
         """What the topic's publisher offers: the deep history of MONITOR_QOS for step topics,
         transient local for the step-stamped ones (see STAMPED_PUBLISHER_QOS)."""

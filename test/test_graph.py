@@ -12,7 +12,7 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from fts_control.bringup import CLEAN_EXITS, run_graph, summarize
+from fts_control.bringup import CLEAN_EXITS, monitored_trace, run_graph, summarize
 from fts_control.config_files import scenario_file
 from fts_control.core.parameters import build, load_parameter_file
 from fts_control.messages import TOPICS
@@ -115,3 +115,29 @@ def test_realtime_graph_applies_every_step_never_ahead_of_the_wall_clock(ros_dom
     assert plant["elapsed_s"] >= (config.steps - 1) * config.control_period
     assert all(code in CLEAN_EXITS for code in run.exit_codes.values()), run.exit_codes
     assert plant["outputs"] == config.steps, (plant["outputs"], plant["counters"])
+
+
+def test_two_graphs_in_namespaces_run_side_by_side_without_crosstalk(ros_domain_id, tmp_path):
+    """/arm1 runs scenario 1 and /arm2 scenario 2 in one domain at once; every topic is relative,
+    so each graph still equals its own simulation bit for bit."""
+    import threading
+
+    configs = {"/arm1": build({"duration": 0.3, "scenario": 1}), "/arm2": build({"duration": 0.3, "scenario": 2})}
+    runs = {}
+
+    def run(namespace):
+        runs[namespace] = run_graph(configs[namespace], "lockstep", ros_domain_id, log_dir=tmp_path / namespace[1:],
+                                    namespace=namespace)
+
+    threads = [threading.Thread(target=run, args=(namespace,)) for namespace in configs]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for namespace, config in configs.items():
+        result = runs[namespace]
+        trace, reference = monitored_trace(result), simulate(config)
+        result.monitor.close()
+        assert trace.time.shape[0] == config.steps, namespace
+        assert np.array_equal(trace.position, reference.position), namespace
+        assert np.array_equal(trace.applied_torque, reference.applied_torque), namespace

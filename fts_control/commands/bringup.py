@@ -23,6 +23,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--plant", choices=list(PLANTS), default="sim",
                         help="sim: the package's plant_node; mujoco: mujoco_arm_node (realtime); none: whatever "
                              "already publishes /joint_states (realtime; --duration ends the run)")
+    parser.add_argument("--namespace", default="", help="run every node (and so every topic) in this namespace, e.g. /arm1")
     parser.add_argument("--json", type=Path, help="write the summary as JSON here")
     parser.add_argument("--record", type=Path, help="also run recorder_node writing this MCAP file")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the children (default: from the pid, 1..100)")
@@ -43,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         domain_id = default_domain_id()
     try:
         result = run_graph(config, args.mode, domain_id, record=args.record, log_dir=args.log_dir,
-                           priority=args.priority, plant=args.plant)
+                           priority=args.priority, plant=args.plant, namespace=args.namespace)
     except BringupError as error:
         print(f"fts-control bringup: {error}", file=sys.stderr)
         return 1

@@ -55,7 +55,7 @@ class GraphNode(Node):
         self._last_warning = -float("inf")
         self.live = LiveParameters(self.config.values).attach(self)  # tracks the writable parameters
         self.add_post_set_parameters_callback(lambda _: self.on_parameters_changed())
-        self._status_publisher = self.create_publisher(STATUS.type, STATUS.name, STATUS.qos)
+        self._status_publisher = self.create_publisher(STATUS.type, STATUS.local, STATUS.qos)
         self.create_timer(STATUS_PERIOD, self.publish_status)
 
     def on_parameters_changed(self) -> None:
@@ -63,7 +63,7 @@ class GraphNode(Node):
 
     # ---- publishing ------------------------------------------------------------------------
     def create_graph_publisher(self, topic: Topic) -> Publisher:
-        return self.create_publisher(topic.type, topic.name, topic.publisher_qos)
+        return self.create_publisher(topic.type, topic.local, topic.publisher_qos)
 
     def codec(self, topic: Topic) -> StampedArrayCodec:
         codec = self._codecs.get(topic.name)
@@ -112,7 +112,7 @@ class GraphNode(Node):
                 return
             callback(sample)
 
-        self.create_subscription(topic.type, topic.name, receive, topic.qos, raw=True)
+        self.create_subscription(topic.type, topic.local, receive, topic.qos, raw=True)
 
     def drop_input(self, topic: str, error: Exception) -> None:
         """Count a rejected message and warn, at most once per WARNING_THROTTLE seconds."""

@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ..cdr import JointStateTemplate
-from ..messages import EFFORT_COMMAND, NANOSECONDS, CommandCodec, MessageError
+from ..messages import EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, CommandCodec, MessageError
 from ..mujoco_arm import INTEGRATOR, MujocoArm
 from ..rates import latency_summary
 from .arguments import NodeOptions
@@ -27,8 +27,8 @@ from .graph_node import GraphNode
 from .process import run_node
 
 NAME = "mujoco_arm_node"
-STATE_TOPIC = "joint_states"  # relative, as joint_state_broadcaster's: -r __ns:=/arm1 moves it
-COMMAND_TOPIC = EFFORT_COMMAND.name  # ~/commands of a forward_command_controller named effort_controller
+STATE_TOPIC = JOINT_STATES.local  # relative, as joint_state_broadcaster's: -r __ns:=/arm1 moves it
+COMMAND_TOPIC = EFFORT_COMMAND.local  # relative: ~/commands of a forward_command_controller named effort_controller
 #: Both ros2_control controllers ask for rclcpp::SystemDefaultsQoS(), which the DDS middlewares
 #: resolve to reliable and volatile; the history depth is fixed here.
 DRIVER_QOS = QoSProfile(

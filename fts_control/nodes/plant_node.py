@@ -57,7 +57,7 @@ class PlantNode(GraphNode):
         command_topic = COMMAND_STAMPED if self.lockstep else EFFORT_COMMAND
         if (self.publisher.get_subscription_count() < self.options.subscribers
                 or (self.lockstep and self.clock_publisher.get_subscription_count() < 1)
-                or self.count_publishers(command_topic.name) < 1):
+                or self.count_publishers(command_topic.local) < 1):
             return
         self.destroy_timer(self.start_timer)
         self.started_at = time.monotonic()

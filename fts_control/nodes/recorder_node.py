@@ -51,7 +51,7 @@ class RecorderNode(Node):
 
     def _subscribe(self, topic):
         # Drops are counted as missing steps (run_recorder); no message_lost event callbacks.
-        return self.create_subscription(topic.type, topic.name, self._receiver(topic.name), listener_qos(topic),
+        return self.create_subscription(topic.type, topic.local, self._receiver(topic.name), listener_qos(topic),
                                         raw=True)
 
     def _subscribe_states_when_matched(self) -> None:

@@ -40,9 +40,9 @@ class TrajectoryNode(GraphNode):
         self.due_step = 0  # publish up to (not including) this step
         self.origin_ns: int | None = None  # realtime: the scenario's t = 0 on the node's clock
         if options.mode == "lockstep":
-            self.create_subscription(CLOCK.type, CLOCK.name, self.on_clock, CLOCK.qos)
+            self.create_subscription(CLOCK.type, CLOCK.local, self.on_clock, CLOCK.qos)
         else:
-            self.state_subscription = self.create_subscription(JOINT_STATES.type, JOINT_STATES.name,
+            self.state_subscription = self.create_subscription(JOINT_STATES.type, JOINT_STATES.local,
                                                                self.on_first_state, JOINT_STATES.qos)
         self.create_timer(RETRY_PERIOD, self.publish_due)
         self.get_logger().info(
