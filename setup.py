@@ -1,11 +1,13 @@
 """ament_python package fts_control; also installs with plain pip (see README)."""
 
+import runpy
+from pathlib import Path
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = "fts_control"
-NODES = ("plant_node", "trajectory_node", "observer_node", "controller_node", "recorder_node", "replay_node", "mujoco_arm_node")
+NODES = runpy.run_path(str(Path(__file__).resolve().parent / PACKAGE / "executables.py"))["NODES"]  # one list
 
 setup(
     name=PACKAGE,

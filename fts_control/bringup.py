@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from .core.parameters import SystemConfig
+from .executables import ARM_NODES, CONTROL_NODES
 from .messages import (
     COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS, listener_qos,
     JointStateCodec, MessageError, StampedArrayCodec,
@@ -37,8 +38,7 @@ from .summary import format_bounds, run_summary
 
 #: The graph's nodes besides the arm, and the arms bring-up can start (``--plant``): the
 #: package's simulated plant, the MuJoCo arm, or none (a driver already publishes /joint_states).
-CONTROL_NODES = ("trajectory_node", "observer_node", "controller_node")
-PLANTS = {"sim": "plant_node", "mujoco": "mujoco_arm_node", "none": None}
+PLANTS = {**ARM_NODES, "none": None}
 NODE_NAMES = ("plant_node", *CONTROL_NODES)
 START_TIMEOUT = 120.0  # s for every node to report (a first numba compile takes ~15 s)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled

@@ -19,8 +19,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-CONTROL_NODES = ("trajectory_node", "observer_node", "controller_node")
-PLANTS = {"sim": "plant_node", "mujoco": "mujoco_arm_node"}  # plant:=none starts no arm
+from fts_control.executables import ARM_NODES, CONTROL_NODES
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -34,7 +33,7 @@ def generate_launch_description() -> LaunchDescription:
         ),
         DeclareLaunchArgument("mode", default_value="lockstep", choices=["lockstep", "realtime"],
                               description="lockstep (deterministic simulation) or realtime (the node's clock, hardware)"),
-        DeclareLaunchArgument("plant", default_value="sim", choices=["sim", "mujoco", "none"],
+        DeclareLaunchArgument("plant", default_value="sim", choices=[*ARM_NODES, "none"],
                               description="the arm: the package's plant_node, mujoco_arm_node, or none (a driver)"),
         DeclareLaunchArgument("record", default_value="", description="MCAP file to record the run to (empty: no recording)"),
         DeclareLaunchArgument("priority", default_value="0",
@@ -54,7 +53,7 @@ def generate_launch_description() -> LaunchDescription:
                   arguments=["--mode", mode, "--priority", priority]
                   + (["--subscribers", subscribers, "--exit-when-done"] if key == "sim" else []),
                   condition=IfCondition(PythonExpression(["'", plant, f"' == '{key}'"])))
-        for key, executable in PLANTS.items()
+        for key, executable in ARM_NODES.items()
     }
     end_with_the_run = RegisterEventHandler(OnProcessExit(
         target_action=arms["sim"], on_exit=[EmitEvent(event=Shutdown(reason="plant_node finished its run"))]))

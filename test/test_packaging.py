@@ -10,10 +10,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from fts_control.executables import NODES
 
 REPO = Path(__file__).resolve().parent.parent
-EXECUTABLES = ("plant_node", "mujoco_arm_node", "trajectory_node", "observer_node", "controller_node", "recorder_node",
-               "replay_node", "fts-control")
+EXECUTABLES = (*NODES, "fts-control")
 
 
 @pytest.fixture(scope="module")

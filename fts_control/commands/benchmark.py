@@ -33,6 +33,7 @@ from ..recording.run_log import load_run
 from ..simulation import simulate
 from ..summary import format_summary, run_summary
 from .common import add_parameter_options, add_priority_option, configured
+from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 
 EQUALITY_TOLERANCE = 1e-9  # rad, issue 3's criterion for "the graph is the simulation"
 COMPARED = ("position", "velocity", "applied_torque", "disturbance_estimate")
@@ -100,7 +101,7 @@ def judge_realtime(graph: dict, recorded) -> dict:
 def run(args: argparse.Namespace) -> int:
     config = configured(args)
     if config is None:
-        return 2
+        return EXIT_PARAMETER_ERROR
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     report: dict = {"parameters": config.values}
@@ -133,4 +134,4 @@ def run(args: argparse.Namespace) -> int:
     print(f"written: {out}/benchmark.json, {out}/lockstep.mcap, {out}/realtime.mcap, {out}/<mode>/plots/*.png")
     for failure in failures:
         print(f"FAILED: {failure}", file=sys.stderr)
-    return 1 if failures else 0
+    return EXIT_FAILED if failures else EXIT_OK

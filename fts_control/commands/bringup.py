@@ -11,6 +11,7 @@ from pathlib import Path
 from ..bringup import PLANTS, BringupError, default_domain_id, format_summary, run_graph, summarize
 from ..messages import MODES
 from .common import add_parameter_options, add_priority_option, configured
+from ..exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_PARAMETER_ERROR
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -35,7 +36,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     config = configured(args)
     if config is None:
-        return 2
+        return EXIT_PARAMETER_ERROR
     if args.domain_id is not None:
         domain_id = args.domain_id
     elif args.plant == "none":  # the driver's domain
@@ -47,10 +48,10 @@ def run(args: argparse.Namespace) -> int:
                            priority=args.priority, plant=args.plant, namespace=args.namespace)
     except BringupError as error:
         print(f"fts-control bringup: {error}", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("fts-control bringup: interrupted; nodes stopped", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     try:
         summary = summarize(result)
     finally:
@@ -58,4 +59,4 @@ def run(args: argparse.Namespace) -> int:
     print(format_summary(summary))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
-    return 0 if result.ok else 1
+    return EXIT_OK if result.ok else EXIT_FAILED

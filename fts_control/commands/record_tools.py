@@ -10,9 +10,8 @@ from pathlib import Path
 
 from ..recording import LogError, RecoveryError, recover
 from ..recording.errors import RecorderError
+from ..exit_codes import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_MISMATCH, EXIT_OK
 
-EXIT_BAD_LOG = 2
-EXIT_MISMATCH = 4
 DEFAULT_TOLERANCE = 1e-9  # N m: --check-controller's largest allowed |tau_computed - tau_recorded|
 
 
@@ -53,7 +52,7 @@ def add_parser(subparsers) -> None:
 
 def _fail(error: Exception) -> int:
     print(f"fts-control: {error}", file=sys.stderr)
-    return EXIT_BAD_LOG
+    return EXIT_BAD_INPUT
 
 
 def run_analyze(args: argparse.Namespace) -> int:
@@ -82,7 +81,7 @@ def run_analyze(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(summary, indent=2) + "\n")
     if args.plots and not run.trace.diverged:
         plot_run(run.trace, run.config.joint_names, run.config.torque_limit, args.plots)
-    return 3 if run.trace.diverged else 0
+    return EXIT_DIVERGED if run.trace.diverged else EXIT_OK
 
 
 def run_recover(args: argparse.Namespace) -> int:

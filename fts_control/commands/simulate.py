@@ -11,8 +11,8 @@ from ..analysis.plots import plot_run
 from ..simulation import simulate
 from ..summary import format_summary, run_summary
 from .common import add_parameter_options, configured
+from ..exit_codes import EXIT_DIVERGED, EXIT_PARAMETER_ERROR
 
-EXIT_DIVERGED = 3
 
 
 def add_parser(subparsers) -> None:
@@ -26,7 +26,7 @@ def add_parser(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     config = configured(args)
     if config is None:
-        return 2
+        return EXIT_PARAMETER_ERROR
     started = time.perf_counter()
     trace = simulate(config)
     elapsed = time.perf_counter() - started

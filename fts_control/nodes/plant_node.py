@@ -49,6 +49,10 @@ class PlantNode(GraphNode):
         self.started_at = self.finished_at = None
         self.last_sent = 0.0
         self.start_timer = self.create_timer(START_CHECK_PERIOD, self.start_when_connected)
+        self.get_logger().info(
+            f"{options.mode} mode, joints {list(self.config.joint_names)}, scenario {self.config.scenario}, "
+            f"{steps} steps of {self.period} s from q0 = {self.config.initial_position.tolist()}; starts once "
+            f"{options.subscribers} listeners subscribe to {self.resolve_topic_name(JOINT_STATES.local)}")
         self.step_timer = None
 
     def start_when_connected(self) -> None:

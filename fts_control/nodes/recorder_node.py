@@ -23,9 +23,9 @@ from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
 from .graph_node import load_config
 from .process import init, spin, tear_down
+from ..exit_codes import EXIT_BAD_INPUT
 
 NAME = "recorder_node"
-EXIT_ERROR = 2
 MATCH_CHECK_PERIOD = 0.01  # s between two checks that every other topic is matched
 
 
@@ -87,7 +87,7 @@ def main(args: list[str] | None = None) -> int:
             node = RecorderNode(options.output, options.mode)
         except (ParameterError, RecorderError) as error:
             rclpy.logging.get_logger(NAME).fatal(str(error))
-            return EXIT_ERROR
+            return EXIT_BAD_INPUT
         spin(node)  # rclpy's wait set directly: SingleThreadedExecutor cost ~3x per message
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

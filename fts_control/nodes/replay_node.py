@@ -24,9 +24,9 @@ from ..messages import GRAPH_QOS, TOPICS
 from ..recording.errors import LogError
 from ..recording.replay import ReplaySchedule, message_class
 from .process import init, tear_down
+from ..exit_codes import EXIT_BAD_INPUT
 
 NAME = "replay_node"
-EXIT_ERROR = 2
 LATE_WARNING = 0.05  # s behind schedule before a message counts as late
 SETTLE_TIME = 0.5  # s after the subscribers are seen: the reliable handshake completes (else ~20 first messages are lost)
 
@@ -85,7 +85,7 @@ def replay_main(log: str, rate: float = 1.0, start: float = 0.0, topics: Sequenc
         schedule = ReplaySchedule(log, rate=rate, start=start, topics=topics, loop=loop, remaps=remaps)
     except LogError as error:
         print(f"{NAME}: {error}", file=sys.stderr)
-        return EXIT_ERROR
+        return EXIT_BAD_INPUT
     init(list(ros_args) if ros_args else None)
     node = None
     try:

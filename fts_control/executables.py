@@ -1,0 +1,10 @@
+"""The package's executables by role: the one list that setup.py, bring-up and the launch file
+read (no imports, so setup.py and a launch file can load it without the package's dependencies)."""
+
+#: The arms bring-up and the launch file can start (``--plant`` / ``plant:=``); ``none``: a driver.
+ARM_NODES = {"sim": "plant_node", "mujoco": "mujoco_arm_node"}
+#: What runs beside any arm: goals, the observer, the controller.
+CONTROL_NODES = ("trajectory_node", "observer_node", "controller_node")
+#: Listeners and tools.
+TOOL_NODES = ("recorder_node", "replay_node", "foxglove_node")
+NODES = (*ARM_NODES.values(), *CONTROL_NODES, *TOOL_NODES)
