@@ -40,7 +40,7 @@ from .summary import format_bounds, run_summary
 #: package's simulated plant, the MuJoCo arm, or none (a driver already publishes /joint_states).
 PLANTS = {**ARM_NODES, "none": None}
 NODE_NAMES = ("plant_node", *CONTROL_NODES)
-START_TIMEOUT = 120.0  # s for every node to report (a first numba compile takes ~15 s)
+START_TIMEOUT = 120.0  # s for every node to report (a first start compiles the numba kernels)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
 TEARDOWN_CUT_SHORT = -signal.SIGALRM  # a node's own alarm ended its hung rclpy teardown (nodes.process.tear_down)

@@ -183,8 +183,8 @@ STATUS = Topic(
 #: The step-stamped topics' publishers (only fts_control nodes publish them) and their passive
 #: listeners: transient local with MONITOR_QOS's deep history, so a monitor or recorder whose
 #: subscription the publisher matches a little after the reader matched it still gets the first
-#: samples (matching is not symmetric: bring-up's monitor once lost steps 0-22 of the estimate
-#: this way). The graph's own volatile readers match these publishers as well.
+#: samples (matching is not symmetric; docs/topics.md, "QoS"). The graph's own volatile readers
+#: match these publishers as well.
 STAMPED_PUBLISHER_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=MONITOR_QOS.depth,

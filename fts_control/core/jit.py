@@ -59,9 +59,7 @@ def entry_point(compiled, *example_args):
     """``compiled``'s machine code for the argument types of ``example_args``, called directly.
 
     A numba dispatcher types every argument on every call; for the nested parameter tuples of
-    the kernels that costs about as much as the kernel (controller_step: 10 us warm and ~40 us
-    with cold caches through the dispatcher, 5 and ~24 us through the entry point, measured
-    here). The entry point converts its arguments by the types it was compiled for, so its
+    the kernels that costs about as much as the kernel (bench/bench_callbacks.py). The entry point converts its arguments by the types it was compiled for, so its
     caller must pass exactly those types (float64 C-contiguous vectors of the joint count, the
     same parameter tuples): the components below see to that. Without numba: ``compiled``.
     """

@@ -100,10 +100,8 @@ def spin(node: Node, timeout_sec: float = 0.1) -> None:
 def tear_down(node: Node | None, timeout: float = TEARDOWN_TIMEOUT) -> None:
     """destroy_node + rclpy shutdown, bounded by the kernel.
 
-    Here the teardown of a process with raw subscriptions now and then never returns after
-    SIGTERM (the recorder about one stop in six; in CI the plant, and the controller stuck in
-    rcl's node destruction while holding the GIL, so no Python-level timeout can end it).
-    Everything the node had to deliver is out by now (published, or the recorder's file closed),
+    rclpy's teardown can hang after SIGTERM in rcl's node destruction while holding the GIL,
+    where no Python-level timeout can end it (docs/topics.md, "Stopping"). Everything the node had to deliver is out by now (published, or the recorder's file closed),
     so a teardown still running after ``timeout`` has the process's Python stacks written to its
     log and is ended by SIGALRM: exit status -SIGALRM, which bring-up reports as a forced
     teardown, not a failure.

@@ -88,7 +88,7 @@ def main(args: list[str] | None = None) -> int:
         except (ParameterError, RecorderError) as error:
             rclpy.logging.get_logger(NAME).fatal(str(error))
             return EXIT_BAD_INPUT
-        spin(node)  # rclpy's wait set directly: SingleThreadedExecutor cost ~3x per message
+        spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -28,7 +28,7 @@ from ..exit_codes import EXIT_BAD_INPUT
 
 NAME = "replay_node"
 LATE_WARNING = 0.05  # s behind schedule before a message counts as late
-SETTLE_TIME = 0.5  # s after the subscribers are seen: the reliable handshake completes (else ~20 first messages are lost)
+SETTLE_TIME = 0.5  # s after the subscribers are seen, for the reliable handshake to complete (docs/recording.md)
 
 
 class ReplayNode(Node):
