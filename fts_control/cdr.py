@@ -238,23 +238,15 @@ class JointStateReader:
         self._template: JointStateArrays | None = None
         self._offsets: tuple[int, int, int] = (0, 0, 0)
 
-    def _same_layout(self, raw: bytes) -> bool:
+    def established(self, raw: bytes) -> bool:
+        """``raw`` has the layout of the stream's first message (same length, header, names and
+        array counts): :meth:`read` then returns views into it with that message's names."""
         return (self._template is not None and len(raw) == self._length
                 and all(raw.startswith(part, at) for at, part in self._fixed))
 
-    def read_block(self, raw: bytes) -> tuple[int, tuple[str, ...], np.ndarray] | None:
-        """For a message of the established layout: its stamp, names and the three arrays as one
-        block of 3n + 2 doubles (position, the velocity count and padding read as one tiny finite
-        double, velocity, the same for effort, effort); None otherwise (then use :meth:`read`)."""
-        if not self._same_layout(raw):
-            return None
-        n = len(self._template.names)
-        return (joint_state_stamp_ns(raw), self._template.names,
-                np.frombuffer(raw, "<f8", 3 * n + 2, self._offsets[0]))
-
     def read(self, raw: bytes) -> JointStateArrays:
         template = self._template
-        if self._same_layout(raw):
+        if self.established(raw):
             n = len(template.names)
             p, v, e = self._offsets
             return JointStateArrays(

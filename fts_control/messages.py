@@ -310,7 +310,7 @@ class JointStateCodec:
         self._reader = JointStateReader()
         # the fast path, for a stream whose layout one message has passed every check with:
         self._fast_names: tuple[str, ...] | None = None  # that message's joint names
-        self._fast_rows: tuple[np.ndarray, np.ndarray, np.ndarray] = ()  # configured joints in the block
+        self._fast_index = np.zeros(0, dtype=np.intp)  # the configured joints' positions in it
         self._fast_zeros = np.zeros(0)
 
     def encode(self, step: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> bytes:
@@ -324,18 +324,16 @@ class JointStateCodec:
 
     def decode(self, raw: bytes, require_effort: bool = True) -> JointSample:
         """q, dq (and effort; zeros when absent and not required); MessageError on any fault."""
-        block = self._reader.read_block(raw)
-        if block is not None and block[1] is self._fast_names and all_finite(block[2], self._fast_zeros):
-            # the validated layout again, every value finite
-            stamp_ns, _, values = block
-            position, velocity, effort = self._fast_rows
-            step = step_from_stamp_ns(stamp_ns, self.period)
-            return JointSample(step, step_time(step, self.period), values[position], values[velocity], values[effort],
-                               stamp_ns)
         try:
             state = self._reader.read(raw)
         except CdrError as error:
             raise MessageError(str(error)) from None
+        if state.names is self._fast_names:  # the validated layout again (the reader compared its bytes)
+            zeros = self._fast_zeros
+            if all_finite(state.position, zeros) and all_finite(state.velocity, zeros) and all_finite(state.effort, zeros):
+                index, step = self._fast_index, step_from_stamp_ns(state.stamp_ns, self.period)
+                return JointSample(step, step_time(step, self.period), state.position[index], state.velocity[index],
+                                   state.effort[index], state.stamp_ns)
         count = len(state.names)
         index = self.joints.index(state.names)
         arrays = [state.position, state.velocity]
@@ -348,10 +346,8 @@ class JointStateCodec:
         position, velocity = state.position[index], state.velocity[index]
         effort = state.effort[index] if len(arrays) == 3 else np.zeros(len(self.joints))
         step = step_from_stamp_ns(state.stamp_ns, self.period)
-        if len(arrays) == 3 and self._reader.read_block(raw) is not None:  # this layout is the reader's
-            self._fast_names = state.names
-            self._fast_rows = (index, index + count + 1, index + 2 * count + 2)
-            self._fast_zeros = np.zeros(3 * count + 2)
+        if len(arrays) == 3 and self._reader.established(raw):  # the reader holds this layout now
+            self._fast_names, self._fast_index, self._fast_zeros = state.names, index, np.zeros(count)
         return JointSample(step, step_time(step, self.period), position, velocity, effort, state.stamp_ns,
                            len(arrays) == 3)
 
