@@ -102,6 +102,14 @@ def recorder_command(path: str | Path, mode: str, params_file: str | Path, names
     return NodeCommand("recorder_node", argv, listens=True)
 
 
+def foxglove_command(port: int, mode: str, params_file: str | Path, namespace: str = "") -> NodeCommand:
+    """foxglove_node for ``--foxglove``: the graph live on ws://127.0.0.1:PORT (it subscribes to
+    /joint_states, so the plant counts it among its listeners)."""
+    argv = (sys.executable, "-m", "fts_control.nodes.foxglove_node", "--port", str(port), "--mode", mode,
+            "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace))
+    return NodeCommand("foxglove_node", argv, listens=True)
+
+
 def write_parameter_file(config: SystemConfig, path: str | Path) -> Path:
     """Every parameter of ``config`` as a ROS 2 params file for all nodes (``/**``): the nodes
     then build exactly the configuration the monitor and the summary use."""
@@ -354,7 +362,7 @@ def _check_alive(processes: Sequence[NodeProcess]) -> None:
 
 def _wait_started(monitor: GraphMonitor, processes: Sequence[NodeProcess], timeout: float) -> None:
     deadline = time.monotonic() + timeout
-    names = [process.name for process in processes if process.name != "recorder_node"]
+    names = [process.name for process in processes if process.name not in ("recorder_node", "foxglove_node")]
     while not monitor.all_reported(names):
         _check_alive(processes)
         if time.monotonic() > deadline:
@@ -397,7 +405,7 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
               record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim",
-              namespace: str = "") -> GraphRun:
+              namespace: str = "", foxglove_port: int | None = None) -> GraphRun:
     """Start the graph (and, with ``record``, the recorder) on ``config`` with the arm ``plant``
     (:data:`PLANTS`), run ``config.steps`` steps of the package's plant or ``duration`` seconds
     of any other arm, stop it; ``namespace`` (e.g. ``/arm1``) puts every node and topic in it.
@@ -423,6 +431,8 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     if record is None and not trace:
         record = log_path / "run.mcap"  # the run's samples, when the monitor does not take them
     extra = [recorder_command(record, mode, params_file, namespace)] if record is not None else []
+    if foxglove_port is not None:
+        extra.append(foxglove_command(foxglove_port, mode, params_file, namespace))
     listeners = monitor.listeners + sum(command.listens for command in extra)
     control = [node_command(name, mode, params_file, listeners, priority, namespace) for name in CONTROL_NODES] + extra
     arm = [node_command(PLANTS[plant], mode, params_file, listeners, priority, namespace)] if PLANTS[plant] else []

@@ -24,6 +24,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--plant", choices=list(PLANTS), default="sim",
                         help="sim: the package's plant_node; mujoco: mujoco_arm_node (realtime); none: whatever "
                              "already publishes /joint_states (realtime; --duration ends the run)")
+    parser.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                        help="serve the running graph to Foxglove on ws://127.0.0.1:PORT (default 8765; "
+                             "layout: config/foxglove_layout.json)")
     parser.add_argument("--namespace", default="", help="run every node (and so every topic) in this namespace, e.g. /arm1")
     parser.add_argument("--json", type=Path, help="write the summary as JSON here")
     parser.add_argument("--record", type=Path, help="also run recorder_node writing this MCAP file")
@@ -45,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
         domain_id = default_domain_id()
     try:
         result = run_graph(config, args.mode, domain_id, record=args.record, log_dir=args.log_dir,
-                           priority=args.priority, plant=args.plant, namespace=args.namespace)
+                           priority=args.priority, plant=args.plant, namespace=args.namespace,
+                           foxglove_port=args.foxglove)
     except BringupError as error:
         print(f"fts-control bringup: {error}", file=sys.stderr)
         return EXIT_FAILED

@@ -1,6 +1,6 @@
 """foxglove_node: the graph's topics, live, on a Foxglove WebSocket server (foxglove-sdk).
 
-    foxglove_node [--port 8765] --ros-args [--params-file F] [-p k:=v]
+    foxglove_node [--port 8765] [--mode realtime|lockstep] --ros-args [--params-file F] [-p k:=v]
 
 A passive listener like recorder_node, in its own process: serialized subscriptions with
 ``messages.listener_qos`` to /joint_states, the four step-stamped topics and the status. Each is
@@ -9,11 +9,12 @@ on a Foxglove channel of the same name, served on ws://127.0.0.1:PORT (foxglove-
 ``foxglove.sdk.v1``, the Foxglove WebSocket protocol v1 under its current name).
 
 * Time: every stamped message carries its step's time in ``header.stamp`` ({sec, nsec}) and as
-  its log time, and the server's clock (the ``time`` capability) is the newest forwarded
-  /joint_states stamp, so Foxglove plots q_k and q_d,k of one step at the same x.
+  its log time, so Foxglove plots q_k and q_d,k of one step at the same x. The client's clock is
+  the stamps' clock: in realtime the wall clock (the stamps are wall-clock time); in lockstep the
+  server's ``time`` capability, set to the newest forwarded /joint_states stamp (simulation time).
 * Load: at most one message per FORWARD_PERIOD per topic is decoded and forwarded (the status, a
   few per second, always is); a channel no client subscribes to is not decoded at all, except
-  /joint_states, which drives the clock.
+  /joint_states in lockstep, which drives the clock.
 
 SIGINT/SIGTERM stop the server and the node (exit 0); exit 2 on invalid parameters or a port in use.
 """
@@ -39,8 +40,8 @@ from rclpy.utilities import remove_ros_args
 from ..core.parameters import ParameterError, SystemConfig
 from ..exit_codes import EXIT_PARAMETER_ERROR
 from ..messages import (
-    COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, NANOSECONDS,
-    STATUS, JointStateCodec, MessageError, StampedArrayCodec, Topic, listener_qos,
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, DEFAULT_MODE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES,
+    NANOSECONDS, STATUS, JointStateCodec, MessageError, StampedArrayCodec, Topic, listener_qos,
 )
 from .graph_node import WARNING_THROTTLE, load_config
 from .process import init, spin, tear_down
@@ -51,7 +52,7 @@ DEFAULT_PORT = 8765
 FORWARD_PERIOD = 0.01  # s: at most 100 messages per second per topic reach the server
 STAMPED_TOPICS = (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)
 
-Message = dict[str, Any] | str  # a JSON object, or its text (the status is JSON already)
+Message = dict[str, Any]  # a JSON object
 
 
 class ServerError(RuntimeError):
@@ -139,7 +140,8 @@ def stamped_bridge(topic: Topic, config: SystemConfig) -> JsonBridge:
 
 
 def status_bridge() -> JsonBridge:
-    """The status JSON of every node, as published (a few per second: not throttled)."""
+    """The status JSON of every node, as published but with NaN and Infinity, which JSON lacks,
+    as null (a few per second: not throttled)."""
     schema = _schema(STATUS, {
         "node": {"type": "string"}, "mode": {"type": "string"}, "step": {"type": "integer"},
         "rate_hz": {"type": "number"}, "done": {"type": "boolean"}, "counters": {"type": "object"},
@@ -148,11 +150,12 @@ def status_bridge() -> JsonBridge:
     def encode(raw: bytes) -> tuple[Message, None]:
         text = deserialize_message(raw, STATUS.type).data
         try:
-            if not isinstance(json.loads(text), dict):
+            status = json.loads(text, parse_constant=lambda _: None)
+            if not isinstance(status, dict):
                 raise ValueError("not a JSON object")
         except ValueError as error:
             raise MessageError(f"{STATUS.name}: {error}: {text[:80]!r}") from None
-        return text, None
+        return status, None
 
     return JsonBridge(STATUS, schema, encode, throttled=False)
 
@@ -183,12 +186,14 @@ class Throttle:
 class FoxgloveNode(Node):
     """Raw subscriptions to the graph's topics, each forwarded to its channel on the server."""
 
-    def __init__(self, port: int):
+    def __init__(self, port: int, mode: str):
         super().__init__(NAME)
         config = load_config(self)
+        self.lockstep = mode == "lockstep"
         self.context_foxglove = foxglove.Context()
         try:
-            self.server = foxglove.start_server(name="fts_control", host=HOST, port=port, capabilities=[Capability.Time],
+            self.server = foxglove.start_server(name="fts_control", host=HOST, port=port,
+                                                capabilities=[Capability.Time] if self.lockstep else [],
                                                 context=self.context_foxglove)
         except RuntimeError as error:
             raise ServerError(f"{NAME}: cannot serve on {HOST}:{port} ({error}); choose another --port") from None
@@ -196,12 +201,13 @@ class FoxgloveNode(Node):
         self._last_warning = -math.inf
         for bridge in bridges(config):
             self._forward(bridge)
-        self.get_logger().info(f"serving {len(config.joint_names)} joints' topics on ws://{HOST}:{self.server.port}")
+        self.get_logger().info(
+            f"serving {len(config.joint_names)} joints' topics ({mode}) on ws://{HOST}:{self.server.port}")
 
     def _forward(self, bridge: JsonBridge) -> None:
         channel = foxglove.Channel(bridge.topic.name, schema=bridge.schema, context=self.context_foxglove)
         throttle = Throttle(FORWARD_PERIOD if bridge.throttled else 0.0)
-        clock = bridge.topic is JOINT_STATES  # the server's time follows the plant's stamps
+        clock = self.lockstep and bridge.topic is JOINT_STATES  # the server's time follows the plant's stamps
         server, monotonic = self.server, time.monotonic
 
         def receive(raw: bytes) -> None:
@@ -234,6 +240,9 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, default=DEFAULT_PORT,
                         help=f"TCP port of the WebSocket server on {HOST} (default {DEFAULT_PORT}; 0: any free port)")
+    parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
+                        help="the graph's mode: realtime, the client keeps the wall clock; lockstep, the server's "
+                             "clock is the plant's stamps (simulation time)")
     arguments = parser.parse_args(remove_ros_args(list(argv))[1:])
     if not 0 <= arguments.port <= 65535:
         parser.error(f"--port {arguments.port} is not a TCP port (0-65535)")
@@ -247,7 +256,7 @@ def main(args: list[str] | None = None) -> int:
     node = None
     try:
         try:
-            node = FoxgloveNode(options.port)
+            node = FoxgloveNode(options.port, options.mode)
         except (ParameterError, ServerError) as error:
             rclpy.logging.get_logger(NAME).fatal(str(error))
             return EXIT_PARAMETER_ERROR
