@@ -30,21 +30,18 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import foxglove
-import rclpy
 from foxglove.websocket import Capability
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError, SystemConfig
-from ..exit_codes import EXIT_PARAMETER_ERROR
 from ..messages import (
     COMMAND_STAMPED, CONTROLLER_INTERNALS, DEFAULT_MODE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES,
     NANOSECONDS, STATUS, JointStateCodec, MessageError, StampedArrayCodec, Topic, listener_qos,
 )
 from .graph_node import WARNING_THROTTLE, load_config
-from .process import init, spin, tear_down
+from .process import run_process
 
 NAME = "foxglove_node"
 HOST = "127.0.0.1"
@@ -252,26 +249,8 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     options = parse_arguments(argv)
-    init(argv)
-    node = None
-    try:
-        try:
-            node = FoxgloveNode(options.port, options.mode)
-        except (ParameterError, ServerError) as error:
-            rclpy.logging.get_logger(NAME).fatal(str(error))
-            return EXIT_PARAMETER_ERROR
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        if rclpy.ok():
-            raise
-        # SIGTERM while the node was still being built invalidated the context: a normal stop
-    finally:
-        if node is not None:
-            node.close()
-        tear_down(node)
-    return 0
+    return run_process(lambda: FoxgloveNode(options.port, options.mode), NAME, argv,
+                       refused=(ParameterError, ServerError))
 
 
 if __name__ == "__main__":

@@ -21,20 +21,28 @@ TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once a node's work is out (brin
 
 
 def run_node(factory: Callable[[NodeOptions], Node], name: str, argv: Sequence[str] | None = None) -> int:
-    """``main()`` of every node: init, build the node, spin it (:func:`spin`), shut down.
-
-    Exits 2 with the one-line message when the parameters are invalid; 0 on SIGINT/SIGTERM.
-    """
+    """``main()`` of every graph node: its options, then :func:`run_process`."""
     argv = list(sys.argv if argv is None else argv)
     options = parse_node_arguments(argv)
-    init(argv, options.priority)
+    return run_process(lambda: factory(options), name, argv, options.priority)
+
+
+def run_process(build: Callable[[], Node], name: str, argv: Sequence[str], priority: int = 0,
+                refused: tuple[type[Exception], ...] = (ParameterError,), refused_status: int = EXIT_PARAMETER_ERROR) -> int:
+    """init, build the node, spin it (:func:`spin`), call its ``close()`` if it has one (the
+    recorder's file is complete from there on), tear down.
+
+    Exits ``refused_status`` with the one-line message when building raises one of ``refused``;
+    0 on SIGINT/SIGTERM.
+    """
+    init(argv, priority)
     node = None
     try:
         try:
-            node = factory(options)
-        except ParameterError as error:
+            node = build()
+        except refused as error:
             rclpy.logging.get_logger(name).fatal(str(error))
-            return EXIT_PARAMETER_ERROR
+            return refused_status
         spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -43,6 +51,9 @@ def run_node(factory: Callable[[NodeOptions], Node], name: str, argv: Sequence[s
             raise
         # SIGTERM while the node was still being built invalidated the context: a normal stop
     finally:
+        close = getattr(node, "close", None)
+        if close is not None:
+            close()
         tear_down(node)
     return 0
 

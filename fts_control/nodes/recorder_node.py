@@ -12,8 +12,6 @@ import argparse
 import sys
 import time
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -22,7 +20,7 @@ from ..messages import DEFAULT_MODE, JOINT_STATES, MODES, TOPICS, listener_qos
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
 from .graph_node import load_config
-from .process import init, spin, tear_down
+from .process import run_process
 from ..exit_codes import EXIT_BAD_INPUT
 
 NAME = "recorder_node"
@@ -80,22 +78,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     options = parse_arguments(argv)
-    init(argv)
-    node = None
-    try:
-        try:
-            node = RecorderNode(options.output, options.mode)
-        except (ParameterError, RecorderError) as error:
-            rclpy.logging.get_logger(NAME).fatal(str(error))
-            return EXIT_BAD_INPUT
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()  # the file is complete from here on
-        tear_down(node)
-    return 0
+    return run_process(lambda: RecorderNode(options.output, options.mode), NAME, argv,
+                       refused=(ParameterError, RecorderError), refused_status=EXIT_BAD_INPUT)
 
 
 if __name__ == "__main__":
