@@ -34,6 +34,7 @@ from .messages import (
     JointStateCodec, MessageError, StampedArrayCodec,
 )
 from .simulation import TRACE_NAMES, Trace
+from .metrics import tracking_error_after
 from .summary import format_bounds, run_summary
 
 #: The graph's nodes besides the arm, and the arms bring-up can start (``--plant``): the
@@ -41,6 +42,7 @@ from .summary import format_bounds, run_summary
 PLANTS = {**ARM_NODES, "none": None}
 NODE_NAMES = ("plant_node", *CONTROL_NODES)
 START_TIMEOUT = 120.0  # s for every node to report (a first start compiles the numba kernels)
+TRACKING_FROM = 1.0  # s: realtime runs report |e| from here on (after the start's transient)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
 TEARDOWN_CUT_SHORT = -signal.SIGALRM  # a node's own alarm ended its hung rclpy teardown (nodes.process.tear_down)
@@ -515,6 +517,7 @@ def summarize(run: GraphRun) -> dict[str, Any]:
         "recording": None if run.recording is None else str(run.recording),
         "safe_episodes": safe_episodes,
         "commands_per_state": controller.get("controlled", 0) / controller["states"] if controller.get("states") else None,
+        "error_after_1s_rad": tracking_error_after(trace.time, trace.error, TRACKING_FROM) if trace.time.size else None,
         "steps": int(plant.get("step", 0)),
         "steps_target": config.steps,
         "samples_missing": int(config.steps - trace.time.size) if monitor.trace else None,  # None: not traced

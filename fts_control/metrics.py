@@ -54,3 +54,11 @@ def performance_metrics(error: np.ndarray, torque: np.ndarray) -> dict[str, list
         "AECI": average_control_input_energy(torque).tolist(),
         "AICE": absolute_input_chattering_error(torque).tolist(),
     }
+
+
+def tracking_error_after(time: np.ndarray, error: np.ndarray, start: float) -> dict[str, list[float] | None]:
+    """|e_i| from ``start`` [s] on: its 99th percentile and maximum per joint (None if no sample)."""
+    after = np.abs(error[time >= start])
+    if after.size == 0:
+        return {"p99": None, "max": None}
+    return {"p99": np.percentile(after, 99, axis=0).tolist(), "max": after.max(axis=0).tolist()}

@@ -1,4 +1,16 @@
-"""`fts-control bench-graph`: lockstep steps/s and realtime rates and latency of the node graph."""
+"""`fts-control bench-graph`: the node graph's speed and the realtime controller's figures.
+
+Runs, each ``--repeats`` times, medians printed:
+
+* lockstep: the package's plant in simulation time, steps/s;
+* realtime, the package's own graph (plant_node as the driver at 1 / control_period);
+* realtime, the controller driving mujoco_arm_node at each ``--driver-rates`` rate.
+
+For the realtime runs: the arm's rate, state->command latency (p50, p99: state published to the
+next command's arrival at the arm), late commands (periods in which no new command came), the
+controller's commands per state, safe-command episodes and |e| from 1 s on (from the recording).
+Measurements, not verdicts: timing depends on the machine.
+"""
 
 from __future__ import annotations
 
@@ -7,80 +19,129 @@ import json
 import statistics
 from pathlib import Path
 
-from ..bringup import BringupError, NODE_NAMES, default_domain_id, run_graph
+from ..bringup import PLANTS, BringupError, default_domain_id, run_graph, summarize
 from ..core.parameters import SystemConfig, build
+from ..executables import ARM_NODES
+from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 from .common import add_parameter_options, add_priority_option, configured
+
+
+PER_STATE_NODES = (*ARM_NODES.values(), "observer_node", "controller_node")  # one output per state
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("bench-graph", help="benchmark the node graph (lockstep and realtime)",
-                                   description=__doc__)
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_parameter_options(parser)
-    parser.add_argument("--lockstep-duration", type=float, default=10.0, help="simulated seconds per lockstep run")
-    parser.add_argument("--realtime-duration", type=float, default=60.0, help="seconds per realtime run")
-    parser.add_argument("--repeats", type=int, default=1, help="runs of each mode; medians are printed")
+    parser.add_argument("--lockstep-duration", type=float, default=10.0, help="simulated seconds per lockstep run (0: none)")
+    parser.add_argument("--realtime-duration", type=float, default=60.0, help="seconds per realtime run (0: none)")
+    parser.add_argument("--driver-rates", default="1000,250",
+                        help="mujoco_arm_node rates [Hz] to run the controller against, comma-separated (empty: none)")
+    parser.add_argument("--repeats", type=int, default=1, help="runs of each kind; medians are printed")
     parser.add_argument("--json", type=Path, help="write every run and the medians as JSON")
     add_priority_option(parser)
     parser.set_defaults(handler=run)
 
 
-def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: float, repeats: int,
-          priority: int = 0) -> dict:
-    """Medians over ``repeats`` runs; the monitor listens to the status only (no trace load)."""
-    runs: dict[str, list[dict]] = {"lockstep": [], "realtime": []}
-    for mode, duration in (("lockstep", lockstep_duration), ("realtime", realtime_duration)):
-        if duration <= 0:
-            continue
-        for _ in range(repeats):
-            result = run_graph(build({**config.values, "duration": duration}), mode, default_domain_id(), trace=False,
-                               priority=priority)
-            result.monitor.close()
-            plant = result.statuses.get("plant_node", {})
-            runs[mode].append({
-                "steps_per_s": plant.get("steps_per_s", 0.0),
-                "elapsed_s": plant.get("elapsed_s", 0.0),
-                "rate_hz": {name: result.statuses.get(name, {}).get("rate_hz", 0.0) for name in NODE_NAMES},
-                "latency_ms": plant.get("latency_ms", {}),
-                "late_commands": plant.get("counters", {}).get("late_commands", 0),
-                "fifo_priority": {name: result.statuses.get(name, {}).get("fifo_priority", 0) for name in NODE_NAMES},
-                "failures": result.failures,
-            })
-    return {"runs": runs, "median": {mode: _median(samples) for mode, samples in runs.items() if samples}}
+def _kinds(config: SystemConfig, lockstep_duration: float, realtime_duration: float,
+           driver_rates: list[float]) -> list[tuple[str, str, str, SystemConfig]]:
+    """(label, mode, plant, config) of every kind of run."""
+    kinds = []
+    if lockstep_duration > 0:
+        kinds.append(("lockstep", "lockstep", "sim", build({**config.values, "duration": lockstep_duration})))
+    if realtime_duration > 0:
+        kinds.append(("realtime plant_node", "realtime", "sim", build({**config.values, "duration": realtime_duration})))
+        for rate in driver_rates:
+            kinds.append((f"realtime mujoco_arm_node {rate:g} Hz", "realtime", "mujoco",
+                          build({**config.values, "duration": realtime_duration, "driver.rate": rate})))
+    return kinds
 
 
-def _median(samples: list[dict]) -> dict:
-    median = statistics.median
+def measure(mode: str, plant: str, config: SystemConfig, priority: int) -> dict:
+    """One run's figures."""
+    result = run_graph(config, mode, default_domain_id(), trace=False, priority=priority, plant=plant)
+    try:
+        summary = summarize(result)
+    finally:
+        result.monitor.close()
+    arm = result.statuses.get(PLANTS[plant], {})
+    states = arm.get("states_published", arm.get("step", 0))
+    late = arm.get("late_commands", arm.get("counters", {}).get("late_commands", 0))
     return {
-        "steps_per_s": median(s["steps_per_s"] for s in samples),
-        "elapsed_s": median(s["elapsed_s"] for s in samples),
-        "rate_hz": {name: median(s["rate_hz"][name] for s in samples) for name in NODE_NAMES},
-        "latency_p50_ms": median(s["latency_ms"].get("p50", float("nan")) for s in samples),
-        "latency_p99_ms": median(s["latency_ms"].get("p99", float("nan")) for s in samples),
-        "late_commands": median(s["late_commands"] for s in samples),
+        "steps_per_s": arm.get("steps_per_s"),
+        "rate_hz": summary["rate_hz"],
+        "latency_ms": arm.get("latency_ms", {}),
+        "late_commands": late,
+        "late_share": late / states if states else None,
+        "commands_per_state": summary["commands_per_state"],
+        "safe_episodes": summary["safe_episodes"],
+        "error_after_1s_rad": summary["error_after_1s_rad"],
+        "fifo_priority": {name: status.get("fifo_priority", 0) for name, status in result.statuses.items()},
+        "failures": result.failures,
     }
 
 
+def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: float, repeats: int,
+          priority: int = 0, driver_rates: list[float] = (1000.0, 250.0)) -> dict:
+    """Every run of every kind, and their medians."""
+    runs: dict[str, list[dict]] = {}
+    for label, mode, plant, kind_config in _kinds(config, lockstep_duration, realtime_duration, list(driver_rates)):
+        runs[label] = [measure(mode, plant, kind_config, priority) for _ in range(repeats)]
+    return {"runs": runs, "median": {label: _median(samples) for label, samples in runs.items()}}
+
+
+def _median_of(values) -> float | None:
+    values = [value for value in values if value is not None]
+    return statistics.median(values) if values else None
+
+
+def _median(samples: list[dict]) -> dict:
+    errors = [s["error_after_1s_rad"] for s in samples if s["error_after_1s_rad"] and s["error_after_1s_rad"]["max"]]
+    return {
+        "steps_per_s": _median_of(s["steps_per_s"] for s in samples),
+        "slowest_rate_hz": _median_of(min((rate for name, rate in s["rate_hz"].items() if name in PER_STATE_NODES),
+                                          default=None) for s in samples),
+        "latency_p50_ms": _median_of(s["latency_ms"].get("p50") for s in samples),
+        "latency_p99_ms": _median_of(s["latency_ms"].get("p99") for s in samples),
+        "late_share": _median_of(s["late_share"] for s in samples),
+        "commands_per_state": _median_of(s["commands_per_state"] for s in samples),
+        "safe_episodes": _median_of(s["safe_episodes"] for s in samples),
+        "error_p99_rad": _median_of(max(e["p99"]) for e in errors),
+        "error_max_rad": _median_of(max(e["max"]) for e in errors),
+    }
+
+
+def _figure(value, form: str) -> str:
+    return "n/a" if value is None else format(value, form)
+
+
 def format_bench(result: dict) -> str:
-    applied = {run["fifo_priority"][name] for runs in result["runs"].values() for run in runs for name in NODE_NAMES}
-    lines = [f"nodes under SCHED_FIFO priority {sorted(applied)}" if applied != {0} else "nodes under the default scheduler"]
-    for mode, m in result["median"].items():
-        rates = ", ".join(f"{name} {rate:.1f}" for name, rate in m["rate_hz"].items())
-        lines.append(f"{mode}: {m['steps_per_s']:.0f} steps/s ({m['elapsed_s']:.2f} s), rates [Hz] {rates}; "
-                     f"state->command latency p50 {m['latency_p50_ms']:.3f} ms, p99 {m['latency_p99_ms']:.3f} ms; "
-                     f"late commands {m['late_commands']}")
+    applied = {priority for runs in result["runs"].values() for run in runs for priority in run["fifo_priority"].values()}
+    lines = [f"nodes under SCHED_FIFO priority {sorted(applied)}" if applied - {0} else "nodes under the default scheduler"]
+    for label, m in result["median"].items():
+        if label == "lockstep":
+            lines.append(f"lockstep: {_figure(m['steps_per_s'], '.0f')} steps/s")
+            continue
+        lines.append(
+            f"{label}: slowest per-state node {_figure(m['slowest_rate_hz'], '.1f')} Hz; state->command p50 "
+            f"{_figure(m['latency_p50_ms'], '.3f')} ms, p99 {_figure(m['latency_p99_ms'], '.3f')} ms; late commands "
+            f"{_figure(m['late_share'] and 100 * m['late_share'], '.2f')} %; commands per state "
+            f"{_figure(m['commands_per_state'], '.4f')}; safe episodes {_figure(m['safe_episodes'], '.0f')}; "
+            f"|e| from 1 s p99 {_figure(m['error_p99_rad'], '.4f')} rad, max {_figure(m['error_max_rad'], '.4f')} rad")
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
     config = configured(args)
     if config is None:
-        return 2
+        return EXIT_PARAMETER_ERROR
+    rates = [float(rate) for rate in args.driver_rates.split(",") if rate.strip()]
     try:
-        result = bench(config, args.lockstep_duration, args.realtime_duration, args.repeats, args.priority)
+        result = bench(config, args.lockstep_duration, args.realtime_duration, args.repeats, args.priority, rates)
     except BringupError as error:
         print(f"fts-control bench-graph: {error}")
-        return 1
+        return EXIT_FAILED
     print(format_bench(result))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
-    return 0
+    return EXIT_OK

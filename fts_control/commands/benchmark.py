@@ -27,7 +27,8 @@ import numpy as np
 
 from ..analysis.plots import plot_run
 from ..core.parameters import build
-from ..bringup import BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
+from ..bringup import TRACKING_FROM, BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
+from ..metrics import tracking_error_after
 from ..recording.errors import LogError
 from ..recording.run_log import load_run
 from ..simulation import simulate
@@ -37,7 +38,6 @@ from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 
 EQUALITY_TOLERANCE = 1e-9  # rad, issue 3's criterion for "the graph is the simulation"
 COMPARED = ("position", "velocity", "applied_torque", "disturbance_estimate")
-TRACKING_FROM = 1.0  # s: the realtime run's tracking is judged from here on
 TRACKING_BOUND = 0.01  # rad: |e| for 99 % of the states from TRACKING_FROM on
 TRACKING_PEAK = 0.05  # rad: |e| never above this from TRACKING_FROM on
 MIN_COMMANDS_PER_STATE = 0.999
@@ -81,10 +81,8 @@ def _graph_run(config, mode: str, out: Path, priority: int, plant: str) -> tuple
 
 def judge_realtime(graph: dict, recorded) -> dict:
     """Tracking and safety of the realtime run, from its recording and the controller's counts."""
-    trace = recorded.trace
-    after = np.abs(trace.error[trace.time >= TRACKING_FROM])
-    p99 = np.percentile(after, 99, axis=0).tolist() if after.size else None
-    peak = after.max(axis=0).tolist() if after.size else None
+    error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
+    p99, peak = error["p99"], error["max"]
     judged = {"commands_per_state": graph["commands_per_state"], "safe_episodes": recorded.safe_episodes,
               "error_p99_rad": p99, "error_max_rad": peak, "failures": []}
     failures = judged["failures"]
