@@ -21,8 +21,10 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
 
 _CORE = Path(__file__).resolve().parent
-# Every file that defines kernels: the core and the simulator loop.
-_KERNEL_SOURCES = (*sorted(_CORE.glob("*.py")), _CORE.parent / "simulation.py")
+# Every file that defines or configures kernels: the core's (not, e.g., the Pinocchio model) and
+# the simulator loop.
+_KERNEL_SOURCES = (*(path for path in sorted(_CORE.glob("*.py")) if "kernel" in path.read_text()),
+                   _CORE.parent / "simulation.py")
 
 
 def _source_digest() -> str:
