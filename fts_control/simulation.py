@@ -20,8 +20,6 @@ bit-identical arrays (tested).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from .core.components import (
@@ -32,62 +30,11 @@ from .core.components import (
 )
 from .core.controllers import controller_step
 from .core.jit import kernel
-from .core.models import lumped_disturbance
 from .core.observers import observer_update
 from .core.parameters import SystemConfig
-from .core.plant import plant_acceleration, plant_step
+from .core.plant import plant_step, true_disturbance
 from .core.references import desired_trajectory
-
-# A state beyond this is reported as divergence (rad, rad/s); also any NaN/inf.
-DIVERGENCE_LIMIT = 1.0e6
-
-TRACE_NAMES = (
-    "position", "velocity", "desired_position", "desired_velocity", "command", "applied_torque",
-    "disturbance_estimate", "true_disturbance", "epsilon3_estimate", "eta", "surface",
-)
-
-
-@dataclass
-class Trace:
-    """Per-step samples of one run; arrays of shape (steps, n) and ``time`` of shape (steps,).
-
-    ``disturbance_estimate[k]`` is the d_hat the controller used at step k: d_hat_k with
-    ``controller.estimate_delay`` = 0, d_hat_{k-1} with 1. ``epsilon3_estimate[k]`` is the
-    observer's eps3_hat_k in both cases.
-    """
-
-    time: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    desired_position: np.ndarray
-    desired_velocity: np.ndarray
-    command: np.ndarray
-    applied_torque: np.ndarray
-    disturbance_estimate: np.ndarray
-    true_disturbance: np.ndarray
-    epsilon3_estimate: np.ndarray
-    eta: np.ndarray
-    surface: np.ndarray
-    diverged_step: int = -1
-    diverged_state: dict = field(default_factory=dict)
-
-    @property
-    def error(self) -> np.ndarray:
-        return self.position - self.desired_position
-
-    @property
-    def diverged(self) -> bool:
-        return self.diverged_step >= 0
-
-    def truncated(self, steps: int) -> Trace:
-        values = {name: getattr(self, name)[:steps] for name in ("time", *TRACE_NAMES)}
-        return Trace(**values, diverged_step=self.diverged_step, diverged_state=self.diverged_state)
-
-
-@kernel
-def _true_disturbance(model, scenario, t, q, dq, applied):
-    """d of eq 18 at t_k for logging, from the plant's true acceleration under sat(tau_k)."""
-    return lumped_disturbance(model, q, dq, plant_acceleration(model, scenario, t, q, dq, applied), applied)
+from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 
 
 @kernel
@@ -131,7 +78,7 @@ def _run_closed_loop(model, scenario, controller, observer, q, dq, epsilon3_init
         traces[4, k] = command
         traces[5, k] = applied
         traces[6, k] = used_estimate
-        traces[7, k] = _true_disturbance(model, scenario, t, q, dq, applied)
+        traces[7, k] = true_disturbance(model, scenario, t, q, dq, applied)
         traces[8, k] = epsilon3
         traces[9, k] = eta
         traces[10, k] = surface
@@ -193,7 +140,7 @@ def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:
         used_estimate = previous_estimate if delayed else estimate
         desired_q, desired_dq, desired_ddq = trajectory.sample(k)
         out = controller.step(q, dq, desired_q, desired_dq, desired_ddq, used_estimate)
-        truth = _true_disturbance(config.model, config.scenario, plant.time, q, dq, out.saturated)
+        truth = true_disturbance(config.model, config.scenario, plant.time, q, dq, out.saturated)
         traces[:, k] = (q, dq, desired_q, desired_dq, out.command, out.saturated, used_estimate, truth,
                         observer.epsilon3, out.eta, out.surface)
         previous_estimate = estimate

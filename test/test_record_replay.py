@@ -24,9 +24,11 @@ from fts_control.summary import run_summary
 
 DURATION = 1.0  # s simulated: 1000 steps
 STEPS = 1000
-BLOCK = build({}).values["trajectory.block_steps"]  # /clock and /desired_trajectory: one message per block
-EXPECTED_COUNTS = {name: STEPS // BLOCK if name in ("/clock", "/desired_trajectory") else STEPS
-                   for name in TOPICS if name != "/fts_control/status"}
+BLOCK = build({}).values["trajectory.block_steps"]  # /clock: one message per block of steps
+#: Messages per topic of the lockstep log: one per step, /clock one per block; the log that
+#: lockstep_messages writes holds no goal (/controller_node/joint_trajectory) and no status.
+EXPECTED_COUNTS = {name: STEPS // BLOCK if name == "/clock" else STEPS
+                   for name in TOPICS if name not in ("/fts_control/status", "/controller_node/joint_trajectory")}
 
 
 @pytest.fixture(scope="module")
@@ -163,8 +165,8 @@ def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path):
     domain = 100 + os.getpid() % 90
     env = _ros_env(domain)
     recorder = subprocess.Popen(
-        [sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(output), "--ros-args",
-         "-p", f"duration:={DURATION}"],
+        [sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(output), "--mode", "lockstep",
+         "--ros-args", "-p", f"duration:={DURATION}"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         replay = subprocess.run(
@@ -183,7 +185,7 @@ def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path):
     with McapLog(output, required_topics=TRACE_TOPICS) as log:  # complete: summary and index written
         counts = {name: info.message_count for name, info in log.topics.items()}
         assert json.loads(log.metadata(METADATA_NAME)["parameters"])["duration"] == DURATION
-    assert counts == EXPECTED_COUNTS | {"/fts_control/status": 0}
+    assert counts == EXPECTED_COUNTS | {"/fts_control/status": 0, "/controller_node/joint_trajectory": 0}
     from fts_control.recording.run_log import load_run
     recorded = load_run(output)
     assert recorded.recorder["dropped"] == 0

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
 import pytest
 import rclpy
 import yaml
@@ -18,10 +19,12 @@ from mcap.reader import make_reader
 from mcap_ros2.reader import read_ros2_messages
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from fts_control.messages import StampedArrayCodec
 from fts_control.recording import (
     LogError,
     McapLog,
@@ -322,3 +325,134 @@ def test_sigkill_loses_at_most_one_second_and_recover_repairs_the_file(tmp_path:
     assert sum(1 for _ in read_ros2_messages(report.fixed_path)) == report.message_count
     with AnyReader([report.fixed_path]) as reader:
         assert sum(1 for _ in reader.messages()) == report.message_count
+
+
+# --------------------------------------------------------------------------------------------
+# Reading fts_control runs: the codecs of messages.py are the one decoder
+# --------------------------------------------------------------------------------------------
+
+def _stamped_messages(codec, joints: list[str]) -> list[bytes]:
+    """Messages of one step-stamped topic from several publishers: the configured layout, fields
+    and joints in another order (plus an extra joint), a block of steps, a realtime stamp key,
+    and messages the codec must reject (NaN, negative step, a missing joint)."""
+    from fts_control.cdr import Float64MultiArrayTemplate
+    from fts_control.messages import stamped_layout
+
+    topic, n = codec.topic, len(joints)
+
+    def rows(k: int) -> list[np.ndarray]:
+        return [np.arange(n) + 10.0 * f + 100.0 * k for f in range(len(topic.fields))]
+
+    fields, others = list(reversed(topic.fields)), [*reversed(joints), "extra"]
+    shuffled = Float64MultiArrayTemplate(
+        ((",".join(fields), len(fields), len(fields) * len(others)), (",".join(others), len(others), len(others))),
+        2, 2 + len(fields) * len(others))
+
+    def reordered(k: int) -> bytes:
+        by_field = dict(zip(topic.fields, rows(k)))
+        return shuffled.encode([k, 0.001 * k], *([*by_field[f][::-1], -1.0] for f in fields))
+
+    block = StampedArrayCodec(topic, joints, codec.period, block_steps=3)
+    lacking = Float64MultiArrayTemplate(stamped_layout(topic, joints[:1]), 2, 2 + len(topic.fields))
+    nan = rows(5)
+    nan[0] = np.full(n, np.nan)
+    return [codec.encode(0, rows(0)), reordered(1), codec.encode(2, rows(2)),
+            block.encode_block(3, [rows(3), rows(4), rows(5)]), codec.encode(5, nan), reordered(6), lacking.encode([7.0, 0.007], np.ones(len(topic.fields))),
+            shuffled.encode([-8.0, 0.0], np.zeros(len(fields) * len(others))), reordered(9),
+            codec.encode(1_700_000_000_123_456, rows(9), time=1_700_000_000.123456)]
+
+
+def test_run_columns_equal_the_codecs_message_by_message_and_count_what_they_reject() -> None:
+    from fts_control.messages import CONTROLLER_INTERNALS, JointStateCodec, MessageError
+    from fts_control.recording.columns import JointStateColumns, StampedColumns
+
+    joints = ["joint1", "joint2"]
+    codec = StampedArrayCodec(CONTROLLER_INTERNALS, joints, 0.001)
+    messages = _stamped_messages(codec, joints)
+    expected, rejected = [], 0
+    for raw in messages:
+        try:
+            expected += StampedArrayCodec(CONTROLLER_INTERNALS, joints, 0.001).decode_steps(raw)
+        except MessageError:
+            rejected += 1
+    columns = StampedColumns(codec)
+    for raw in messages:
+        columns.add(raw)
+    keys, values = columns.columns()
+    assert keys.tolist() == [sample.step for sample in expected]
+    assert keys[-1] == 1_700_000_000_123_456  # a realtime key, exact
+    assert np.array_equal(values, [[sample[f] for f in CONTROLLER_INTERNALS.fields] for sample in expected])
+    assert columns.rejected == rejected == 3 and columns.first_error
+    assert columns.steps(messages[3]) == (3, 5)
+    with pytest.raises(MessageError, match="not a non-negative integer"):
+        columns.steps(messages[7])
+
+    state_codec = JointStateCodec(joints, 0.001)
+    states = []
+    for k in range(6):
+        names = joints if k % 2 == 0 else ["extra", *reversed(joints)]
+        values_k = [np.arange(len(names)) + 10.0 * a + 100.0 * k for a in range(3)]
+        if k == 3:
+            values_k[1][0] = np.inf
+        message = JointState(name=names, position=values_k[0].tolist(), velocity=values_k[1].tolist(),
+                             effort=[] if k == 4 else values_k[2].tolist())
+        message.header.stamp.nanosec = k * 1_000_000
+        states.append(serialize_message(message))
+    states.append(serialize_message(JointState(name=joints[:1], position=[1.0], velocity=[1.0], effort=[1.0])))
+    expected_states, rejected = [], 0
+    for raw in states:
+        try:
+            expected_states.append(JointStateCodec(joints, 0.001).decode(raw, require_effort=False))
+        except MessageError:
+            rejected += 1
+    collector = JointStateColumns(state_codec, require_effort=False)
+    for raw in states:
+        collector.add(raw)
+    stamps, table = collector.columns()
+    assert stamps.tolist() == [sample.stamp_ns for sample in expected_states]
+    assert np.array_equal(table, [[s.position, s.velocity, s.effort] for s in expected_states])
+    assert collector.rejected == rejected == 2
+
+
+def test_a_realtime_run_is_keyed_by_each_state_stamp_in_microseconds(tmp_path: Path) -> None:
+    """load_run of a realtime recording: states and their arrays joined by messages.stamp_key,
+    time from the stamps; a message the codecs reject leaves its state incomplete and is counted."""
+    from fts_control.core.components import TrajectoryGenerator
+    from fts_control.core.parameters import build
+    from fts_control.messages import (
+        COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES,
+        JointStateCodec, stamp_key,
+    )
+    from fts_control.recording.run_log import load_run
+    from fts_control.recording.run_recorder import RunRecorder
+    from fts_control.simulation import simulate
+
+    config = build({"duration": 0.05})
+    trace, names, dt = simulate(config), config.joint_names, config.control_period
+    trajectory = TrajectoryGenerator(config)
+    state_codec = JointStateCodec(names, dt)
+    codecs = {topic.name: StampedArrayCodec(topic, names, dt)
+              for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
+    stamps = [T0_NS + k * PERIOD_NS + (k % 3) * 137_000 + 789 for k in range(config.steps)]  # jitter, sub-µs part
+    path = tmp_path / "realtime.mcap"
+    with RunRecorder(path, config.values, "realtime") as recorder:
+        for k, stamp in enumerate(stamps):
+            zeros = np.zeros(len(names))
+            recorder.record(JOINT_STATES.name, state_codec.encode_at(stamp, trace.position[k], trace.velocity[k], zeros),
+                            stamp)
+            estimate = trace.disturbance_estimate[k] if k != 7 else np.full(len(names), np.nan)
+            for topic, rows in (
+                (DESIRED_TRAJECTORY, trajectory.sample(k)),
+                (DISTURBANCE_ESTIMATE, (estimate, trace.epsilon3_estimate[k], zeros)),
+                (COMMAND_STAMPED, (trace.applied_torque[k], zeros)),
+                (CONTROLLER_INTERNALS, (trace.command[k], trace.surface[k], trace.eta[k], zeros)),
+            ):
+                recorder.record(topic.name, codecs[topic.name].encode(stamp_key(stamp), rows, time=stamp * 1e-9), stamp)
+    run = load_run(path)
+    kept = [k for k in range(config.steps) if k != 7]
+    keys = np.array([stamp_key(stamps[k]) for k in kept])
+    assert run.mode == "realtime" and run.steps_recorded.tolist() == keys.tolist()
+    assert np.array_equal(run.trace.time, (keys - keys[0]) * 1e-6)
+    assert np.array_equal(run.trace.position, trace.position[kept])
+    assert np.array_equal(run.trace.command, trace.command[kept])
+    assert run.rejected == {DISTURBANCE_ESTIMATE.name: 1} and run.incomplete_steps == 1

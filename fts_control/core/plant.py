@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .jit import kernel
-from .models import dynamics_workspace, forward_dynamics, forward_dynamics_into
+from .models import dynamics_workspace, forward_dynamics, forward_dynamics_into, lumped_disturbance
 from .references import external_disturbance, external_disturbance_into
 
 # Classical RK4: where each stage is evaluated (fraction of h) and how the stages are weighted.
@@ -17,6 +17,14 @@ _STAGE_WEIGHT = (1.0, 2.0, 2.0, 1.0)
 def plant_acceleration(model, scenario, t, q, dq, applied_torque):
     """ddq of the true plant at time t with the applied torque and the scenario's tau_d(t)."""
     return forward_dynamics(model, q, dq, applied_torque + external_disturbance(scenario, t))
+
+
+@kernel
+def true_disturbance(model, scenario, t, q, dq, applied_torque):
+    """d of eq 18 at time t: the lumped disturbance the observer estimates, from the true
+    plant's acceleration under the applied torque (what a run logs beside d_hat)."""
+    return lumped_disturbance(model, q, dq, plant_acceleration(model, scenario, t, q, dq, applied_torque),
+                              applied_torque)
 
 
 @kernel

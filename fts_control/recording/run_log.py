@@ -1,4 +1,4 @@
-"""A recorded run as a :class:`~fts_control.simulation.Trace` and its :class:`SystemConfig`.
+"""A recorded run as a :class:`~fts_control.trace.Trace` and its :class:`SystemConfig`.
 
 A recording is self-describing: the metadata record ``fts_control`` holds the run's full
 parameter set (``parameters``, JSON of the schema values), the package ``version`` and the
@@ -16,10 +16,11 @@ applied_torque         /controller/command_stamped  command = sat(tau_k), non-sa
 true_disturbance       (not published)           eq 18 recomputed from q, dq, sat(tau)
 =====================  ========================  =====================================
 
-Only steps for which all five topics arrived are used; the rest are counted. Messages are
-read as raw CDR (:mod:`fts_control.cdr`), column by column; the first message of each layout is
-also decoded by the codecs of :mod:`fts_control.messages` and must agree, so the joint-name
-contract has one home.
+Messages are decoded by the codecs of :mod:`fts_control.messages` (fields and joints by name),
+in bulk (:mod:`fts_control.recording.columns`); a message the codecs reject is counted and left
+out. States are keyed by their step k in lockstep and by their stamp in whole µs in realtime
+(:func:`fts_control.messages.stamp_key`, data[0] of the step-stamped arrays of that state). Only
+steps for which all five topics arrived are used; the rest are counted.
 
 :func:`write_lockstep_log` writes the log a lockstep graph run of ``config`` produces, from an
 in-process trace, for tests and benchmarks.
@@ -29,7 +30,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -38,19 +38,21 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from .. import __version__
+from ..cdr import clock_cdr
 from ..core.components import DisturbanceObserver, TrajectoryGenerator
 from ..core.parameters import ParameterError, SystemConfig, build
+from ..core.plant import true_disturbance
 from ..messages import (
-    CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
-    EFFORT_COMMAND, HEADER_LENGTH, JOINT_STATES, TOPICS, CommandCodec, JointIndex, JointStateCodec,
-    MessageError, StampedArrayCodec, Topic, stamp_key, step_from_stamp_ns, step_time, step_time_ns,
+    CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
+    JOINT_STATES, TOPICS, CommandCodec, JointStateCodec, StampedArrayCodec, Topic, stamp_key, step_from_stamp_ns,
+    step_time_ns,
 )
-from ..simulation import DIVERGENCE_LIMIT, TRACE_NAMES, Trace, _true_disturbance
-from ..cdr import CdrError, Float64MultiArrayReader, JointStateReader, clock_cdr
+from ..trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
+from .columns import JointStateColumns, StampedColumns
 from .errors import LogError
 from .reader import McapLog
-from .writer import McapRecorder
 from .rosbag2_metadata import OfferedQos, offered_qos_yaml
+from .writer import McapRecorder
 
 METADATA_NAME = "fts_control"  # metadata record: parameters (JSON), version, mode
 RECORDER_METADATA_NAME = "fts_control_recorder"  # written at close: counts and drops (JSON)
@@ -92,8 +94,9 @@ class RecordedRun:
     incomplete_steps: int = 0
     recorder: dict[str, Any] = field(default_factory=dict)
     desired_acceleration: np.ndarray | None = None  # ddq_d of each trace step (not in Trace)
-    steps_recorded: np.ndarray | None = None  # the step index k of each trace row
+    steps_recorded: np.ndarray | None = None  # each trace row's key: step k (lockstep), stamp in µs (realtime)
     safe_episodes: int = 0  # runs of safe commands that control followed (not the one after the last state)
+    rejected: dict[str, int] = field(default_factory=dict)  # messages per topic the codecs refused
 
     @property
     def steps(self) -> int:
@@ -120,78 +123,6 @@ def load_config(log: McapLog) -> tuple[SystemConfig, dict[str, str]]:
         raise LogContentError(f"{log.path}: the recorded parameters are unusable: {error}") from None
 
 
-class _StampedColumns:
-    """Collects one step-stamped topic as (steps,), (steps, fields, n) arrays."""
-
-    def __init__(self, topic: Topic, config: SystemConfig, path: Path):
-        self.topic, self.path = topic, path
-        self.period = config.control_period
-        self.joints = JointIndex(config.joint_names)
-        self.codec = StampedArrayCodec(topic, config.joint_names, config.control_period)
-        self.layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int, int]] = {}
-        self.rows: list[np.ndarray] = []
-        self.layout_of_row: list[tuple] = []
-        self.reader = Float64MultiArrayReader()
-
-    def add(self, raw: bytes) -> None:
-        array = self.reader.read(raw)
-        key = (array.dims, array.data_offset)
-        if key not in self.layouts:
-            self.layouts[key] = self._layout(raw, array)
-        _, _, width, steps = self.layouts[key]
-        if steps == 1:
-            self.rows.append(array.data)
-            self.layout_of_row.append(key)
-            return
-        if array.data.size != HEADER_LENGTH + steps * width:  # a block: one row [k, t_k, payload] per step
-            raise LogContentError(f"{self.path}: {self.topic.name} block of {array.data.size} values")
-        first = int(array.data[0])
-        block = array.data[HEADER_LENGTH:].reshape(steps, width)
-        for j in range(steps):
-            self.rows.append(np.concatenate(((first + j, step_time(first + j, self.period)), block[j])))
-            self.layout_of_row.append(key)
-
-    def _layout(self, raw: bytes, array) -> tuple[np.ndarray, np.ndarray, int, int]:
-        """Field and joint columns, width of one step and steps per message of a new layout,
-        checked against the topic's codec."""
-        try:
-            reference = self.codec.decode_steps(raw)[0]
-        except MessageError as error:
-            raise LogContentError(f"{self.path}: {error}") from None
-        dims = array.dims
-        steps = dims[0][1] if len(dims) == 3 else 1
-        fields = dims[-2][0].split(",")
-        names = dims[-1][0].split(",")
-        field_index = np.array([fields.index(name) for name in self.topic.fields])
-        joint_index = self.joints.index(names)
-        width = len(fields) * len(names)
-        table = array.data[2:2 + width].reshape(len(fields), len(names))[field_index][:, joint_index]
-        expected = np.stack([reference[name] for name in self.topic.fields])
-        if not np.array_equal(table, expected):
-            raise LogContentError(f"{self.path}: {self.topic.name} decodes differently from messages.py")
-        return field_index, joint_index, width, steps
-
-    def columns(self) -> tuple[np.ndarray, np.ndarray]:
-        """Steps (count,) and values (count, fields, n), rows in file order."""
-        n, f = len(self.joints), len(self.topic.fields)
-        steps = np.empty(len(self.rows), dtype=np.int64)
-        values = np.empty((len(self.rows), f, n))
-        for key, (field_index, joint_index, width, _) in self.layouts.items():
-            selected = [i for i, k in enumerate(self.layout_of_row) if k == key] if len(self.layouts) > 1 \
-                else range(len(self.rows))
-            rows = [self.rows[i] for i in selected]
-            bad = next((i for i, row in zip(selected, rows) if row.size != 2 + width), None)
-            if bad is not None:
-                raise LogContentError(f"{self.path}: {self.topic.name} message {bad} has {self.rows[bad].size} values")
-            block = np.stack(rows) if rows else np.zeros((0, 2 + width))
-            fields_count = width // len(joint_index)
-            table = block[:, 2:].reshape(-1, fields_count, len(joint_index))[:, field_index][:, :, joint_index]
-            index = np.fromiter(selected, dtype=np.int64, count=len(rows))
-            steps[index] = block[:, 0].astype(np.int64)
-            values[index] = table
-        return steps, values
-
-
 def _first_per_step(steps: np.ndarray, keep: np.ndarray | None = None) -> tuple[dict[int, int], int]:
     """Row of the first message of each step (among ``keep``); the number of duplicates."""
     rows: dict[int, int] = {}
@@ -215,45 +146,35 @@ def load_run(path: str | Path) -> RecordedRun:
         recorder = {}
         if RECORDER_METADATA_NAME in log.metadata_names:
             recorder = json.loads(log.metadata(RECORDER_METADATA_NAME).get("report", "{}"))
-    joints = JointIndex(config.joint_names)
-    stamped = {topic.name: _StampedColumns(topic, config, path)
+    names, period = config.joint_names, config.control_period
+    states = JointStateColumns(JointStateCodec(names, period), require_effort=False)  # the trace needs q, dq
+    stamped = {topic.name: StampedColumns(StampedArrayCodec(topic, names, period))
                for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
-    state_steps: list[int] = []
-    state_rows: list[tuple[np.ndarray, np.ndarray]] = []
-    checked_names: set[tuple[str, ...]] = set()
-    state_reader = JointStateReader()
-    state_codec = JointStateCodec(config.joint_names, config.control_period)
+    collectors: dict[str, JointStateColumns | StampedColumns] = {JOINT_STATES.name: states, **stamped}
     realtime = record.get("mode") == "realtime"
-    state_key = stamp_key if realtime else partial(step_from_stamp_ns, period=config.control_period)
     try:
         with path.open("rb") as file:
             for _, channel, message in make_reader(file).iter_messages(topics=list(TRACE_TOPICS), log_time_order=False):
-                if channel.topic == JOINT_STATES.name:
-                    state = state_reader.read(message.data)
-                    if state.names not in checked_names:  # the contract's decoder, once per joint list
-                        try:
-                            state_codec.decode(message.data)
-                        except MessageError as error:
-                            raise LogContentError(f"{path}: {error}") from None
-                        checked_names.add(state.names)
-                    index = joints.index(state.names)
-                    state_steps.append(state_key(state.stamp_ns))
-                    state_rows.append((state.position[index], state.velocity[index]))
-                else:
-                    stamped[channel.topic].add(message.data)
-    except (McapError, CdrError) as error:
+                collectors[channel.topic].add(message.data)
+    except McapError as error:
         raise LogError(f"{path} is damaged and cannot be read on: {error}.") from None
 
-    state_first, state_duplicates = _first_per_step(np.asarray(state_steps, dtype=np.int64))
-    columns = {name: collector.columns() for name, collector in stamped.items()}
+    stamps, state_values = states.columns()
+    state_keys = np.array([stamp_key(stamp) for stamp in stamps.tolist()] if realtime else
+                          [step_from_stamp_ns(stamp, period) for stamp in stamps.tolist()], dtype=np.int64)
+    columns = {JOINT_STATES.name: (state_keys, state_values)}
+    columns |= {name: collector.columns() for name, collector in stamped.items()}
+    for name, collector in collectors.items():
+        if collector.rejected and not columns[name][0].size:
+            raise LogContentError(f"{path}: none of the {collector.rejected} {name} messages can be decoded; "
+                                  f"the first: {collector.first_error}")
     command_steps, command_values = columns[COMMAND_STAMPED.name]
-    not_safe = command_values[:, 1, 0] == 0.0 if len(command_steps) else np.zeros(0, dtype=bool)
+    not_safe = command_values[:, 1, 0] == 0.0
     episode_starts = np.flatnonzero(~not_safe & np.concatenate(([True], not_safe))[:len(not_safe)])
-    newest_state = max(state_steps, default=-1)
+    newest_state = int(state_keys.max()) if state_keys.size else -1
     safe_episodes = int(np.count_nonzero(command_steps[episode_starts] < newest_state))
-    firsts = {JOINT_STATES.name: (state_first, state_duplicates)}
-    for name, (steps, _) in columns.items():
-        firsts[name] = _first_per_step(steps, not_safe if name == COMMAND_STAMPED.name else None)
+    firsts = {name: _first_per_step(keys, not_safe if name == COMMAND_STAMPED.name else None)
+              for name, (keys, _) in columns.items()}
     # lockstep: the run is steps 0 .. config.steps - 1, as in simulate(); the graph may answer the
     # plant's final state (step config.steps) too, which no simulated step matches. realtime: every
     # state (keyed by its stamp in µs) whose estimate, command, internals and desired were recorded.
@@ -268,9 +189,8 @@ def load_run(path: str | Path) -> RecordedRun:
         rows, _ = firsts[name]
         return columns[name][1][[rows[k] for k in complete]]
 
-    states = [state_rows[state_first[k]] for k in complete]
-    position = np.array([row[0] for row in states])
-    velocity = np.array([row[1] for row in states])
+    state = take(JOINT_STATES.name)
+    position, velocity = np.ascontiguousarray(state[:, 0]), np.ascontiguousarray(state[:, 1])
     trajectory, estimate = take(DESIRED_TRAJECTORY.name), take(DISTURBANCE_ESTIMATE.name)
     command, internals = take(COMMAND_STAMPED.name), take(CONTROLLER_INTERNALS.name)
     steps_array = np.asarray(complete, dtype=np.int64)
@@ -278,7 +198,7 @@ def load_run(path: str | Path) -> RecordedRun:
     time = (steps_array - steps_array[0]) * 1e-6 if realtime else steps_array * config.control_period
     applied = command[:, 0]
     truth = np.array([
-        _true_disturbance(config.model, config.scenario, t, q, dq, u)
+        true_disturbance(config.model, config.scenario, t, q, dq, u)
         for t, q, dq, u in zip(time, position, velocity, applied)
     ])
     trace = Trace(time, position, velocity, trajectory[:, 0], trajectory[:, 1], internals[:, 0], applied,
@@ -291,11 +211,13 @@ def load_run(path: str | Path) -> RecordedRun:
         incomplete_steps=len(every) - len(complete), recorder=recorder,
         desired_acceleration=trajectory[: trace.time.shape[0], 2], steps_recorded=steps_array[: trace.time.shape[0]],
         safe_episodes=safe_episodes,
+        rejected={name: collector.rejected for name, collector in collectors.items() if collector.rejected},
     )
 
 
 def _mark_divergence(trace: Trace, config: SystemConfig) -> Trace:
-    """Cut the trace where the simulator would have declared divergence (simulation.py)."""
+    """Cut the trace where the simulator would have declared divergence: at the first state
+    beyond DIVERGENCE_LIMIT or not finite."""
     bad = ~(np.all(np.abs(trace.position) < DIVERGENCE_LIMIT, axis=1)
             & np.all(np.abs(trace.velocity) < DIVERGENCE_LIMIT, axis=1))
     if not bad.any():

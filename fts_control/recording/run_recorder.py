@@ -13,18 +13,20 @@ Times (ns):
   middleware's source timestamp when the subscription gives it, else the receive time.
 
 Drops: in lockstep, for every step-stamped topic and /joint_states, a step that is skipped (k
-jumps by more than one) counts as ``missing`` (realtime samples carry stamps, not steps); the middleware's lost-message events count as ``lost``.
+jumps by more than one) counts as ``missing`` (realtime samples carry stamps, not steps); the
+middleware's lost-message events count as ``lost``. Steps are read by the codecs of
+:mod:`fts_control.messages`; a message they reject is still written and counts as
+``undecodable``.
 """
 
 from __future__ import annotations
 
 import json
-import struct
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..cdr import CdrError, Float64MultiArrayReader, joint_state_stamp_ns
-from ..messages import JOINT_STATES, MODES, STEP_LABEL, TOPICS, Topic, step_from_stamp_ns, step_time_ns
+from ..messages import JOINT_STATES, MODES, TOPICS, JointStateCodec, MessageError, StampedArrayCodec, Topic, step_time_ns
+from .columns import StampedColumns
 from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
 from .writer import McapRecorder
 
@@ -48,7 +50,10 @@ class RunRecorder:
         self.lost = {name: 0 for name in self.topics}
         self.undecodable = {name: 0 for name in self.topics}
         self._newest_step: dict[str, int] = {}
-        self._readers = {name: Float64MultiArrayReader() for name, t in self.topics.items() if t.stamped}
+        joints = values["joint_names"]
+        self._state_codec = JointStateCodec(joints, self.period)
+        self._stamped = {name: StampedColumns(StampedArrayCodec(topic, joints, self.period))
+                         for name, topic in self.topics.items() if topic.stamped}
         self._newest_time_ns = 0
         self._closed = False
 
@@ -82,18 +87,14 @@ class RunRecorder:
 
     def _steps(self, topic: str, data: bytes) -> tuple[int, int] | None:
         """First and last step a message holds (a trajectory block holds several); None for a
-        topic without steps."""
+        topic without steps or a message the codec rejects."""
         try:
             if topic == JOINT_STATES.name:
-                step = step_from_stamp_ns(joint_state_stamp_ns(data), self.period)
+                step = self._state_codec.decode(data, require_effort=False).step
                 return step, step
-            reader = self._readers.get(topic)
-            if reader is None:
-                return None
-            array = reader.read(data)
-            first = int(array.data[0])
-            return first, first + (array.dims[0][1] - 1 if len(array.dims) == 3 and array.dims[0][0] == STEP_LABEL else 0)
-        except (CdrError, struct.error, IndexError, ValueError):
+            stamped = self._stamped.get(topic)
+            return None if stamped is None else stamped.steps(data)
+        except MessageError:
             self.undecodable[topic] += 1
             return None
 

@@ -41,7 +41,7 @@ PROFILE = "ros2"
 LIBRARY = f"fts_control.recording (mcap-python {version('mcap')})"
 
 DEFAULT_CHUNK_SIZE = 128 * 1024
-"""Bytes of messages per chunk: ~0.08 s of the graph's ~1.6 MB/s (8 topics at 1 kHz)."""
+"""Bytes of messages per chunk; a killed process loses at most the chunk being filled (docs/recording.md)."""
 
 DEFAULT_FLUSH_INTERVAL_S = 0.5
 """Longest wall-clock time, in seconds, a written message waits in memory before it is flushed."""
