@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from fts_control.commands.params import markdown
+from fts_control.exit_codes import EXIT_PARAMETER_ERROR
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -44,9 +45,9 @@ def test_simulate_overrides_reach_the_run(tmp_path):
     assert p["compensator.k4"] == [2.0, 2.0]  # from config/scenario2.yaml
 
 
-def test_invalid_parameter_is_one_line_naming_it_and_exits_nonzero():
+def test_invalid_parameter_is_one_line_naming_it_and_exits_2():
     result = fts_control("simulate", "--set", "observer.a2=1.5")
-    assert result.returncode != 0
+    assert result.returncode == EXIT_PARAMETER_ERROR == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "'observer.a2'" in lines[0] and "1.5" in lines[0] and "(0, 1)" in lines[0]
 
@@ -55,7 +56,7 @@ def test_bad_parameter_file_is_refused(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text("controller_node:\n  not_ros_parameters: {}\n")
     result = fts_control("simulate", "--params", str(path))
-    assert result.returncode != 0 and "ros__parameters" in result.stderr
+    assert result.returncode == EXIT_PARAMETER_ERROR and "ros__parameters" in result.stderr
 
 
 def test_diverging_run_is_reported_not_printed_as_numbers(tmp_path):
