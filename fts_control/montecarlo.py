@@ -1,0 +1,617 @@
+"""Monte Carlo robustness runs: closed loops of :func:`fts_control.simulation.simulate` with
+parameters drawn from a spec of distributions over the parameter schema (docs/montecarlo.md).
+
+Run i of seed S draws its parameters from ``numpy.random.default_rng([S, i])``, so a run is the
+same whatever the chunking, the worker count or the backend. :func:`run_chunk` is the pure task
+``(spec, seed, indices) -> rows`` that the local process pool and a Dask cluster both run; the
+table is sorted by run index. No ROS, no files (the spec is read by :func:`load_spec`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import re
+from dataclasses import dataclass
+from functools import partial
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from .config_files import scenario_file
+from .core.models import manipulator_terms, nominal_terms
+from .core.parameters import PARAMETERS, ParameterError, SystemConfig, build, load_parameter_file, validate
+from .metrics import performance_metrics
+from .simulation import simulate
+from .summary import run_summary
+
+DEFAULT_SETTLE_WITHIN = 1.0  # [s]: a run fails if it has not settled by then (or diverged)
+
+# With no --spec: scenario 1, controller 1, the true arm's masses and inertias within +-20 %.
+DEFAULT_SPEC: dict[str, Any] = {
+    "set": {"scenario": 1, "controller.variant": 1},
+    "true_arm_scale": {"uniform": [0.8, 1.2]},
+}
+
+DISTRIBUTIONS = ("uniform", "normal", "grid")
+SECTIONS = ("params", "set", "scale", "true_arm_scale", "settle_within")
+TRUE_ARM_SCALE = "true_arm_scale"
+# The schema parameters that true_arm_scale multiplies on the true arm.
+TRUE_ARM_PARAMETERS = ("arm.masses", "arm.inertias")
+# The per-joint metrics of fts_control.metrics (eq 57-61), named once there.
+METRIC_NAMES = tuple(performance_metrics(np.zeros((2, 1)), np.zeros((2, 1))))
+
+_ELEMENT = re.compile(r"^(?P<name>[^\[\]]+)\[(?P<index>\d+)\]$")
+
+
+class SpecError(ValueError):
+    """A malformed Monte Carlo spec or run; the message is one line naming the key and the value."""
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """``kind`` 'uniform' (a, b = lo, hi), 'normal' (a, b = mean, std) or 'grid' (``points``).
+
+    a and b are float arrays of shape () (one value) or (n,) (one per joint). ``independent``:
+    scalar arguments on a per-joint parameter draw one value per joint instead of one shared.
+    """
+
+    kind: str
+    a: np.ndarray | None = None
+    b: np.ndarray | None = None
+    points: tuple = ()
+    independent: bool = False
+
+    def per_joint_arguments(self) -> bool:
+        if self.kind == "grid":
+            return any(isinstance(p, tuple) for p in self.points)
+        return self.a.ndim == 1
+
+
+@dataclass(frozen=True)
+class Target:
+    """One sampled quantity: ``key`` as written in the spec, the schema ``parameter``, the joint
+    ``index`` of an element (``arm.masses[0]``) or None, ``mode`` 'value', 'scale' or
+    'true_arm_scale', and ``width``: 1 (one number for the parameter or element) or n (one per joint).
+    """
+
+    key: str
+    parameter: str
+    index: int | None
+    mode: str
+    distribution: Distribution
+    width: int
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        name = f"scale({self.key})" if self.mode == "scale" else self.key
+        return (name,) if self.width == 1 else tuple(f"{name}[{j}]" for j in range(self.width))
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A parsed spec. ``base``: every schema parameter after the params file and ``set``;
+    ``targets`` in spec order (the order of the draws); ``document``: the spec as read."""
+
+    source: str
+    base: dict[str, Any]
+    targets: tuple[Target, ...]
+    settle_within: float
+    document: dict[str, Any]
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(self.base["joint_names"])
+
+    @property
+    def grids(self) -> tuple[Target, ...]:
+        return tuple(t for t in self.targets if t.distribution.kind == "grid")
+
+    @property
+    def grid_points(self) -> int:
+        """P, the number of points of the Cartesian product of every grid (1 without grids)."""
+        return math.prod(len(t.distribution.points) for t in self.grids)
+
+    @property
+    def parameter_columns(self) -> tuple[str, ...]:
+        return tuple(column for target in self.targets for column in target.columns)
+
+    def with_overrides(self, duration: float | None = None, settle_within: float | None = None) -> Spec:
+        """The spec with the command line's --duration and --settle-within applied."""
+        base = dict(self.base)
+        if duration is not None:
+            base["duration"] = duration
+            try:
+                base = validate(base)
+            except ParameterError as error:
+                raise SpecError(f"--duration: {error}") from None
+        if settle_within is not None and not settle_within > 0:
+            raise SpecError(f"--settle-within {settle_within} must be > 0 s")
+        return dataclasses.replace(self, base=base,
+                                   settle_within=self.settle_within if settle_within is None else settle_within)
+
+
+# ----------------------------------------------------------------------------------------- parsing
+
+def load_spec(path: str | Path | None) -> Spec:
+    """Parse the spec file at ``path``, or :data:`DEFAULT_SPEC` when ``path`` is None."""
+    if path is None:
+        return parse_spec(DEFAULT_SPEC, "the default spec", Path.cwd())
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as error:
+        reason = str(error).replace("\n", " ")
+        raise SpecError(f"cannot read spec {path}: {reason}") from None
+    return parse_spec(document, str(path), path.parent)
+
+
+def parse_spec(document: Any, source: str, directory: Path) -> Spec:
+    """Check ``document`` and resolve it against the schema; raises :class:`SpecError`."""
+    prefix = f"spec {source}"
+    if not isinstance(document, Mapping):
+        raise SpecError(f"{prefix}: expected a mapping of parameter names to distributions, got {document!r}")
+    document = dict(document)
+    base = _base_values(document, prefix, directory)
+    settle_within = document.get("settle_within", DEFAULT_SETTLE_WITHIN)
+    if isinstance(settle_within, bool) or not isinstance(settle_within, (int, float)) or not settle_within > 0:
+        raise SpecError(f"{prefix}: 'settle_within' = {settle_within!r} must be a time > 0 s")
+    entries: list[tuple[str, str, Any]] = []
+    for key, value in document.items():
+        if key == "scale":
+            if not isinstance(value, Mapping):
+                raise SpecError(f"{prefix}: 'scale' must map parameter names to distributions of factors, got {value!r}")
+            entries += [("scale", str(k), v) for k, v in value.items()]
+        elif key == TRUE_ARM_SCALE:
+            entries.append((TRUE_ARM_SCALE, key, value))
+        elif key not in SECTIONS:
+            entries.append(("value", str(key), value))
+    targets: list[Target] = []
+    touched: dict[tuple[str, int], str] = {}
+    for mode, key, value in entries:
+        target = _target(mode, key, value, base, prefix)
+        if target.mode != TRUE_ARM_SCALE:
+            if target.parameter in (document.get("set") or {}) and mode == "value":
+                raise SpecError(f"{prefix}: '{key}' is both set and sampled; keep one")
+            current = base[target.parameter]
+            elements = range(len(current)) if isinstance(current, list) and target.index is None else [target.index or 0]
+            label = f"scale: {key}" if mode == "scale" else key
+            for j in elements:
+                other = touched.setdefault((target.parameter, j), label)
+                if other != label:
+                    raise SpecError(f"{prefix}: '{label}' and '{other}' both sample {target.parameter}; keep one")
+        targets.append(target)
+    spec = Spec(source, base, tuple(targets), float(settle_within), document)
+    for target in targets:
+        _check_support(spec, target, prefix)
+    return spec
+
+
+def _base_values(document: dict[str, Any], prefix: str, directory: Path) -> dict[str, Any]:
+    overrides = document.get("set", {}) or {}
+    if not isinstance(overrides, Mapping):
+        raise SpecError(f"{prefix}: 'set' must map parameter names to values, got {overrides!r}")
+    try:
+        if "params" in document:
+            path = Path(document["params"])
+            values = load_parameter_file(path if path.is_absolute() else directory / path)
+        else:
+            values = load_parameter_file(scenario_file(overrides.get("scenario", 1)))
+        values.update(overrides)
+        return validate(values)
+    except (ParameterError, FileNotFoundError) as error:
+        raise SpecError(f"{prefix}: base parameters: {error}") from None
+
+
+def _target(mode: str, key: str, value: Any, base: dict[str, Any], prefix: str) -> Target:
+    where = f"{prefix}: '{key}'" if mode != "scale" else f"{prefix}: 'scale: {key}'"
+    if mode == TRUE_ARM_SCALE:
+        name, index = TRUE_ARM_SCALE, None
+    else:
+        match = _ELEMENT.match(key)
+        name, index = (match["name"], int(match["index"])) if match else (key, None)
+        if name not in PARAMETERS:
+            close = difflib.get_close_matches(name, PARAMETERS, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            raise SpecError(f"{where}: unknown parameter '{name}' (fts-control params lists them){hint}")
+    parameter = PARAMETERS.get(name)
+    is_array = parameter is not None and parameter.kind.endswith("array")
+    if index is not None:
+        if not is_array:
+            raise SpecError(f"{where}: '{name}' is not an array, it has no element [{index}]")
+        if index >= len(base[name]):
+            raise SpecError(f"{where}: index {index} is out of range for '{name}' of {len(base[name])} values")
+    distribution = _distribution(value, where)
+    numeric = mode == TRUE_ARM_SCALE or parameter.kind in ("double", "double_array")
+    if distribution.kind != "grid" and not numeric:
+        raise SpecError(f"{where}: '{name}' is a {parameter.kind} parameter; sample it with {{grid: [...]}}")
+    if mode == "scale" and parameter.kind not in ("double", "double_array"):
+        raise SpecError(f"{where}: '{name}' is a {parameter.kind} parameter; only numbers can be scaled")
+    scalar_target = mode == TRUE_ARM_SCALE or index is not None or not is_array
+    if scalar_target and (distribution.independent or distribution.per_joint_arguments()):
+        raise SpecError(f"{where}: takes one value; per-joint arguments and 'independent' apply to whole per-joint arrays")
+    length = len(base[name]) if is_array and index is None else 1
+    if distribution.per_joint_arguments():
+        sizes = {len(p) for p in distribution.points if isinstance(p, tuple)} if distribution.kind == "grid" else {distribution.a.size}
+        if sizes != {length}:
+            raise SpecError(f"{where}: {distribution.kind} arguments have {sorted(sizes)[0]} values, expected {length} "
+                            f"(one per entry of '{name}'{', one per joint in joint_names' if parameter.per_joint else ''})")
+    wide = not scalar_target and (distribution.independent or distribution.per_joint_arguments())
+    return Target(key, name, index, mode, distribution, length if wide else 1)
+
+
+def _distribution(value: Any, where: str) -> Distribution:
+    usage = "write {uniform: [lo, hi]}, {normal: [mean, std]} or {grid: [v1, v2, ...]}"
+    if not isinstance(value, Mapping):
+        raise SpecError(f"{where}: {value!r} is not a distribution; {usage}")
+    kinds = [k for k in value if k in DISTRIBUTIONS]
+    extra = sorted(set(value) - set(DISTRIBUTIONS) - {"independent"})
+    if len(kinds) != 1 or extra:
+        raise SpecError(f"{where}: {dict(value)!r} is not a distribution; {usage} (optionally with independent: true)")
+    kind, arguments = kinds[0], value[kinds[0]]
+    independent = value.get("independent", False)
+    if not isinstance(independent, bool):
+        raise SpecError(f"{where}: 'independent' = {independent!r} must be true or false")
+    if kind == "grid":
+        if not isinstance(arguments, list) or not arguments:
+            raise SpecError(f"{where}: grid = {arguments!r} must be a non-empty list of values")
+        if independent:
+            raise SpecError(f"{where}: a grid takes its points as given; 'independent' applies to uniform and normal")
+        points = tuple(tuple(p) if isinstance(p, list) else p for p in arguments)
+        for point in points:
+            items = point if isinstance(point, tuple) else (point,)
+            if any(isinstance(item, (list, dict, tuple)) or item is None for item in items):
+                raise SpecError(f"{where}: grid point {point!r} must be a value or a list of values")
+        return Distribution(kind, points=points)
+    names = ("lo", "hi") if kind == "uniform" else ("mean", "std")
+    if not isinstance(arguments, list) or len(arguments) != 2:
+        raise SpecError(f"{where}: {kind} = {arguments!r} must be [{names[0]}, {names[1]}]")
+    a, b = (_numbers(argument, f"{where}: {kind} {label}") for argument, label in zip(arguments, names))
+    if a.shape != b.shape and a.ndim and b.ndim:
+        raise SpecError(f"{where}: {kind} {names[0]} has {a.size} values and {names[1]} {b.size}")
+    a, b = np.broadcast_arrays(a, b)
+    a, b = a.copy(), b.copy()
+    if kind == "uniform" and np.any(a > b):
+        raise SpecError(f"{where}: uniform lower bound {a.tolist()} exceeds the upper bound {b.tolist()}")
+    if kind == "normal" and np.any(b < 0):
+        raise SpecError(f"{where}: normal std {b.tolist()} must be >= 0")
+    return Distribution(kind, a, b, independent=independent)
+
+
+def _numbers(value: Any, where: str) -> np.ndarray:
+    items = value if isinstance(value, list) else [value]
+    if not items or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in items):
+        raise SpecError(f"{where} = {value!r} must be a number or a list of numbers")
+    array = np.asarray(items, dtype=np.float64)
+    if not np.all(np.isfinite(array)):
+        raise SpecError(f"{where} = {value!r} must be finite")
+    return array if isinstance(value, list) else array.reshape(())
+
+
+def _check_support(spec: Spec, target: Target, prefix: str) -> None:
+    """Refuse a distribution whose bounds or grid points the schema refuses."""
+    d = target.distribution
+    if d.kind == "grid":
+        extremes = [list(p) if isinstance(p, tuple) else [p] * target.width for p in d.points]
+    elif d.kind == "uniform":
+        extremes = [np.broadcast_to(x, (target.width,)).tolist() for x in (d.a, d.b)]
+    else:
+        return  # unbounded: each run is checked before any runs (check_runs)
+    where = f"{prefix}: '{'scale: ' if target.mode == 'scale' else ''}{target.key}'"
+    for extreme in extremes:
+        values = _copy(spec.base)
+        try:
+            scale = _apply(values, target, extreme)
+            if scale is not None:
+                _scaled_config(values, scale)
+            else:
+                build(values)
+        except ParameterError as error:
+            raise SpecError(f"{where}: {d.kind} reaches {extreme if len(extreme) > 1 else extreme[0]!r}: {error}") from None
+    if target.mode == TRUE_ARM_SCALE:
+        _check_true_arm_scale(spec.base, where)
+
+
+# ---------------------------------------------------------------------------------------- sampling
+
+@dataclass(frozen=True)
+class Sample:
+    """Run ``index``'s parameters: the schema ``values`` the controller's model is built from,
+    the ``true_arm_scale`` s (None: not sampled) and the ``drawn`` numbers by table column."""
+
+    index: int
+    values: dict[str, Any]
+    true_arm_scale: float | None
+    drawn: dict[str, Any]
+
+
+def sample_run(spec: Spec, seed: int, index: int) -> Sample:
+    """Run ``index``'s parameters from ``numpy.random.default_rng([seed, index])``: the targets
+    draw in spec order; grids take point ``index mod P`` of their Cartesian product (the last
+    grid varies fastest) and draw nothing."""
+    rng = np.random.default_rng([seed, index])
+    positions = _grid_positions(spec, index)
+    values = _copy(spec.base)
+    drawn: dict[str, Any] = {}
+    scale = None
+    for number, target in enumerate(spec.targets):
+        numbers = _draw(target, rng, positions.get(number))
+        drawn.update(zip(target.columns, numbers if target.width > 1 else [numbers[0]]))
+        applied = _apply(values, target, numbers)
+        scale = applied if applied is not None else scale
+    return Sample(index, values, scale, drawn)
+
+
+def _grid_positions(spec: Spec, index: int) -> dict[int, int]:
+    """{target number: grid point} of run ``index``."""
+    point = index % spec.grid_points
+    positions: dict[int, int] = {}
+    for number in reversed(range(len(spec.targets))):
+        target = spec.targets[number]
+        if target.distribution.kind == "grid":
+            point, positions[number] = divmod(point, len(target.distribution.points))
+    return positions
+
+
+def _draw(target: Target, rng: np.random.Generator, grid_position: int | None) -> list:
+    d = target.distribution
+    if d.kind == "grid":
+        point = d.points[grid_position]
+        return list(point) if isinstance(point, tuple) else [point] * target.width
+    size = d.a.shape if d.a.ndim else ((target.width,) if d.independent else None)
+    draw = rng.uniform(d.a, d.b, size) if d.kind == "uniform" else rng.normal(d.a, d.b, size)
+    return np.broadcast_to(draw, (target.width,)).tolist()
+
+
+def _copy(values: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: list(v) if isinstance(v, list) else v for k, v in values.items()}
+
+
+def _apply(values: dict[str, Any], target: Target, numbers: Sequence) -> float | None:
+    """Write a target's draw into ``values``; return the true-arm scale for that target, else None."""
+    if target.mode == TRUE_ARM_SCALE:
+        return float(numbers[0])
+    current = values[target.parameter]
+    if target.index is not None:
+        number = numbers[0] * current[target.index] if target.mode == "scale" else numbers[0]
+        current[target.index] = number
+    elif isinstance(current, list):
+        numbers = list(numbers) * len(current) if len(numbers) == 1 else list(numbers)
+        values[target.parameter] = [x * c for x, c in zip(numbers, current)] if target.mode == "scale" else numbers
+    else:
+        values[target.parameter] = numbers[0] * current if target.mode == "scale" else numbers[0]
+    return None
+
+
+def run_config(sample: Sample) -> SystemConfig:
+    """The SystemConfig of a sampled run (raises ParameterError outside the schema's ranges)."""
+    if sample.true_arm_scale is None or sample.true_arm_scale == 1.0:
+        return build(sample.values)
+    return _scaled_config(sample.values, sample.true_arm_scale)
+
+
+def _scaled_config(values: Mapping[str, Any], scale: float) -> SystemConfig:
+    """The true arm's masses and inertias times ``scale``; the nominal M0, C0, G0 of eq 17 those
+    of the unscaled arm. M, C, G are linear in the masses and inertias, so M(s p) = s M(p) and
+    M0 = (1 - u) M(p) = (1 - u') M(s p) with u' = 1 - (1 - u) / s (likewise C, G). u' < 0 (a
+    nominal above the true arm, s < 1 - u) is outside the schema's [0, 1) for uncertainty.*, so
+    it is set on the built model; the kernels need only 1 - u' > 0, which holds for every s > 0.
+    """
+    nominal = build(values)
+    if not scale > 0:
+        raise ParameterError(f"true_arm_scale = {scale!r} must be > 0")
+    true_values = _copy(nominal.values)
+    for name in TRUE_ARM_PARAMETERS:
+        true_values[name] = [scale * x for x in true_values[name]]
+    true = build(true_values)
+    uncertainty = 1.0 - (1.0 - nominal.model.uncertainty) / scale
+    names = ("uncertainty.inertia", "uncertainty.coriolis", "uncertainty.gravity")
+    true_values = dict(true.values, **{name: float(u) for name, u in zip(names, uncertainty)})
+    return dataclasses.replace(true, values=true_values, model=true.model._replace(uncertainty=uncertainty))
+
+
+def _check_true_arm_scale(base: dict[str, Any], where: str, scale: float = 1.25) -> None:
+    """Refuse true_arm_scale for a model whose M, C, G do not scale with arm.masses, arm.inertias."""
+    unscaled, scaled = build(base), _scaled_config(base, scale)
+    q = unscaled.initial_position + 0.3
+    dq = np.full(q.shape, 0.7)
+    true_ok = all(np.allclose(s, scale * u) for s, u in zip(manipulator_terms(scaled.model, q, dq),
+                                                            manipulator_terms(unscaled.model, q, dq)))
+    nominal_ok = all(np.allclose(s, u) for s, u in zip(nominal_terms(scaled.model, q, dq),
+                                                       nominal_terms(unscaled.model, q, dq)))
+    if not (true_ok and nominal_ok):
+        raise SpecError(f"{where}: model '{base['model']}' does not scale its M, C, G with "
+                        f"{' and '.join(TRUE_ARM_PARAMETERS)}; scale them with 'scale:' instead")
+
+
+def check_runs(spec: Spec, seed: int, runs: int) -> None:
+    """Build every run's configuration before running any (normal draws are unbounded)."""
+    for index in range(runs):
+        try:
+            run_config(sample_run(spec, seed, index))
+        except ParameterError as error:
+            raise SpecError(f"run {index} of seed {seed}: {error} (narrow the distribution in {spec.source})") from None
+
+
+# ------------------------------------------------------------------------------------------ running
+
+def outcome_columns(joint_names: Sequence[str]) -> tuple[str, ...]:
+    """The columns every row has after run, seed and the sampled parameters."""
+    per_joint = ("settling_time_s", *METRIC_NAMES, "max_abs_applied_torque", "final_abs_error_rad")
+    return ("failed", "diverged", "diverged_time_s", "settling_time_s",
+            *(f"{name}[{joint}]" for name in per_joint for joint in joint_names))
+
+
+def is_failure(settling_time_s: float, diverged: bool, settle_within: float) -> bool:
+    """Failed: diverged, never settled (NaN), or settled later than ``settle_within``."""
+    return bool(diverged or not settling_time_s <= settle_within)
+
+
+def run_row(spec: Spec, seed: int, index: int) -> dict[str, Any]:
+    """Run ``index``: its sampled parameters and outcome as one table row."""
+    sample = sample_run(spec, seed, index)
+    config = run_config(sample)
+    trace = simulate(config)
+    summary = run_summary(trace, config)
+    joints = config.joint_names
+    nan = [math.nan] * len(joints)
+    settle = [math.nan if t is None else t for t in summary["settling_time_s"] or nan]
+    per_joint: dict[str, list[float]] = {"settling_time_s": settle}
+    for name in METRIC_NAMES:
+        per_joint[name] = summary["metrics"][name] if summary["metrics"] else nan
+    per_joint["max_abs_applied_torque"] = summary["max_abs_applied_torque"] or nan
+    per_joint["final_abs_error_rad"] = summary.get("final_abs_error_rad") or nan
+    settling = max(settle)  # NaN if any joint never settled
+    settling = math.nan if any(math.isnan(t) for t in settle) else settling
+    diverged = summary["diverged"] is not None
+    row: dict[str, Any] = {"run": index, "seed": seed, **sample.drawn}
+    row.update(failed=is_failure(settling, diverged, spec.settle_within), diverged=diverged,
+               diverged_time_s=summary["diverged"]["time_s"] if diverged else math.nan, settling_time_s=settling)
+    for name, values in per_joint.items():
+        row.update({f"{name}[{joint}]": float(v) for joint, v in zip(joints, values)})
+    return row
+
+
+def run_chunk(spec: Spec, seed: int, indices: Sequence[int]) -> list[dict[str, Any]]:
+    """The pure task of both backends: the rows of runs ``indices``."""
+    return [run_row(spec, seed, index) for index in indices]
+
+
+def chunks(runs: int, chunk_size: int) -> list[tuple[int, ...]]:
+    """Run indices 0..runs-1 in consecutive chunks of ``chunk_size``."""
+    return [tuple(range(start, min(start + chunk_size, runs))) for start in range(0, runs, chunk_size)]
+
+
+def default_chunk_size(runs: int, workers: int) -> int:
+    """About eight chunks per worker (progress and load balance), at most 25 runs each."""
+    return max(1, min(25, math.ceil(runs / (8 * max(workers, 1)))))
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the closed loop once, before workers start."""
+    simulate(build({"duration": 0.002}))
+
+
+Progress = Callable[[int, int], None]
+
+
+def run_local(spec: Spec, seed: int, runs: int, workers: int = 1, chunk_size: int | None = None,
+              progress: Progress | None = None) -> list[dict[str, Any]]:
+    """All runs in this process (``workers`` = 1) or in a pool of ``workers`` processes."""
+    parts = chunks(runs, chunk_size or default_chunk_size(runs, workers))
+    rows: list[dict[str, Any]] = []
+    warm_up()
+    if workers <= 1:
+        for part in parts:
+            rows += run_chunk(spec, seed, part)
+            if progress:
+                progress(len(rows), runs)
+        return rows
+    pool = get_context("spawn").Pool(workers)
+    try:
+        for part_rows in pool.imap_unordered(partial(run_chunk, spec, seed), parts):
+            rows += part_rows
+            if progress:
+                progress(len(rows), runs)
+    except BaseException:  # Ctrl-C or a failed chunk: stop the workers now, queued chunks unrun
+        pool.terminate()
+        raise
+    finally:
+        pool.close()
+        pool.join()
+    return rows
+
+
+def run_dask(spec: Spec, seed: int, runs: int, scheduler: str, chunk_size: int | None = None,
+             progress: Progress | None = None, connect_timeout: float = 10.0) -> list[dict[str, Any]]:
+    """The same chunks on a Dask distributed cluster at ``scheduler`` (its workers must have
+    fts_control installed); rows stream back as chunks complete. Tasks are pure, so the
+    scheduler re-runs the chunks of a lost worker."""
+    from dask.base import tokenize
+    from distributed import Client
+    from distributed import as_completed as completed
+
+    rows: list[dict[str, Any]] = []
+    with Client(scheduler, timeout=connect_timeout) as client:
+        workers = max(len(client.scheduler_info().get("workers", {})), 1)
+        parts = chunks(runs, chunk_size or default_chunk_size(runs, workers))
+        token = tokenize(spec, seed)
+        futures = [client.submit(run_chunk, spec, seed, part, pure=True, key=f"fts-montecarlo-{token}-{part[0]}")
+                   for part in parts]
+        for future in completed(futures):
+            rows += future.result()
+            future.release()
+            if progress:
+                progress(len(rows), runs)
+    return rows
+
+
+def run_montecarlo(spec: Spec, seed: int, runs: int, *, workers: int = 1, scheduler: str | None = None,
+                   chunk_size: int | None = None, progress: Progress | None = None) -> dict[str, np.ndarray]:
+    """Check every run, run them (locally or on ``scheduler``) and return the table."""
+    if runs < 1:
+        raise SpecError(f"--runs {runs} must be >= 1")
+    if seed < 0:
+        raise SpecError(f"--seed {seed} must be >= 0")
+    check_runs(spec, seed, runs)
+    if scheduler:
+        rows = run_dask(spec, seed, runs, scheduler, chunk_size, progress)
+    else:
+        rows = run_local(spec, seed, runs, workers, chunk_size, progress)
+    return table(rows, spec)
+
+
+def table(rows: Iterable[Mapping[str, Any]], spec: Spec) -> dict[str, np.ndarray]:
+    """Rows as columns (run, seed, sampled parameters in spec order, outcomes), sorted by run."""
+    rows = sorted(rows, key=lambda row: row["run"])
+    names = ("run", "seed", *spec.parameter_columns, *outcome_columns(spec.joint_names))
+    return {name: np.asarray([row[name] for row in rows]) for name in names}
+
+
+def write_table(columns: Mapping[str, np.ndarray], path: str | Path) -> Path:
+    """``columns`` as Parquet (``.parquet``) or CSV (``.csv``), by pyarrow."""
+    import pyarrow as pa
+
+    path = Path(path)
+    arrow = pa.table({name: pa.array(values) for name, values in columns.items()})
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        pq.write_table(arrow, path)
+    else:
+        import pyarrow.csv as pacsv
+
+        pacsv.write_csv(arrow, path)
+    return path
+
+
+def read_table(path: str | Path) -> dict[str, np.ndarray]:
+    """A table written by :func:`write_table`."""
+    path = Path(path)
+    if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        arrow = pq.read_table(path)
+    else:
+        import pyarrow.csv as pacsv
+
+        arrow = pacsv.read_csv(path)
+    return {name: arrow.column(name).to_numpy(zero_copy_only=False) for name in arrow.column_names}
+
+
+def tables_equal(left: Mapping[str, np.ndarray], right: Mapping[str, np.ndarray]) -> bool:
+    """Same columns in the same order with the same values, NaN equal to NaN."""
+    if list(left) != list(right):
+        return False
+    for name in left:
+        a, b = np.asarray(left[name]), np.asarray(right[name])
+        if a.dtype.kind == "f" and b.dtype.kind == "f":
+            if not np.array_equal(a, b, equal_nan=True):
+                return False
+        elif not np.array_equal(a, b):
+            return False
+    return True
