@@ -16,6 +16,10 @@ updates every step either way.
 :func:`simulate` runs this loop as one compiled kernel; :func:`simulate_stepwise` runs the same
 kernels through the node-facing objects of :mod:`fts_control.core.components`. Both give
 bit-identical arrays (tested).
+
+A URDF arm (model 'urdf', whose M0, C0, G0 and plant are Pinocchio's, in Python) and scenario 3
+(whose goal has per-joint parameters) have no compiled loop: :func:`simulate` runs
+:func:`simulate_stepwise` for them, the very calls the nodes make.
 """
 
 from __future__ import annotations
@@ -113,7 +117,10 @@ def estimate_delay(config: SystemConfig) -> int:
 
 
 def simulate(config: SystemConfig) -> Trace:
-    """Run the closed loop of ``config`` for ``config.steps`` periods (compiled)."""
+    """Run the closed loop of ``config`` for ``config.steps`` periods: compiled for the eq 53 arm
+    in scenario 1 or 2, else :func:`simulate_stepwise`."""
+    if not config.compiled:
+        return simulate_stepwise(config)
     n = len(config.joint_names)
     traces = np.zeros((len(TRACE_NAMES), config.steps, n))
     diverged = _run_closed_loop(
@@ -140,7 +147,7 @@ def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:
         used_estimate = previous_estimate if delayed else estimate
         desired_q, desired_dq, desired_ddq = trajectory.sample(k)
         out = controller.step(q, dq, desired_q, desired_dq, desired_ddq, used_estimate)
-        truth = true_disturbance(config.model, config.scenario, plant.time, q, dq, out.saturated)
+        truth = plant.lumped_disturbance(plant.time, q, dq, out.saturated)
         traces[:, k] = (q, dq, desired_q, desired_dq, out.command, out.saturated, used_estimate, truth,
                         observer.epsilon3, out.eta, out.surface)
         previous_estimate = estimate

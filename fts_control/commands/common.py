@@ -9,7 +9,7 @@ from typing import Any
 import yaml
 
 from ..config_files import scenario_file
-from ..core.parameters import PARAMETERS, ParameterError, SystemConfig, build, load_parameter_file
+from ..core.parameters import ParameterError, SystemConfig, build, load_parameter_file
 
 
 def add_parameter_options(parser: argparse.ArgumentParser) -> None:
@@ -45,8 +45,7 @@ def parameter_values(args: argparse.Namespace) -> dict[str, Any]:
     if args.q0 is not None:
         values["initial_position"] = args.q0
     if args.tau_max is not None:
-        joints = len(values.get("joint_names", PARAMETERS["joint_names"].default))
-        values["tau_max"] = args.tau_max * joints if len(args.tau_max) == 1 else args.tau_max
+        values["tau_max"] = args.tau_max  # one value stands for every joint (the schema expands it)
     if args.duration is not None:
         values["duration"] = args.duration
     for assignment in args.set:

@@ -2,22 +2,37 @@
 
 Each object holds its state explicitly and advances it with the same compiled kernel the
 in-process simulator calls, so a node computes exactly what the simulator computes.
+
+The model chooses where M0, C0, G0 come from. The eq 53 arm (model 'two_link') computes them
+inside the compiled kernels (:func:`~fts_control.core.controllers.controller_step`,
+:func:`~fts_control.core.observers.observer_update`). A URDF arm (model 'urdf') computes them in
+Python with Pinocchio (:class:`~fts_control.core.urdf_model.UrdfArm`, ``config.arm``) and hands
+them to the kernels' ``*_with_*`` variants; its plant integrates the true arm
+(``config.true_arm``) with :class:`UrdfPlant`. Scenario 3's goal is sampled by
+:func:`~fts_control.core.references.joint_sinusoids`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .controllers import controller_step
-from .models import nominal_terms
-from .observers import observer_update
-from .parameters import SystemConfig
-from .plant import plant_step
-from .references import desired_trajectory
+from .controllers import controller_step, controller_step_with_terms
 from .functions import saturate
-from .jit import entry_point
+from .jit import entry_point, kernel
+from .models import nominal_terms
+from .observers import observer_update, observer_update_with_acceleration
+from .parameters import SystemConfig
+from .plant import plant_step, true_disturbance
+from .references import desired_trajectory, joint_disturbance, joint_sinusoids
+
+Disturbance = Callable[[float], np.ndarray]  # t [s] -> tau_d(t) [N m], one value per joint
+
+# Classical RK4: where each stage is evaluated (fraction of h) and how the stages are weighted.
+_STAGE_OFFSET = (0.0, 0.5, 0.5, 1.0)
+_STAGE_WEIGHT = (1.0, 2.0, 2.0, 1.0)
 
 
 def joint_vector(values, n: int) -> np.ndarray:
@@ -34,17 +49,167 @@ class TrajectoryGenerator:
     def __init__(self, config: SystemConfig):
         self.scenario = config.scenario
         self.period = config.control_period
+        self.goal = config.goal  # scenario 3's sinusoids, else None
 
     def sample(self, step: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return desired_trajectory(self.scenario, step * self.period)
+        return self.sample_at(step * self.period)
 
     def sample_at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q_d, dq_d, ddq_d at ``time`` [s] since the scenario's start."""
+        if self.goal is not None:
+            return joint_sinusoids(*self.goal, time)
         return desired_trajectory(self.scenario, time)
 
 
+@kernel
+def rk4_stage_torque(dq, applied, disturbance, viscous, coulomb):
+    """applied + tau_d - tau_f(dq): what ABA takes at an RK4 stage of the true URDF arm, with its
+    friction tau_f = viscous dq + coulomb sign(dq)."""
+    n = dq.shape[0]
+    result = np.empty(n)
+    for j in range(n):
+        result[j] = (applied[j] + disturbance[j]) - (viscous[j] * dq[j] + coulomb[j] * np.sign(dq[j]))
+    return result
+
+
+@kernel
+def rk4_stage(q, dq, q_slope, dq_slope, step, applied, disturbance, viscous, coulomb):
+    """The state of an RK4 stage, (q + step q', dq + step dq'), and the torque ABA takes there."""
+    n = q.shape[0]
+    stage_q, stage_dq = np.empty(n), np.empty(n)
+    for j in range(n):
+        stage_q[j] = q[j] + step * q_slope[j]
+        stage_dq[j] = dq[j] + step * dq_slope[j]
+    return stage_q, stage_dq, rk4_stage_torque(stage_dq, applied, disturbance, viscous, coulomb)
+
+
+@kernel
+def rk4_combine(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h):
+    """One classical RK4 step from the four stages' slopes: x + h/6 (k0 + 2 k1 + 2 k2 + k3)."""
+    n = q.shape[0]
+    next_q, next_dq = np.empty(n), np.empty(n)
+    for j in range(n):
+        next_q[j] = q[j] + (h / 6.0) * (v0[j] + 2.0 * v1[j] + 2.0 * v2[j] + v3[j])
+        next_dq[j] = dq[j] + (h / 6.0) * (a0[j] + 2.0 * a1[j] + 2.0 * a2[j] + a3[j])
+    return next_q, next_dq
+
+
+class UrdfPlant:
+    """The true URDF arm (eq 16 with friction), stepped once per control period ``dt`` [s] with a
+    held, saturated torque.
+
+    Each period it clips the command to tau_max (eq 11), holds it, adds tau_d(t) if given, and
+    integrates ABA's ddq with classical RK4 in ``substeps`` equal steps, the scheme of
+    :func:`fts_control.core.plant.plant_step`. Deterministic: the same state and commands give
+    the same numbers.
+
+    arm: the true arm (:meth:`UrdfArm.scaled` of the nominal one); substeps: RK4 steps per
+    period; torque_limit: tau_max per joint [N m] (default: the URDF's effort limits);
+    disturbance: tau_d(t) added to the applied torque at every RK4 stage (default: none);
+    position, velocity: the initial state (default: zero). Arrays are in ``arm.joint_names``
+    order.
+    """
+
+    def __init__(self, arm, dt: float, substeps: int = 4, *,
+                 torque_limit: Sequence[float] | None = None, disturbance: Disturbance | None = None,
+                 position: Sequence[float] | None = None, velocity: Sequence[float] | None = None):
+        if not dt > 0.0:
+            raise ValueError(f"dt is {dt!r} s; it must be > 0")
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps is {substeps!r}; it must be a whole number >= 1")
+        self.arm = arm
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        n = arm.n
+        limit = arm.effort_limit if torque_limit is None else torque_limit
+        self.torque_limit = arm.joint_vector(limit, "torque_limit").astype(np.float64, copy=True)
+        if not np.all(self.torque_limit > 0.0):
+            raise ValueError(f"torque_limit {self.torque_limit.tolist()} must be > 0 per joint")
+        self.disturbance = disturbance
+        self.step_index = 0
+        self.position = np.zeros(n) if position is None else arm.joint_vector(position, "position").copy()
+        self.velocity = np.zeros(n) if velocity is None else arm.joint_vector(velocity, "velocity").copy()
+        self.applied_torque = np.zeros(n)  # held over [t_{k-1}, t_k]; 0 before k = 0
+        zeros = np.zeros(n)
+        self._no_disturbance = zeros
+        self._stage_torque = entry_point(rk4_stage_torque, zeros, zeros, zeros, arm.viscous, arm.coulomb)
+        self._stage = entry_point(rk4_stage, *[zeros] * 4, 0.0, zeros, zeros, arm.viscous, arm.coulomb)
+        self._combine = entry_point(rk4_combine, *[zeros] * 10, 0.0)
+
+    @property
+    def time(self) -> float:
+        """t_k = k dt [s]."""
+        return self.step_index * self.dt
+
+    def set_state(self, position: Sequence[float], velocity: Sequence[float]) -> None:
+        """Put the arm at q, dq (the time stays)."""
+        self.position = self.arm.joint_vector(position, "position").copy()
+        self.velocity = self.arm.joint_vector(velocity, "velocity").copy()
+
+    def limit(self, command: Sequence[float]) -> np.ndarray:
+        """sat(command) (eq 11): clipped to +-tau_max; NaN -> 0."""
+        return saturate(np.ascontiguousarray(self.arm.joint_vector(command, "command")), self.torque_limit)
+
+    def acceleration(self, t: float, q: np.ndarray, dq: np.ndarray, torque: np.ndarray) -> np.ndarray:
+        """ddq of the true arm at time t under ``torque`` plus tau_d(t)."""
+        if self.disturbance is not None:
+            torque = torque + self.disturbance(t)
+        return self.arm.forward_dynamics(q, dq, torque)
+
+    def integrate(self, t: float, q: np.ndarray, dq: np.ndarray, applied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) at t + dt from (q, dq) at t, holding ``applied`` (already saturated): RK4 in
+        ``substeps`` equal steps, ABA at each stage (:func:`rk4_stage`, :func:`rk4_combine`). A
+        pure function of its arguments."""
+        arm = self.arm
+        viscous, coulomb, aba = arm.viscous, arm.coulomb, arm.aba
+        stage, stage_torque, combine = self._stage, self._stage_torque, self._combine
+        q, dq = joint_vector(q, arm.n), joint_vector(dq, arm.n)
+        applied = joint_vector(applied, arm.n)
+        h = self.dt / self.substeps
+        half = _STAGE_OFFSET[1] * h
+        for i in range(self.substeps):
+            start = t + i * h
+            if self.disturbance is None:
+                begin = middle = end = self._no_disturbance
+            else:
+                begin = joint_vector(self.disturbance(start), arm.n)
+                middle = joint_vector(self.disturbance(start + half), arm.n)
+                end = joint_vector(self.disturbance(start + h), arm.n)
+            # ABA returns a fresh contiguous float64 vector: what the entry points take
+            v0, a0 = dq, aba(q, dq, stage_torque(dq, applied, begin, viscous, coulomb))
+            q1, v1, torque = stage(q, dq, v0, a0, half, applied, middle, viscous, coulomb)
+            a1 = aba(q1, v1, torque)
+            q2, v2, torque = stage(q, dq, v1, a1, half, applied, middle, viscous, coulomb)
+            a2 = aba(q2, v2, torque)
+            q3, v3, torque = stage(q, dq, v2, a2, h, applied, end, viscous, coulomb)
+            a3 = aba(q3, v3, torque)
+            q, dq = combine(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h)
+        return q, dq
+
+    def apply(self, command: Sequence[float]) -> None:
+        """Hold sat(command) over one period (eq 11) and advance to the next step."""
+        applied = self.limit(command)
+        self.position, self.velocity = self.integrate(self.time, self.position, self.velocity, applied)
+        self.applied_torque = applied
+        self.step_index += 1
+
+
+def scenario_disturbance(config: SystemConfig) -> Disturbance:
+    """tau_d(t) of the configured scenario for the configured joints (scenario 3: scenario 1's
+    on every joint)."""
+    n = len(config.joint_names)
+    disturbance = entry_point(joint_disturbance, config.scenario, 0.0, n)
+    scenario = config.scenario
+    return lambda t: disturbance(scenario, t, n)
+
+
 class ManipulatorPlant:
-    """The true arm with actuator saturation and the scenario's external disturbance."""
+    """The true arm with actuator saturation and the scenario's external disturbance.
+
+    The eq 53 arm runs the compiled :func:`~fts_control.core.plant.plant_step`; a URDF arm runs
+    :class:`UrdfPlant` on ``config.true_arm`` (the URDF with masses times urdf.mass_scale and
+    friction) with the scenario's tau_d on every joint.
+    """
 
     def __init__(self, config: SystemConfig):
         self.config = config
@@ -52,8 +217,15 @@ class ManipulatorPlant:
         self.position = config.initial_position.copy()
         self.velocity = config.initial_velocity.copy()
         self.applied_torque = np.zeros_like(self.position)  # over [t_{k-1}, t_k]; 0 before k = 0
-        self._plant_step = entry_point(plant_step, config.model, config.scenario, 0.0, self.position, self.velocity,
-                                       self.applied_torque, config.control_period, config.substeps)
+        self._urdf: UrdfPlant | None = None
+        if config.true_arm is None:
+            self._plant_step = entry_point(plant_step, config.model, config.scenario, 0.0, self.position,
+                                           self.velocity, self.applied_torque, config.control_period,
+                                           config.substeps)
+        else:
+            self._urdf = UrdfPlant(config.true_arm.copy(), config.control_period, config.substeps,
+                                   torque_limit=config.torque_limit, disturbance=scenario_disturbance(config))
+            self._nominal = config.arm.copy()
         self._saturate = entry_point(saturate, self.applied_torque, config.torque_limit)
 
     @property
@@ -64,12 +236,25 @@ class ManipulatorPlant:
         """Hold sat(command) over one period (eq 11) and advance to the next step."""
         cfg = self.config
         applied = self._saturate(joint_vector(command, len(cfg.joint_names)), cfg.torque_limit)
-        self.position, self.velocity = self._plant_step(
-            cfg.model, cfg.scenario, self.time, self.position, self.velocity, applied,
-            cfg.control_period, cfg.substeps,
-        )
+        if self._urdf is None:
+            self.position, self.velocity = self._plant_step(
+                cfg.model, cfg.scenario, self.time, self.position, self.velocity, applied,
+                cfg.control_period, cfg.substeps,
+            )
+        else:
+            self.position, self.velocity = self._urdf.integrate(self.time, self.position, self.velocity, applied)
         self.applied_torque = applied
         self.step_index += 1
+
+    def lumped_disturbance(self, time: float, position: np.ndarray, velocity: np.ndarray,
+                           applied_torque: np.ndarray) -> np.ndarray:
+        """d of eq 18 at ``time``: the true arm's acceleration under ``applied_torque`` and tau_d
+        minus the nominal one, M0^-1 (tau - C0 dq - G0) (what the observer estimates)."""
+        n = len(self.config.joint_names)
+        q, dq, torque = joint_vector(position, n), joint_vector(velocity, n), joint_vector(applied_torque, n)
+        if self._urdf is None:
+            return true_disturbance(self.config.model, self.config.scenario, time, q, dq, torque)
+        return self._urdf.acceleration(time, q, dq, torque) - self._nominal.forward_dynamics(q, dq, torque)
 
 
 class DisturbanceObserver:
@@ -84,8 +269,13 @@ class DisturbanceObserver:
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._n = n
         zeros = np.zeros(n)
-        self._observer_update = entry_point(observer_update, config.model, config.observer, zeros, zeros,
-                                            zeros, zeros, zeros, zeros, config.control_period)
+        self._arm = None if config.arm is None else config.arm.copy()
+        if self._arm is None:
+            self._observer_update = entry_point(observer_update, config.model, config.observer, zeros, zeros,
+                                                zeros, zeros, zeros, zeros, config.control_period)
+        else:
+            self._observer_update_with = entry_point(observer_update_with_acceleration, config.observer, zeros,
+                                                     zeros, zeros, zeros, zeros, config.control_period)
 
     def update(self, position: np.ndarray, velocity: np.ndarray, applied_torque: np.ndarray,
                interval: float | None = None) -> np.ndarray:
@@ -95,11 +285,18 @@ class DisturbanceObserver:
         position, velocity = joint_vector(position, n), joint_vector(velocity, n)
         if self._previous is not None:
             previous_q, previous_dq = self._previous
-            self.estimate, self.epsilon3, self.sliding_variable = self._observer_update(
-                self.config.model, self.config.observer, self.estimate, self.epsilon3,
-                previous_q, previous_dq, joint_vector(applied_torque, n), velocity,
-                self.config.control_period if interval is None else interval,
-            )
+            dt = self.config.control_period if interval is None else interval
+            torque = joint_vector(applied_torque, n)
+            if self._arm is None:
+                self.estimate, self.epsilon3, self.sliding_variable = self._observer_update(
+                    self.config.model, self.config.observer, self.estimate, self.epsilon3,
+                    previous_q, previous_dq, torque, velocity, dt,
+                )
+            else:  # M0^-1 (tau - C0 dq - G0) of the URDF by ABA
+                free = np.ascontiguousarray(self._arm.forward_dynamics(previous_q, previous_dq, torque))
+                self.estimate, self.epsilon3, self.sliding_variable = self._observer_update_with(
+                    self.config.observer, self.estimate, self.epsilon3, free, previous_dq, velocity, dt,
+                )
         self._previous = (position.copy(), velocity.copy())
         return self.estimate
 
@@ -134,8 +331,14 @@ class SaturatedController:
         self.eta = np.zeros(len(config.joint_names))
         self._n = n = len(config.joint_names)
         zeros = np.zeros(n)
-        self._controller_step = entry_point(controller_step, config.model, config.controller, *[zeros] * 7,
-                                            config.control_period)
+        self._arm = None if config.arm is None else config.arm.copy()
+        if self._arm is None:
+            self._controller_step = entry_point(controller_step, config.model, config.controller, *[zeros] * 7,
+                                                config.control_period)
+        else:
+            square = np.zeros((n, n))
+            self._controller_step_with = entry_point(controller_step_with_terms, config.controller, square, square,
+                                                     *[zeros] * 8, config.control_period)
         self._saturate = entry_point(saturate, zeros, config.torque_limit)
 
     def limit(self, command) -> np.ndarray:
@@ -147,18 +350,27 @@ class SaturatedController:
         """tau of eq 41 at this state; eta advances over ``interval`` [s] (default: the control
         period)."""
         eta, n = self.eta, self._n
-        command, saturated, surface, self.eta = self._controller_step(
-            self.config.model, self.config.controller, joint_vector(position, n), joint_vector(velocity, n),
-            joint_vector(desired_position, n), joint_vector(desired_velocity, n),
-            joint_vector(desired_acceleration, n), joint_vector(disturbance_estimate, n), joint_vector(eta, n),
-            self.config.control_period if interval is None else interval,
-        )
+        q, dq = joint_vector(position, n), joint_vector(velocity, n)
+        inputs = (joint_vector(desired_position, n), joint_vector(desired_velocity, n),
+                  joint_vector(desired_acceleration, n), joint_vector(disturbance_estimate, n), joint_vector(eta, n),
+                  self.config.control_period if interval is None else interval)
+        if self._arm is None:
+            command, saturated, surface, self.eta = self._controller_step(
+                self.config.model, self.config.controller, q, dq, *inputs)
+        else:  # M0, C0, G0 of the URDF (Pinocchio)
+            inertia, coriolis, gravity = self._arm.terms(q, dq)
+            command, saturated, surface, self.eta = self._controller_step_with(
+                self.config.controller, np.ascontiguousarray(inertia), np.ascontiguousarray(coriolis),
+                np.ascontiguousarray(gravity), q, dq, *inputs)
         return ControlOutput(command, saturated, surface, eta)
 
     def safe_command(self, position: np.ndarray | None, action: str) -> np.ndarray:
         """The documented safe command: 0 N m, or gravity hold sat(G0(q)) when q is known."""
         n = len(self.config.joint_names)
         if action == "gravity" and position is not None:
-            _, _, gravity = nominal_terms(self.config.model, position, np.zeros(n))
+            if self._arm is None:
+                _, _, gravity = nominal_terms(self.config.model, position, np.zeros(n))
+            else:
+                gravity = np.ascontiguousarray(self._arm.gravity_torque(joint_vector(position, n)))
             return saturate(gravity, self.config.torque_limit)
         return np.zeros(n)

@@ -55,14 +55,27 @@ def nfsmc_torque(nominal_inertia, nominal_coriolis, nominal_gravity, dq,
 @kernel
 def controller_step(model, gains, q, dq, desired_position, desired_velocity,
                     desired_acceleration, disturbance_estimate, eta, dt):
-    """One control period of eq 41: returns (tau, sat(tau), s, eta at the next period).
+    """One control period of eq 41 with the compiled model's M0, C0, G0 (eq 17): see
+    :func:`controller_step_with_terms`."""
+    nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
+    return controller_step_with_terms(gains, nominal_inertia, nominal_coriolis, nominal_gravity, q, dq,
+                                      desired_position, desired_velocity, desired_acceleration,
+                                      disturbance_estimate, eta, dt)
+
+
+@kernel
+def controller_step_with_terms(gains, nominal_inertia, nominal_coriolis, nominal_gravity, q, dq,
+                               desired_position, desired_velocity, desired_acceleration,
+                               disturbance_estimate, eta, dt):
+    """One control period of eq 41 given M0(q), C0(q, dq), G0(q) computed by the caller (a URDF
+    arm's, :class:`fts_control.core.urdf_model.UrdfArm`): returns (tau, sat(tau), s, eta at the
+    next period).
 
     tau is the unsaturated command including the compensation -K4 M0 eta (eq 35); sat(tau) is
     what the actuator applies (eq 11); eta advances by explicit Euler on eq 34.
     """
     error, error_rate = tracking_error(q, dq, desired_position, desired_velocity)
     surface, drift = sliding_surface(error, error_rate, gains.surface)
-    nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
     command = nfsmc_torque(
         nominal_inertia, nominal_coriolis, nominal_gravity, dq, desired_acceleration, drift,
         disturbance_estimate, reaching_law(surface, gains.reaching),

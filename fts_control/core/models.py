@@ -32,6 +32,7 @@ nominal_inertia_identity: if > 0, M0 = this * I (the paper's printed "M0 = 0.65I
 """
 
 MODEL_NAMES = {"two_link": TWO_LINK}
+EXTERNAL_MODEL = -1  # model_id of an arm whose terms are computed outside the kernels (a URDF arm)
 
 
 @kernel(inline=True)

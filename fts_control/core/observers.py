@@ -43,11 +43,14 @@ def switching(value, boundary_layer):
 @kernel
 def nominal_acceleration(model, q, dq, torque, disturbance_estimate):
     """dq0/dt = M0^-1 (tau - C0 dq - G0) + d_hat (eq 20)."""
+    return nominal_free_acceleration(model, q, dq, torque) + disturbance_estimate
+
+
+@kernel
+def nominal_free_acceleration(model, q, dq, torque):
+    """M0^-1 (tau - C0 dq - G0): the nominal arm's acceleration under ``torque`` (eq 17, 20)."""
     nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
-    return (
-        solve_spd(nominal_inertia, torque - matvec(nominal_coriolis, dq) - nominal_gravity)
-        + disturbance_estimate
-    )
+    return solve_spd(nominal_inertia, torque - matvec(nominal_coriolis, dq) - nominal_gravity)
 
 
 @kernel
@@ -75,9 +78,21 @@ def epsilon3_rate(s1, gains):
 @kernel
 def observer_update(model, gains, disturbance_estimate, epsilon3_estimate,
                     previous_q, previous_dq, applied_torque, dq, dt):
-    """One observer period: from the state at t_{k-1}, the torque applied over [t_{k-1}, t_k]
-    and the velocity at t_k, return (d_hat_k, eps3_hat_k, s1_k). Explicit Euler on eq 22-23."""
-    predicted = nominal_acceleration(model, previous_q, previous_dq, applied_torque, disturbance_estimate)
+    """One observer period with the compiled model's nominal acceleration: see
+    :func:`observer_update_with_acceleration`."""
+    free_acceleration = nominal_free_acceleration(model, previous_q, previous_dq, applied_torque)
+    return observer_update_with_acceleration(gains, disturbance_estimate, epsilon3_estimate, free_acceleration,
+                                             previous_dq, dq, dt)
+
+
+@kernel
+def observer_update_with_acceleration(gains, disturbance_estimate, epsilon3_estimate, free_acceleration,
+                                      previous_dq, dq, dt):
+    """One observer period: from M0^-1 (tau - C0 dq - G0) at the state of t_{k-1} under the torque
+    applied over [t_{k-1}, t_k] (computed by the caller: :func:`nominal_free_acceleration`, or a
+    URDF arm's ABA), the velocity at t_{k-1} and the velocity at t_k, return (d_hat_k, eps3_hat_k,
+    s1_k). Explicit Euler on eq 22-23."""
+    predicted = free_acceleration + disturbance_estimate  # dq0/dt of eq 20
     s1 = observer_sliding_variable((dq - previous_dq) / dt, predicted)
     new_estimate = disturbance_estimate + dt * disturbance_estimate_rate(s1, epsilon3_estimate, gains)
     new_epsilon3 = epsilon3_estimate + dt * epsilon3_rate(s1, gains)

@@ -8,6 +8,7 @@ value the paper does not give). Parameter files are ROS 2 params YAML
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,9 +18,9 @@ import numpy as np
 
 from .compensator import DRIVEN_LAW, PRINTED_LAW, CompensatorGains
 from .controllers import ControllerGains, ReachingGains
-from .models import CORIOLIS_CHRISTOFFEL, CORIOLIS_PRINTED, MODEL_NAMES, ArmModel
+from .models import CORIOLIS_CHRISTOFFEL, CORIOLIS_PRINTED, EXTERNAL_MODEL, MODEL_NAMES, ArmModel
 from .observers import ObserverGains
-from .references import SCENARIOS
+from .references import SCENARIOS, SINUSOIDS_PER_JOINT, TWO_JOINT_SCENARIOS, JointSinusoids
 from .surfaces import FIXED_TIME_SURFACE, NFTSM_SURFACE, SurfaceGains
 
 
@@ -51,6 +52,8 @@ class Range:
         return f"{'[' if self.low_inclusive else '('}{low}, {high}{']' if self.high_inclusive else ')'}"
 
 
+URDF_MODEL = "urdf"  # model: any arm from its URDF (core/urdf_model.py), terms computed outside the kernels
+
 POSITIVE = Range(0.0)
 NON_NEGATIVE = Range(0.0, low_inclusive=True)
 ABOVE_ONE = Range(1.0)
@@ -61,7 +64,9 @@ FINITE = Range(-math.inf, math.inf)
 @dataclass(frozen=True)
 class Parameter:
     """One declared parameter. ``kind``: 'double', 'integer', 'bool', 'string', 'double_array',
-    'string_array'. ``per_joint``: an array with one entry per configured joint."""
+    'string_array'. ``per_joint``: an array with one entry per configured joint; one value (a
+    number or a 1-list) stands for every joint. ``model``: read only by that model (its per-joint
+    length is not checked for another). ``may_be_empty``: an array that may have no entries."""
 
     name: str
     kind: str
@@ -70,24 +75,38 @@ class Parameter:
     check: Range | tuple | None = None
     per_joint: bool = False
     read_only: bool = True
+    model: str | None = None
+    may_be_empty: bool = False
 
 
 SCHEMA: tuple[Parameter, ...] = (
     # The arm, the run and the actuator.
-    Parameter("joint_names", "string_array", ["joint1", "joint2"], "Joint names, in the order of every array parameter and of the effort command."),
-    Parameter("model", "string", "two_link", "Manipulator model.", tuple(MODEL_NAMES)),
-    Parameter("arm.masses", "double_array", [0.5, 1.5], "Link masses m_i [kg] (eq 53).", POSITIVE, per_joint=True),
-    Parameter("arm.lengths", "double_array", [1.0, 0.8], "Link lengths r_i [m] (eq 53).", POSITIVE, per_joint=True),
-    Parameter("arm.inertias", "double_array", [5.0, 5.0], "Rotor inertias J_i [kg m^2] (eq 53).", POSITIVE, per_joint=True),
-    Parameter("arm.gravity", "double", 9.8, "Gravitational acceleration g [m/s^2].", NON_NEGATIVE),
+    Parameter("joint_names", "string_array", ["joint1", "joint2"], "Joint names, in the order of every array parameter and of the effort command. Model 'urdf': left at the default, the URDF's controlled joints; else they must be those joints in the URDF's order."),
+    Parameter("model", "string", "two_link", "Manipulator model: 'two_link' (eq 53, the arm.* and uncertainty.* parameters) or 'urdf' (any arm from its URDF, the urdf.* parameters; docs/urdf.md).", (*MODEL_NAMES, URDF_MODEL)),
+    Parameter("arm.masses", "double_array", [0.5, 1.5], "Link masses m_i [kg] (eq 53).", POSITIVE, per_joint=True, model="two_link"),
+    Parameter("arm.lengths", "double_array", [1.0, 0.8], "Link lengths r_i [m] (eq 53).", POSITIVE, per_joint=True, model="two_link"),
+    Parameter("arm.inertias", "double_array", [5.0, 5.0], "Rotor inertias J_i [kg m^2] (eq 53).", POSITIVE, per_joint=True, model="two_link"),
+    Parameter("arm.gravity", "double", 9.8, "Gravitational acceleration g [m/s^2] of the eq 53 arm (a URDF arm has 9.81 along the world's -z).", NON_NEGATIVE),
     Parameter("arm.coriolis", "string", "christoffel", "C(q, dq): 'christoffel' (satisfies Property 2.3.2) or 'printed' (eq 53 as printed).", ("christoffel", "printed")),
-    Parameter("uncertainty.inertia", "double", 0.1, "dM / M of eq 17: M0 = (1 - this) M.", Range(0.0, 1.0, True, False)),
-    Parameter("uncertainty.coriolis", "double", 0.1, "dC / C of eq 17.", Range(0.0, 1.0, True, False)),
-    Parameter("uncertainty.gravity", "double", 0.1, "dG / G of eq 17.", Range(0.0, 1.0, True, False)),
-    Parameter("nominal.inertia_identity", "double", 0.0, "If > 0, M0 = this * I (the paper prints 'M0 = 0.65I'); 0 uses M0 = (1 - dM/M) M.", NON_NEGATIVE),
-    Parameter("tau_max", "double_array", [200.0, 200.0], "Actuator torque limit per joint [N m] (eq 11); .inf for none.", POSITIVE, per_joint=True),
-    Parameter("scenario", "integer", 1, "Section 5 scenario: 1 (sinusoids) or 2 (eq 62).", SCENARIOS),
-    Parameter("initial_position", "double_array", [1.0, 2.0], "q(0) [rad].", FINITE, per_joint=True),
+    Parameter("uncertainty.inertia", "double", 0.1, "dM / M of eq 17: M0 = (1 - this) M (model 'two_link').", Range(0.0, 1.0, True, False)),
+    Parameter("uncertainty.coriolis", "double", 0.1, "dC / C of eq 17 (model 'two_link').", Range(0.0, 1.0, True, False)),
+    Parameter("uncertainty.gravity", "double", 0.1, "dG / G of eq 17 (model 'two_link').", Range(0.0, 1.0, True, False)),
+    Parameter("nominal.inertia_identity", "double", 0.0, "If > 0, M0 = this * I (the paper prints 'M0 = 0.65I'); 0 uses M0 = (1 - dM/M) M (model 'two_link').", NON_NEGATIVE),
+    Parameter("urdf.path", "string", "", "Model 'urdf': the URDF file, a path or package://PACKAGE/PATH (found under PACKAGE's share directory); or give robot_description.", model=URDF_MODEL),
+    Parameter("robot_description", "string", "", "Model 'urdf': the URDF text, as ROS passes it (robot_state_publisher's parameter); or give urdf.path.", model=URDF_MODEL),
+    Parameter("urdf.controlled_joints", "string_array", [], "Model 'urdf': the joints the controller drives; [] (the default): joint_names if set, else every revolute, continuous and prismatic joint that is not a mimic joint or mimicked.", model=URDF_MODEL, may_be_empty=True),
+    Parameter("urdf.fixed_joints", "string_array", [], "Model 'urdf': movable joints locked at urdf.fixed_positions (every other joint that is not controlled is locked at 0, a mimic joint where it follows).", model=URDF_MODEL, may_be_empty=True),
+    Parameter("urdf.fixed_positions", "double_array", [], "Model 'urdf': the position [rad or m] of each of urdf.fixed_joints, in its order.", FINITE, model=URDF_MODEL, may_be_empty=True),
+    Parameter("urdf.mass_scale", "double", 1.1, "Model 'urdf': the true arm's link masses and inertias over the URDF's (Section 5's 1.1); the controller knows the URDF's.", POSITIVE, model=URDF_MODEL),
+    Parameter("urdf.viscous", "double_array", [0.0, 0.0], "Model 'urdf': the true arm's viscous friction [N m s/rad], unknown to the controller.", NON_NEGATIVE, per_joint=True, model=URDF_MODEL),
+    Parameter("urdf.coulomb", "double_array", [0.0, 0.0], "Model 'urdf': the true arm's Coulomb friction [N m], unknown to the controller.", NON_NEGATIVE, per_joint=True, model=URDF_MODEL),
+    Parameter("tau_max", "double_array", [200.0, 200.0], "Actuator torque limit per joint [N m] (eq 11); .inf for none. Model 'urdf': left at the default, the URDF's effort limits; never above them.", POSITIVE, per_joint=True),
+    Parameter("scenario", "integer", 1, "1: Section 5's sinusoids; 2: eq 62 (both 2 joints); 3: a sinusoid per joint, trajectory.* (any number of joints).", SCENARIOS),
+    Parameter("trajectory.offset", "double_array", [0.0, 0.0], "Scenario 3: o_i of q_d,i = o_i + A_i sin(2 pi f_i t + phi_i) [rad].", FINITE, per_joint=True),
+    Parameter("trajectory.amplitude", "double_array", [0.5, 0.5], "Scenario 3: A_i [rad].", FINITE, per_joint=True),
+    Parameter("trajectory.frequency", "double_array", [0.2, 0.2], "Scenario 3: f_i [Hz].", NON_NEGATIVE, per_joint=True),
+    Parameter("trajectory.phase", "double_array", [0.0, 0.0], "Scenario 3: phi_i [rad].", FINITE, per_joint=True),
+    Parameter("initial_position", "double_array", [1.0, 2.0], "q(0) [rad]. Left at the default for an arm of other than 2 joints: q_d(0) of scenario 3.", FINITE, per_joint=True),
     Parameter("initial_velocity", "double_array", [0.0, 0.0], "dq(0) [rad/s].", FINITE, per_joint=True),
     Parameter("control_period", "double", 0.001, "Control period dt [s] (1 kHz).", Range(0.0, 0.1, False, True)),
     Parameter("integration_substeps", "integer", 4, "RK4 substeps of the plant per control period.", Range(1.0, 1000.0, True, True)),
@@ -185,7 +204,8 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
 
 
 def _coerce(parameter: Parameter, value: Any) -> Any:
-    """Check the type of one value; arrays become lists of float/str."""
+    """Check the type of one value; arrays become lists of float/str. A per-joint array may be
+    one number (a list of one); an array that may be empty may be ``None`` (ROS's '[]')."""
     kind = parameter.kind
     bad = ParameterError(f"parameter '{parameter.name}' = {value!r} is not of type {kind}")
     if kind == "double":
@@ -204,6 +224,10 @@ def _coerce(parameter: Parameter, value: Any) -> Any:
         if not isinstance(value, str):
             raise bad
         return value
+    if parameter.may_be_empty and (value is None or (isinstance(value, (list, tuple)) and len(value) == 0)):
+        return []
+    if parameter.per_joint and isinstance(value, (int, float, np.floating)) and not isinstance(value, bool):
+        value = [value]
     if not isinstance(value, (list, tuple, np.ndarray)) or len(value) == 0:
         raise bad
     if kind == "double_array":
@@ -215,39 +239,202 @@ def _coerce(parameter: Parameter, value: Any) -> Any:
     return [str(v) for v in value]
 
 
+def _applies(parameter: Parameter, model: str) -> bool:
+    return parameter.model is None or parameter.model == model
+
+
+def _per_joint(parameter: Parameter, value: list, n: int) -> list:
+    """One value per joint: a single value stands for every joint, and so does a default that
+    has one value for every joint of the 2-link arm; any other length than n is refused."""
+    if len(value) == n:
+        return value
+    if len(value) == 1 or (value == parameter.default and len(set(value)) == 1):
+        return [value[0]] * n
+    raise ParameterError(
+        f"parameter '{parameter.name}' has {len(value)} values, expected {n} (one per joint in 'joint_names') "
+        "or 1 (for every joint)"
+    )
+
+
 def validate(values: Mapping[str, Any]) -> dict[str, Any]:
-    """Defaults overlaid with ``values``, each checked; raises ParameterError on the first fault."""
+    """Defaults overlaid with ``values``, each checked; raises ParameterError on the first fault.
+
+    Per-joint arrays come back with one value per joint. For model 'urdf', ``joint_names`` and
+    ``tau_max`` left at their defaults come back as the URDF's controlled joints and effort
+    limits (so the result validates to itself).
+    """
     unknown = sorted(set(values) - set(PARAMETERS))
     if unknown:
         raise ParameterError(f"unknown parameter '{unknown[0]}' (known: see docs/parameters.md)")
     merged = defaults()
     for name, value in values.items():
         merged[name] = _coerce(PARAMETERS[name], value)
+    model = merged["model"]
+    if model not in PARAMETERS["model"].check:
+        raise ParameterError(f"parameter 'model' = {model!r} is not one of {list(PARAMETERS['model'].check)}")
+    arm = _nominal_arm(merged) if model == URDF_MODEL else None
+    if arm is not None:
+        _adopt_urdf_joints(merged, arm)
     joints = merged["joint_names"]
     if len(set(joints)) != len(joints) or any(not j for j in joints):
         raise ParameterError(f"parameter 'joint_names' = {joints!r} must be distinct, non-empty names")
+    n = len(joints)
+    for parameter in SCHEMA:
+        if parameter.per_joint and _applies(parameter, model) and parameter.name != "initial_position":
+            merged[parameter.name] = _per_joint(parameter, merged[parameter.name], n)
+    position = merged["initial_position"]
+    if len(position) != n and position == PARAMETERS["initial_position"].default:
+        merged["initial_position"] = _goal_start(merged)
+    else:
+        merged["initial_position"] = _per_joint(PARAMETERS["initial_position"], position, n)
     for parameter in SCHEMA:
         value = merged[parameter.name]
-        if parameter.per_joint and len(value) != len(joints):
-            raise ParameterError(
-                f"parameter '{parameter.name}' has {len(value)} values, expected {len(joints)} (one per joint in 'joint_names')"
-            )
         if isinstance(parameter.check, Range):
             for item in value if isinstance(value, list) else [value]:
                 if not parameter.check.contains(item):
                     raise ParameterError(f"parameter '{parameter.name}' = {value!r} is outside the allowed range {parameter.check}")
         elif isinstance(parameter.check, tuple) and value not in parameter.check:
             raise ParameterError(f"parameter '{parameter.name}' = {value!r} is not one of {list(parameter.check)}")
-    if merged["model"] == "two_link" and len(joints) != 2:
-        raise ParameterError(f"parameter 'joint_names' has {len(joints)} joints; model 'two_link' has 2")
+    if model == "two_link" and n != 2:
+        raise ParameterError(f"parameter 'joint_names' has {n} joints; model 'two_link' has 2")
+    if merged["scenario"] in TWO_JOINT_SCENARIOS and n != 2:
+        raise ParameterError(
+            f"parameter 'scenario' = {merged['scenario']} is a goal for 2 joints, the arm has {n}: use scenario "
+            f"{SINUSOIDS_PER_JOINT} (a sinusoid per joint, trajectory.*)"
+        )
     if merged["nftsm.l1"] <= merged["nftsm.l2"]:
         raise ParameterError(f"parameter 'nftsm.l1' = {merged['nftsm.l1']} must exceed 'nftsm.l2' = {merged['nftsm.l2']}")
+    if arm is not None:
+        _check_within_urdf_limits(merged, arm)
     return merged
+
+
+# ---- model 'urdf' ---------------------------------------------------------------------------------
+
+def _urdf_text(values: Mapping[str, Any]) -> tuple[str, str]:
+    """(where the URDF comes from, in words; its text)."""
+    from .urdf_model import UrdfError, read_urdf
+
+    path, text = values["urdf.path"], values["robot_description"]
+    if path and text:
+        raise ParameterError("model 'urdf' takes its URDF from 'urdf.path' or from 'robot_description', not both: "
+                             "leave one of them empty")
+    if not path and not text:
+        raise ParameterError("model 'urdf' needs a URDF: set 'urdf.path' (a file) or 'robot_description' (its text)")
+    if text:
+        if not text.lstrip().startswith("<"):
+            raise ParameterError(f"parameter 'robot_description' = {text[:40]!r}... is not URDF text (XML starting with '<')")
+        return "robot_description", text
+    try:
+        return f"URDF file '{path}'", read_urdf(path)
+    except UrdfError as error:
+        raise ParameterError(f"parameter 'urdf.path': {error}") from None
+
+
+@functools.lru_cache(maxsize=8)
+def _load_arm(text: str, controlled: tuple[str, ...] | None, fixed: tuple[tuple[str, float], ...]):
+    """The URDF's arm; without a selection, UrdfArm's default joints less the fixed ones."""
+    from .urdf_model import UrdfArm
+
+    if controlled is None and fixed:
+        locked = {name for name, _ in fixed}
+        controlled = tuple(name for name in _load_arm(text, None, ()).joint_names if name not in locked)
+    return UrdfArm.from_urdf(text, None if controlled is None else list(controlled), dict(fixed))
+
+
+def _nominal_arm(values: Mapping[str, Any]):
+    """The URDF's arm (the nominal model) for ``values``; ParameterError (one line) if it cannot be built."""
+    from .urdf_model import UrdfError
+
+    where, text = _urdf_text(values)
+    fixed_joints, fixed_positions = values["urdf.fixed_joints"], values["urdf.fixed_positions"]
+    if len(fixed_positions) != len(fixed_joints):
+        raise ParameterError(f"parameter 'urdf.fixed_positions' has {len(fixed_positions)} values, expected "
+                             f"{len(fixed_joints)} (one per entry of 'urdf.fixed_joints')")
+    if not all(math.isfinite(value) for value in fixed_positions):
+        raise ParameterError(f"parameter 'urdf.fixed_positions' = {fixed_positions!r} must be finite")
+    controlled, chosen_by = values["urdf.controlled_joints"], "urdf.controlled_joints"
+    if not controlled and values["joint_names"] != PARAMETERS["joint_names"].default:
+        controlled, chosen_by = values["joint_names"], "joint_names"
+    try:
+        return _load_arm(text, tuple(controlled) if controlled else None, tuple(zip(fixed_joints, fixed_positions)))
+    except UrdfError as error:
+        selection = f"parameter '{chosen_by}', " if controlled else ""
+        raise ParameterError(f"{selection}{where}: {error}") from None
+
+
+def _adopt_urdf_joints(values: dict[str, Any], arm) -> None:
+    """joint_names and tau_max from the URDF when left at their defaults; else checked against it."""
+    names = list(arm.joint_names)
+    given = values["joint_names"]
+    if given == PARAMETERS["joint_names"].default:
+        values["joint_names"] = names
+    elif given != names:
+        missing = [name for name in given if name not in names]
+        if missing:
+            raise ParameterError(f"parameter 'joint_names' names {missing[0]!r}, which is not a controlled joint of URDF "
+                                 f"robot {arm.model.name!r} (its controlled joints: {', '.join(names)})")
+        raise ParameterError(f"parameter 'joint_names' = {given!r} must list the controlled joints of URDF robot "
+                             f"{arm.model.name!r} in the URDF's order: {names!r}")
+    limits = arm.effort_limit.tolist()
+    if values["tau_max"] == PARAMETERS["tau_max"].default:
+        values["tau_max"] = limits
+        return
+    torque = _per_joint(PARAMETERS["tau_max"], values["tau_max"], len(names))
+    for name, value, limit in zip(names, torque, limits):
+        if value > limit:
+            raise ParameterError(f"parameter 'tau_max' = {torque!r} exceeds the URDF's effort limit {limit:g} of joint "
+                                 f"{name!r}: the actuator cannot apply more")
+    values["tau_max"] = torque
+
+
+def _goal_sinusoids(values: Mapping[str, Any]) -> JointSinusoids:
+    return JointSinusoids(
+        np.asarray(values["trajectory.offset"], dtype=np.float64),
+        np.asarray(values["trajectory.amplitude"], dtype=np.float64),
+        2.0 * math.pi * np.asarray(values["trajectory.frequency"], dtype=np.float64),
+        np.asarray(values["trajectory.phase"], dtype=np.float64),
+    )
+
+
+def _goal_start(values: Mapping[str, Any]) -> list[float]:
+    """initial_position left at the 2-link default for n != 2 joints: q_d(0) of scenario 3."""
+    goal = _goal_sinusoids(values)
+    return (goal.offset + goal.amplitude * np.sin(goal.phase)).tolist()
+
+
+def _check_within_urdf_limits(values: Mapping[str, Any], arm) -> None:
+    """q(0) and scenario 3's goal inside the URDF's position limits, the goal's speed within its
+    velocity limits."""
+    lower, upper = arm.position_limits
+    speed_limit = arm.velocity_limits
+    for i, name in enumerate(arm.joint_names):
+        q0 = values["initial_position"][i]
+        if not lower[i] <= q0 <= upper[i]:
+            raise ParameterError(f"parameter 'initial_position' = {values['initial_position']!r}: joint {name!r} starts at "
+                                 f"{q0:g}, outside its URDF limits [{lower[i]:g}, {upper[i]:g}] rad")
+        if values["scenario"] == SINUSOIDS_PER_JOINT:
+            offset, amplitude = values["trajectory.offset"][i], abs(values["trajectory.amplitude"][i])
+            if offset - amplitude < lower[i] or offset + amplitude > upper[i]:
+                raise ParameterError(
+                    f"parameters 'trajectory.offset' and 'trajectory.amplitude': joint {name!r} would move over "
+                    f"[{offset - amplitude:g}, {offset + amplitude:g}], outside its URDF limits [{lower[i]:g}, {upper[i]:g}] rad")
+            speed = amplitude * 2.0 * math.pi * values["trajectory.frequency"][i]
+            if speed > speed_limit[i]:
+                raise ParameterError(
+                    f"parameters 'trajectory.amplitude' and 'trajectory.frequency': joint {name!r} would move at up to "
+                    f"{speed:g} rad/s, above its URDF velocity limit {speed_limit[i]:g} rad/s")
 
 
 @dataclass(frozen=True)
 class SystemConfig:
-    """Validated parameters turned into the kernels' argument tuples."""
+    """Validated parameters turned into the kernels' argument tuples.
+
+    For model 'urdf', ``arm`` is the nominal arm (the URDF: M0, C0, G0) and ``true_arm`` the
+    simulated one (masses times urdf.mass_scale, with friction); both are
+    :class:`fts_control.core.urdf_model.UrdfArm` and ``model`` is a placeholder no compiled
+    kernel accepts. ``goal`` is scenario 3's sinusoids (None for scenarios 1 and 2).
+    """
 
     values: dict[str, Any]
     model: ArmModel
@@ -261,10 +448,18 @@ class SystemConfig:
     steps: int
     epsilon3_initial: float
     joint_names: tuple[str, ...] = field(default=())
+    arm: Any = None
+    true_arm: Any = None
+    goal: JointSinusoids | None = None
 
     @property
     def torque_limit(self) -> np.ndarray:
         return self.controller.torque_limit
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the whole loop runs in the compiled kernels: the eq 53 arm in scenario 1 or 2."""
+        return self.arm is None and self.goal is None
 
 
 def _array(values: Mapping[str, Any], name: str) -> np.ndarray:
@@ -276,19 +471,26 @@ def build(values: Mapping[str, Any]) -> SystemConfig:
 
     The controller variant applies its preset on top: 2 turns the compensator and the observer's
     adaptation off; 3 uses C2 = 0, K1 = 0 and the finite-time observer (epsilon1 = 0, no
-    adaptation); 4 uses the NFTSM surface and no compensator.
+    adaptation); 4 uses the NFTSM surface and no compensator. Model 'urdf' loads the URDF
+    (Pinocchio) and builds the true arm from it.
     """
     v = validate(values)
     n = len(v["joint_names"])
     variant = v["controller.variant"]
     zeros = np.zeros(n)
-    model = ArmModel(
-        MODEL_NAMES[v["model"]],
-        np.array([*v["arm.masses"], *v["arm.lengths"], *v["arm.inertias"], v["arm.gravity"]]),
-        CORIOLIS_CHRISTOFFEL if v["arm.coriolis"] == "christoffel" else CORIOLIS_PRINTED,
-        np.array([v["uncertainty.inertia"], v["uncertainty.coriolis"], v["uncertainty.gravity"]]),
-        v["nominal.inertia_identity"],
-    )
+    arm = true_arm = None
+    if v["model"] == URDF_MODEL:
+        arm = _nominal_arm(v).copy()
+        true_arm = arm.scaled(v["urdf.mass_scale"], viscous=v["urdf.viscous"], coulomb=v["urdf.coulomb"])
+        model = ArmModel(EXTERNAL_MODEL, np.zeros(0), CORIOLIS_CHRISTOFFEL, np.zeros(3), 0.0)
+    else:
+        model = ArmModel(
+            MODEL_NAMES[v["model"]],
+            np.array([*v["arm.masses"], *v["arm.lengths"], *v["arm.inertias"], v["arm.gravity"]]),
+            CORIOLIS_CHRISTOFFEL if v["arm.coriolis"] == "christoffel" else CORIOLIS_PRINTED,
+            np.array([v["uncertainty.inertia"], v["uncertainty.coriolis"], v["uncertainty.gravity"]]),
+            v["nominal.inertia_identity"],
+        )
     surface = SurfaceGains(
         NFTSM_SURFACE if variant == 4 else FIXED_TIME_SURFACE,
         _array(v, "surface.c1"),
@@ -328,4 +530,7 @@ def build(values: Mapping[str, Any]) -> SystemConfig:
         steps=int(round(v["duration"] / period)),
         epsilon3_initial=v["observer.epsilon3_initial"],
         joint_names=tuple(v["joint_names"]),
+        arm=arm,
+        true_arm=true_arm,
+        goal=_goal_sinusoids(v) if v["scenario"] == SINUSOIDS_PER_JOINT else None,
     )

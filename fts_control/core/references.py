@@ -1,24 +1,33 @@
-"""Desired trajectories and external disturbances of the two scenarios of Section 5.
+"""Desired trajectories and external disturbances: the two scenarios of Section 5, and a goal for any n.
 
 Scenario 1: q_d = [sin 3t, cos 3t], tau_d,i = 1 + 0.5 sin(2 pi t).
 Scenario 2 (eq 62, after ref. [31]): exponential approach to 1.25 rad, tau_d with a 100 Hz part.
-Each kernel returns arrays for the two joints of the benchmark arm.
+Scenarios 1 and 2 are the paper's and have two joints.
+Scenario 3 (not in the paper): a sinusoid per joint, q_d,i = o_i + A_i sin(w_i t + phi_i) with
+w_i = 2 pi f_i, for any number of joints; its tau_d is scenario 1's on every joint.
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
 from .jit import kernel
 
-SCENARIOS = (1, 2)
+SINUSOIDS_PER_JOINT = 3
+SCENARIOS = (1, 2, SINUSOIDS_PER_JOINT)
+TWO_JOINT_SCENARIOS = (1, 2)  # the paper's: q_d and tau_d of two joints
+
+JointSinusoids = namedtuple("JointSinusoids", "offset amplitude angular_frequency phase")
+JointSinusoids.__doc__ = """Scenario 3's goal, one entry per joint: q_d = offset + amplitude sin(angular_frequency t + phase)
+[rad, rad, rad/s, rad]."""
 
 
 @kernel
 def desired_trajectory(scenario, t):
-    """(q_d, dq_d, ddq_d) at time t [s], in rad, rad/s, rad/s^2."""
+    """(q_d, dq_d, ddq_d) of scenario 1 or 2 at time t [s], in rad, rad/s, rad/s^2."""
     position = np.empty(2)
     velocity = np.empty(2)
     acceleration = np.empty(2)
@@ -37,9 +46,34 @@ def desired_trajectory(scenario, t):
 
 
 @kernel
+def joint_sinusoids(offset, amplitude, angular_frequency, phase, t):
+    """(q_d, dq_d, ddq_d) of scenario 3 at time t [s]: q_d = o + A sin(w t + phi), with its exact
+    derivatives A w cos(w t + phi) and -A w^2 sin(w t + phi); one entry per joint."""
+    n = offset.shape[0]
+    position = np.empty(n)
+    velocity = np.empty(n)
+    acceleration = np.empty(n)
+    for i in range(n):
+        angle = angular_frequency[i] * t + phase[i]
+        sine, cosine = math.sin(angle), math.cos(angle)
+        position[i] = offset[i] + amplitude[i] * sine
+        velocity[i] = amplitude[i] * angular_frequency[i] * cosine
+        acceleration[i] = -amplitude[i] * angular_frequency[i] ** 2 * sine
+    return position, velocity, acceleration
+
+
+@kernel
 def external_disturbance(scenario, t):
-    """tau_d(t) in N m."""
+    """tau_d(t) of scenario 1 or 2 in N m."""
     torque = np.empty(2)
+    external_disturbance_into(scenario, t, torque)
+    return torque
+
+
+@kernel
+def joint_disturbance(scenario, t, n):
+    """tau_d(t) in N m for n joints (n = 2 for scenarios 1 and 2)."""
+    torque = np.empty(n)
     external_disturbance_into(scenario, t, torque)
     return torque
 
@@ -50,6 +84,9 @@ def external_disturbance_into(scenario, t, torque):
     if scenario == 1:
         torque[0] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
         torque[1] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
+    elif scenario == SINUSOIDS_PER_JOINT:  # scenario 1's tau_d on every joint
+        for i in range(torque.shape[0]):
+            torque[i] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
     else:  # eq 62
         torque[0] = 2.0 * math.sin(t) + 0.5 * math.sin(200 * math.pi * t)
         torque[1] = math.cos(2.0 * t) + 0.5 * math.sin(200 * math.pi * t)

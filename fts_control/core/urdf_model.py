@@ -53,14 +53,47 @@ def _fail(message: str) -> UrdfError:
     return UrdfError(" ".join(message.split()))
 
 
-def _read_source(source: UrdfSource) -> str:
+PACKAGE_SCHEME = "package://"
+
+
+def share_directories(package: str) -> list[Path]:
+    """Where ``package://PACKAGE/...`` may point, in this order: PACKAGE's share directory under
+    each prefix of AMENT_PREFIX_PATH (a ROS install), under this Python's prefix (pip), and under
+    the cmeel prefix of its site-packages (Pinocchio's and example-robot-data's wheels)."""
+    import sysconfig
+
+    prefixes = [Path(prefix) for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if prefix]
+    prefixes += [Path(sysconfig.get_paths()["data"]), Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"]
+    return [prefix / "share" / package for prefix in prefixes]
+
+
+def resolve_path(source: UrdfSource) -> Path:
+    """A URDF file's path: ``package://PACKAGE/REST`` resolved by :func:`share_directories` (the
+    first that holds REST), anything else as a path. Raises UrdfError if no share directory holds
+    it."""
+    text = os.fspath(source)
+    if not text.startswith(PACKAGE_SCHEME):
+        return Path(text)
+    package, _, rest = text[len(PACKAGE_SCHEME):].partition("/")
+    candidates = [directory / rest for directory in share_directories(package)]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise _fail(f"cannot find '{text}': no share directory of package {package!r} holds {rest!r}"
+                f" (looked in {', '.join(str(c.parent) for c in candidates[:3])}{', ...' if len(candidates) > 3 else ''})")
+
+
+def read_urdf(source: UrdfSource) -> str:
+    """The URDF text of ``source``: text starting with '<' as it is, else a file (a path or
+    ``package://PACKAGE/PATH``). Raises UrdfError (one line) naming an unreadable file."""
     if isinstance(source, str) and source.lstrip().startswith("<"):
         return source
-    path = Path(source)
+    path = resolve_path(source)
     try:
         return path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise _fail(f"cannot read URDF file '{path}': {error.strerror or error}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise _fail(f"cannot read URDF file '{path}': {getattr(error, 'strerror', None) or error}") from None
+
 
 
 def _parse(text: str) -> ET.Element:
@@ -199,7 +232,7 @@ class UrdfArm:
         joint, a locked position outside the joint's limits, or a controlled joint whose effort
         limit is not > 0.
         """
-        root = _parse(_read_source(source))
+        root = _parse(read_urdf(source))
         _drop_meshes(root)
         return cls._build(root, controlled_joints, fixed_positions, armature, gravity,
                           scale={}, viscous=0.0, coulomb=0.0)
@@ -326,6 +359,7 @@ class UrdfArm:
         arm.coulomb = cls._per_joint(coulomb, n, "coulomb", names)
         if np.any(arm.viscous < 0.0) or np.any(arm.coulomb < 0.0):
             raise ValueError("friction coefficients must be >= 0")
+        arm._frictional = bool(np.any(arm.viscous > 0.0) or np.any(arm.coulomb > 0.0))
         arm.urdf = ET.tostring(root, encoding="unicode")
         arm._root = root
         arm._selection = (list(controlled), dict(given))
@@ -364,11 +398,36 @@ class UrdfArm:
         return type(self)._build(root, controlled, given, self.armature * mass_scale, self.gravity,
                                  scale=total, viscous=viscous, coulomb=coulomb)
 
+    def copy(self) -> UrdfArm:
+        """The same arm with its own ``pinocchio.Data`` (the model is shared and never written):
+        for a second user of the arm, e.g. the controller beside the observer."""
+        arm = copy.copy(self)
+        arm.data = self.model.createData()
+        return arm
+
     # ---- the model of eq 16 --------------------------------------------------------------------
     @property
     def n(self) -> int:
         """The number of controlled joints."""
         return self.model.nv
+
+    @property
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) position limits per joint [rad or m] from the URDF; -inf, inf for a
+        continuous joint."""
+        lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
+        upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
+        free = np.array([kind == "continuous" for kind in self.joint_types])
+        lower[free], upper[free] = -math.inf, math.inf
+        return lower, upper
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """|dq| limit per joint [rad/s or m/s] from the URDF's ``<limit velocity>``; inf where it
+        gives none (or 0)."""
+        limit = np.array(self.model.velocityLimit, dtype=np.float64)
+        limit[~(limit > 0.0)] = math.inf
+        return limit
 
     def joint_vector(self, values, what: str) -> np.ndarray:
         """``values`` as a float64 vector of one value per joint; ValueError naming ``what`` if not."""
@@ -405,10 +464,21 @@ class UrdfArm:
         dq = self.joint_vector(dq, "dq")
         return self.viscous * dq + self.coulomb * np.sign(dq)
 
+    def gravity_torque(self, q) -> np.ndarray:
+        """G(q) [N m] of eq 16 (RNEA at rest)."""
+        return pinocchio.computeGeneralizedGravity(self.model, self.data, self.joint_vector(q, "q")).copy()
+
+    def aba(self, q: np.ndarray, dq: np.ndarray, torque: np.ndarray) -> np.ndarray:
+        """ddq = M^-1 (torque - C dq - G) by ABA, without friction and without checks: q, dq and
+        torque must be float64 vectors of n (for an integrator's inner loop)."""
+        return pinocchio.aba(self.model, self.data, q, dq, torque)
+
     def forward_dynamics(self, q, dq, torque) -> np.ndarray:
         """ddq = M^-1 (tau - tau_f(dq) - C dq - G) (eq 16 with friction), by ABA."""
         q, dq = self.joint_vector(q, "q"), self.joint_vector(dq, "dq")
-        torque = self.joint_vector(torque, "torque") - self.friction_torque(dq)
+        torque = self.joint_vector(torque, "torque")
+        if self._frictional:
+            torque = torque - (self.viscous * dq + self.coulomb * np.sign(dq))
         return pinocchio.aba(self.model, self.data, q, dq, torque).copy()
 
     def __repr__(self) -> str:
