@@ -49,7 +49,13 @@ def main() -> None:
     states = m.JointStateCodec(names, period)
     estimates = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, names, period)
     commands = m.StampedArrayCodec(m.COMMAND_STAMPED, names, period)
-    trajectory = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, names, period, block)
+
+    def goal(first: int):
+        """The trajectory node's lockstep goal from step ``first``: block + 1 points at rest."""
+        start = m.step_time_ns(first, period)
+        points = range(first, first + block + 1)
+        return m.joint_trajectory_message(names, start, [m.step_time_ns(j, period) - start for j in points],
+                                          [zeros] * len(points), [zeros] * len(points), [zeros] * len(points))
     calls = {"plant, on the command": callback(plant, m.COMMAND_STAMPED),
              "observer, on the state": callback(observer, m.JOINT_STATES),
              "controller, on the state": callback(controller, m.JOINT_STATES),
@@ -66,7 +72,7 @@ def main() -> None:
 
     for k in range(STEPS):
         if k % block == 0:
-            callback(controller, m.DESIRED_TRAJECTORY)(trajectory.encode_block(k, [[zeros] * 3] * block))
+            controller.on_goal(goal(k))
         state = states.encode(k, zeros + 0.1, zeros, zeros)
         timed("observer, on the state", state)
         timed("controller, on the state", state)

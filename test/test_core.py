@@ -194,7 +194,7 @@ def test_a_diverging_run_is_detected_with_its_time_and_state():
         ("surface.mu3", 1.0, "(1, inf)"),
         ("reaching.k1", [5.0, -1.0], "(0, inf)"),
         ("tau_max", [0.0, 10.0], "(0, inf)"),
-        ("tau_max", [10.0], "expected 2"),
+        ("tau_max", [10.0, 10.0, 10.0], "expected 2"),
         ("surface.c1", [1.0, 2.0, 3.0], "expected 2"),
         ("controller.variant", 7, "one of"),
         ("tau_max", "big", "type double_array"),

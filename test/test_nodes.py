@@ -23,28 +23,36 @@ from conftest import wait_for
 JOINTS = ("joint1", "joint2")
 TIMEOUT = 60.0  # s; generous: node start-up loads numba kernels
 INPUT_TIMEOUT = 0.2  # s: safety.input_timeout of the controller under test
+FEED_PERIOD = 0.004  # s between two states of the harness (250 Hz)
+ANSWER_TIMEOUT = 5.0  # s for the command that answers a state
 
 
-def typed_state(names, k, position, velocity=None, dt=0.001) -> JointState:
-    """A JointState as a foreign node publishes it: a message object, serialized by rclpy."""
+def typed_state(names, stamp_ns, position, velocity=None) -> JointState:
+    """A JointState as a foreign driver publishes it: a message object, serialized by rclpy."""
     n = len(names)
     message = JointState(name=list(names), position=list(position),
                          velocity=list(velocity if velocity is not None else [0.0] * n), effort=[0.0] * n)
-    message.header.stamp.sec, message.header.stamp.nanosec = divmod(m.step_time_ns(k, dt), m.NANOSECONDS)
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, m.NANOSECONDS)
     return message
 
 
-def typed_stamped(topic: m.Topic, k, rows, dt=0.001) -> Float64MultiArray:
-    """``topic``'s step-stamped array as a message object."""
+def typed_stamped(topic: m.Topic, stamp_ns, rows) -> Float64MultiArray:
+    """``topic``'s realtime stamped array for the state stamped ``stamp_ns``, as a message object:
+    data[0:2] = [stamp_key, stamp in s], then the rows."""
     dims = [MultiArrayDimension(label=label, size=size, stride=stride)
             for label, size, stride in m.stamped_layout(topic, JOINTS)]
-    data = [float(k), k * dt, *np.concatenate(rows).tolist()]
+    data = [float(m.stamp_key(stamp_ns)), stamp_ns / m.NANOSECONDS, *np.concatenate(rows).tolist()]
     return Float64MultiArray(layout=MultiArrayLayout(dim=dims, data_offset=m.HEADER_LENGTH), data=data)
 
 
+def hold_goal(position) -> m.JointTrajectory:
+    """A goal to ``position`` 10 ms from now (zero stamp), held after."""
+    return m.joint_trajectory_message(JOINTS, 0, [10_000_000], [np.asarray(position, float)])
+
+
 class Harness:
-    """An in-process rclpy node that feeds the controller with message objects (as any other
-    node would) and records what it publishes."""
+    """An in-process rclpy node that drives the controller as a foreign driver, observer and
+    goal sender would (message objects, wall-clock stamps) and records what it publishes."""
 
     def __init__(self, domain_id: int):
         import rclpy
@@ -55,7 +63,7 @@ class Harness:
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("test_harness", context=self.context)
         self.publishers = {topic.name: self.node.create_publisher(topic.type, topic.name, topic.qos)
-                           for topic in (m.JOINT_STATES, m.DESIRED_TRAJECTORY, m.DISTURBANCE_ESTIMATE)}
+                           for topic in (m.JOINT_STATES, m.DISTURBANCE_ESTIMATE, m.JOINT_TRAJECTORY)}
         self.commands: list[m.StampedArray] = []
         self.plain: list[list[float]] = []
         self.status: dict = {}
@@ -68,7 +76,7 @@ class Harness:
         self.node.create_subscription(m.STATUS.type, m.STATUS.name, self._on_status, m.STATUS.qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.step = 0
+        self.newest_stamp_ns = 0
 
     def _on_command(self, raw: bytes) -> None:
         with self.lock:
@@ -80,7 +88,7 @@ class Harness:
             self.status = status
 
     def spin(self, seconds: float = 0.005) -> None:
-        """Handle every callback that is ready within ``seconds`` (the controller sends ~2 kHz)."""
+        """Handle every callback that is ready within ``seconds``."""
         end = time.monotonic() + seconds
         while (remaining := end - time.monotonic()) > 0:
             self.executor.spin_once(timeout_sec=remaining)
@@ -88,21 +96,40 @@ class Harness:
     def publish_raw(self, topic: m.Topic, message) -> None:
         self.publishers[topic.name].publish(message)
 
-    def publish_step(self, position=(0.5, 0.5), names=JOINTS, desired=(0.0, 0.0)) -> None:
-        """State, trajectory and estimate of the next step."""
-        k, dt = self.step, 0.001
-        self.publish_raw(m.JOINT_STATES, typed_state(names, k, position, dt=dt))
-        z = np.zeros(2)
-        self.publish_raw(m.DESIRED_TRAJECTORY, typed_stamped(m.DESIRED_TRAJECTORY, k, [np.array(desired, float), z, z], dt))
-        self.publish_raw(m.DISTURBANCE_ESTIMATE, typed_stamped(m.DISTURBANCE_ESTIMATE, k, [z, z, z], dt))
-        self.step += 1
+    def stamp(self) -> int:
+        """A wall-clock stamp [ns] newer than every one sent so far."""
+        self.newest_stamp_ns = max(time.time_ns(), self.newest_stamp_ns + 1000)
+        return self.newest_stamp_ns
 
-    def feed(self, seconds: float, **step) -> None:
-        """Publish complete steps every few milliseconds for ``seconds``."""
+    def publish_state(self, position=(0.5, 0.5), names=JOINTS, d_hat=(0.0, 0.0)) -> int:
+        """A disturbance estimate for a state stamped now, then the state; the stamp [ns]."""
+        stamp_ns = self.stamp()
+        z = np.zeros(2)
+        self.publish_raw(m.DISTURBANCE_ESTIMATE, typed_stamped(m.DISTURBANCE_ESTIMATE, stamp_ns,
+                                                               [np.array(d_hat, float), z, z]))
+        self.publish_raw(m.JOINT_STATES, typed_state(names, stamp_ns, position))
+        return stamp_ns
+
+    def feed(self, seconds: float, **state) -> list[int]:
+        """A state every FEED_PERIOD for ``seconds``; their stamps."""
+        stamps = []
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.publish_step(**step)
-            self.spin(0.004)
+            stamps.append(self.publish_state(**state))
+            self.spin(FEED_PERIOD)
+        return stamps
+
+    def answers(self, since: int = 0) -> list[m.StampedArray]:
+        with self.lock:
+            return self.commands[since:]
+
+    def answered(self, stamp_ns: int, since: int = 0) -> bool:
+        """A computed (safe = 0) command answers the state stamped ``stamp_ns``."""
+        key = m.stamp_key(stamp_ns)
+        return any(c.step == key and c["safe"][0] == 0.0 for c in self.answers(since))
+
+    def wait_answered(self, stamp_ns: int, since: int = 0) -> bool:
+        return wait_for(lambda: self.answered(stamp_ns, since), ANSWER_TIMEOUT, self.spin)
 
     def counter(self, name: str) -> int:
         return self.status.get("counters", {}).get(name, 0)
@@ -126,69 +153,86 @@ def controller(node_launcher, ros_domain_id, tmp_path_factory):
     harness.close()
 
 
-def newest_commands(harness: Harness, since: int) -> list[m.StampedArray]:
-    with harness.lock:
-        return harness.commands[since:]
-
-
-def test_controller_computes_commands_from_complete_steps(controller):
+def test_controller_answers_each_fresh_state_with_one_command_keyed_by_its_stamp(controller):
     start = len(controller.commands)
-    controller.feed(0.3)
-    computed = [c for c in newest_commands(controller, start) if c["safe"][0] == 0.0]
-    assert computed, "no computed command"
+    stamps = controller.feed(0.3)
+    assert controller.wait_answered(stamps[-1], start)
+    first = m.stamp_key(stamps[0])  # earlier ones answer the states the fixture sent
+    computed = sorted((c for c in controller.answers(start) if c["safe"][0] == 0.0 and c.step >= first),
+                      key=lambda c: c.step)
+    assert [c.step for c in computed] == [m.stamp_key(stamp) for stamp in stamps]
+    assert [c.time for c in computed] == [stamp / m.NANOSECONDS for stamp in stamps]  # data[1]: the stamp in s
     assert all(len(p) == 2 for p in controller.plain)
 
 
 def test_controller_drops_and_counts_nan_wrong_length_and_missing_joint_inputs(controller):
     assert wait_for(lambda: bool(controller.status), TIMEOUT, controller.spin)
+    controller.feed(1.2)  # two status periods: the counter includes every earlier input
     before = controller.counter("invalid")
-    k = controller.step
-    nan_state = typed_state(JOINTS, k, [math.nan, 0.0])
-    short_state = typed_state(JOINTS, k, [0.0, 0.0], velocity=[0.0])
-    missing_joint = typed_state(("joint1", "elbow"), k, [0.0, 0.0])
-    bad_trajectory = typed_stamped(m.DESIRED_TRAJECTORY, k, [np.zeros(2)] * 3)
-    bad_trajectory.data = list(bad_trajectory.data)[:-1]
+    start = len(controller.commands)
+    stamps = [controller.stamp() for _ in range(4)]
+    nan_state = typed_state(JOINTS, stamps[0], [math.nan, 0.0])
+    short_state = typed_state(JOINTS, stamps[1], [0.0, 0.0], velocity=[0.0])
+    missing_joint = typed_state(("joint1", "elbow"), stamps[2], [0.0, 0.0])
+    bad_estimate = typed_stamped(m.DISTURBANCE_ESTIMATE, stamps[3], [np.zeros(2)] * 3)
+    bad_estimate.data = list(bad_estimate.data)[:-1]
     for topic, message in ((m.JOINT_STATES, nan_state), (m.JOINT_STATES, short_state),
-                           (m.JOINT_STATES, missing_joint), (m.DESIRED_TRAJECTORY, bad_trajectory)):
+                           (m.JOINT_STATES, missing_joint), (m.DISTURBANCE_ESTIMATE, bad_estimate)):
         controller.publish_raw(topic, message)
+    assert controller.wait_answered(controller.publish_state(), start)  # everything before it is in
     assert wait_for(lambda: controller.counter("invalid") >= before + 4, 10.0, controller.spin)
+    controller.feed(0.6)  # another status period: nothing else was counted
+    assert controller.counter("invalid") == before + 4
+    assert not any(c.step in {m.stamp_key(stamp) for stamp in stamps[:3]} for c in controller.answers(start))
 
 
 def test_shuffled_and_extra_joints_are_accepted(controller):
     controller.feed(1.2)  # two status periods: the counters include every earlier input
     before = controller.counter("invalid")
     start = len(controller.commands)
-    controller.feed(0.3, names=("wrist", "joint2", "joint1"), position=(9.0, 0.5, 0.5))
-    assert any(c["safe"][0] == 0.0 for c in newest_commands(controller, start))
+    stamps = controller.feed(0.3, names=("wrist", "joint2", "joint1"), position=(9.0, 0.5, 0.5))
+    assert controller.wait_answered(stamps[-1], start)
+    assert all(controller.answered(stamp, start) for stamp in stamps)
     controller.feed(0.6)  # two status periods with no new invalid input
     assert controller.counter("invalid") == before
 
 
 def test_no_published_torque_exceeds_tau_max_whatever_arrives(controller):
     tau_max = build({}).torque_limit
-    start = len(controller.commands)
-    for position, desired in (((1e6, -1e6), (0.0, 0.0)), ((1e300, -1e300), (-1e300, 1e300)),
-                              ((3.0, -3.0), (1e12, 1e12))):
-        controller.feed(0.1, position=position, desired=desired)
-    controller.feed(0.1)
-    published = newest_commands(controller, start)
-    assert published
+    start, plain_start = len(controller.commands), len(controller.plain)
+    stamps = []
+    for position, desired, d_hat in (((1e6, -1e6), (0.0, 0.0), (0.0, 0.0)),
+                                     ((1e300, -1e300), (-1e300, 1e300), (0.0, 0.0)),
+                                     ((3.0, -3.0), (1e12, 1e12), (1e300, -1e300))):
+        controller.publish_raw(m.JOINT_TRAJECTORY, hold_goal(desired))
+        stamps += controller.feed(0.1, position=position, d_hat=d_hat)
+    controller.publish_raw(m.JOINT_TRAJECTORY, hold_goal((0.5, 0.5)))
+    assert controller.wait_answered(controller.feed(0.1)[-1], start)
+    published = controller.answers(start)
+    answered = {c.step for c in published}  # computed, or the safe command where that was not finite
+    assert all(m.stamp_key(stamp) in answered for stamp in stamps)
     assert all(np.all(np.abs(c["command"]) <= tau_max) for c in published)
-    assert all(np.all(np.abs(p) <= tau_max) for p in controller.plain)
+    assert all(np.all(np.abs(p) <= tau_max) for p in controller.plain[plain_start:])
+    assert np.abs(np.array([c["command"] for c in published])).max() == tau_max.max()  # the limit was reached
 
 
 def test_stale_input_gives_the_safe_command_and_fresh_input_resumes(controller):
-    controller.feed(0.2)
+    stamps = controller.feed(0.2)
     start = len(controller.commands)
-    # Stop feeding: the watchdog must publish the zero-torque safe command.
-    assert wait_for(lambda: any(c["safe"][0] == 1.0 for c in newest_commands(controller, start)), 10.0, controller.spin)
-    safe = [c for c in newest_commands(controller, start) if c["safe"][0] == 1.0]
-    assert all(np.all(c["command"] == 0.0) for c in safe)
+    # Stop feeding: the watchdog must publish the zero-torque safe command, keyed to the last state.
+    assert wait_for(lambda: any(c["safe"][0] == 1.0 for c in controller.answers(start)), 10.0, controller.spin)
+    assert wait_for(lambda: controller.status.get("state_stale") is True, 10.0, controller.spin), controller.status
+    safe = [c for c in controller.answers(start) if c["safe"][0] == 1.0]
+    assert all(np.all(c["command"] == 0.0) and c.step == m.stamp_key(stamps[-1]) for c in safe)
+    stale_count = controller.counter("safe_commands")
+    assert stale_count > 0
     resumed_from = len(controller.commands)
-    controller.feed(0.3)
-    tail = newest_commands(controller, resumed_from)
-    assert any(c["safe"][0] == 0.0 for c in tail), (len(tail), tail[-3:], controller.status)
-    assert controller.counter("safe_commands") > 0 or wait_for(lambda: controller.counter("safe_commands") > 0, 5.0, controller.spin)
+    stamps = controller.feed(0.3)
+    assert controller.wait_answered(stamps[0], resumed_from), (controller.answers(resumed_from)[-3:], controller.status)
+    assert wait_for(lambda: controller.status.get("state_stale") is False, 10.0, controller.spin), controller.status
+    tail = [c for c in controller.answers(resumed_from) if c.step >= m.stamp_key(stamps[0])]
+    assert tail and all(c["safe"][0] == 0.0 for c in tail)
+    assert controller.counter("safe_commands") >= stale_count
 
 
 def test_invalid_parameter_file_makes_the_node_exit_with_one_line(tmp_path, ros_domain_id):
@@ -205,7 +249,7 @@ def test_invalid_parameter_file_makes_the_node_exit_with_one_line(tmp_path, ros_
 
 def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_id):
     import rclpy
-    from fts_control.nodes.common import NodeOptions
+    from fts_control.nodes.arguments import NodeOptions
     from fts_control.nodes.plant_node import PlantNode
 
     rclpy.init(domain_id=ros_domain_id)  # the default context, which PlantNode uses
@@ -226,7 +270,7 @@ def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_
 HUNG_TEARDOWN = """
 import ctypes, sys
 import rclpy
-from fts_control.nodes.common import tear_down
+from fts_control.nodes.process import tear_down
 
 class HangingNode:
     def destroy_node(self):  # as rcl's node destruction sometimes does after SIGTERM:
@@ -256,7 +300,7 @@ def test_a_hung_rclpy_teardown_is_cut_short_with_its_stacks_in_the_log_and_count
 
 IGNORES_SIGTERM = """
 import signal, time
-from fts_control.nodes.common import init
+from fts_control.nodes.process import init
 
 init(None)
 signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -305,16 +349,12 @@ def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_
         assert code in CLEAN_EXITS, process.log_tail(20)
 
 
-@pytest.mark.parametrize("topic, reader", [
-    (m.DESIRED_TRAJECTORY, "graph"),  # the controller's subscription
-    (m.DESIRED_TRAJECTORY, "listener"), (m.DISTURBANCE_ESTIMATE, "listener"),  # monitor, recorder
-    (m.COMMAND_STAMPED, "listener"), (m.CONTROLLER_INTERNALS, "listener"),
-])
-def test_a_reader_matched_late_still_gets_what_was_already_sent(ros_domain_id, topic, reader):
-    """Matching is not symmetric: a reader may be matched after the publisher sent its first
-    samples. /desired_trajectory's blocks (the controller once stalled at step 0) and every
-    step-stamped topic for passive listeners (bring-up's monitor once lost steps 0-22) are
-    transient local, so the samples already sent still arrive."""
+@pytest.mark.parametrize("topic", [m.DESIRED_TRAJECTORY, m.DISTURBANCE_ESTIMATE, m.COMMAND_STAMPED,
+                                   m.CONTROLLER_INTERNALS])
+def test_a_reader_matched_late_still_gets_what_was_already_sent(ros_domain_id, topic):
+    """Matching is not symmetric: a passive listener (bring-up's monitor, the recorder) may be
+    matched after the publisher sent its first samples. Every step-stamped topic's publisher is
+    transient local, one step per message, so the samples already sent still arrive."""
     import rclpy
     from rclpy.context import Context
 
@@ -323,17 +363,17 @@ def test_a_reader_matched_late_still_gets_what_was_already_sent(ros_domain_id, t
     try:
         node = rclpy.create_node("late_joiner_test", context=context)
         name = "/late_joiner_test" + topic.name  # the topic's QoS, away from the other tests' nodes
-        block = 10 if topic is m.DESIRED_TRAJECTORY else None
-        codec = m.StampedArrayCodec(topic, ("joint1", "joint2"), 0.001, block)
+        codec = m.StampedArrayCodec(topic, ("joint1", "joint2"), 0.001)
         rows = [np.zeros(2)] * len(topic.fields)
         publisher = node.create_publisher(topic.type, name, topic.publisher_qos)
-        publisher.publish(codec.encode_block(0, [rows] * 10) if block else codec.encode(0, rows))
+        for step in range(3):
+            publisher.publish(codec.encode(step, rows))
         received = []
-        qos = topic.qos if reader == "graph" else m.listener_qos(topic)
-        node.create_subscription(topic.type, name, lambda raw: received.append(codec.decode_steps(raw)), qos, raw=True)
+        node.create_subscription(topic.type, name, lambda raw: received.append(codec.decode(raw)),
+                                 m.listener_qos(topic), raw=True)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        assert wait_for(lambda: bool(received), timeout=10, step=lambda: executor.spin_once(timeout_sec=0.05))
-        assert [sample.step for sample in received[0]] == list(range(block or 1))
+        assert wait_for(lambda: len(received) >= 3, timeout=10, step=lambda: executor.spin_once(timeout_sec=0.05))
+        assert [sample.step for sample in received] == [0, 1, 2]
     finally:
         rclpy.try_shutdown(context=context)

@@ -90,11 +90,11 @@ def test_control_period_is_described_as_zero_to_a_tenth_read_only(node_and_live)
     assert described.additional_constraints == "range (0, 0.1], exclusive at 0"
 
 
-def test_scenario_is_described_as_one_of_1_2_and_the_integer_range_1_to_2(node_and_live):
+def test_scenario_is_described_as_one_of_1_2_3_and_the_integer_range_1_to_3(node_and_live):
     described = describe(node_and_live[0], "scenario")
     assert described.type == ParameterType.PARAMETER_INTEGER
-    assert described.additional_constraints == "one of: 1, 2"
-    assert list(described.integer_range) == [IntegerRange(from_value=1, to_value=2, step=1)]
+    assert described.additional_constraints == "one of: 1, 2, 3"
+    assert list(described.integer_range) == [IntegerRange(from_value=1, to_value=3, step=1)]
 
 
 def test_string_choices_and_integer_ranges_are_described(node_and_live):
@@ -109,7 +109,8 @@ def test_a_finite_per_joint_array_is_described_as_plus_minus_float_max_per_eleme
     described = describe(node_and_live[0], "initial_position")
     assert described.type == ParameterType.PARAMETER_DOUBLE_ARRAY
     assert list(described.floating_point_range) == [FloatingPointRange(from_value=-MAX, to_value=MAX, step=0.0)]
-    assert described.additional_constraints == "range (-inf, inf) per element; one value per joint in joint_names"
+    assert described.additional_constraints == ("range (-inf, inf) per element; one value for every joint, "
+                                                "or one per joint in joint_names")
 
 
 def test_an_integer_range_with_exclusive_bounds_becomes_the_exact_inclusive_one():
@@ -254,7 +255,7 @@ def test_check_does_not_change_the_values_and_apply_does():
     live = LiveParameters(defaults())
     change = [RosParameter("safety.estimate_max_age", value=0.03)]
     assert live.check(change) == SetParametersResult(successful=True, reason="")
-    assert live["safety.estimate_max_age"] == 0.02
+    assert live["safety.estimate_max_age"] == 0.05
     live.apply(change)
     assert live["safety.estimate_max_age"] == 0.03
 
@@ -262,6 +263,8 @@ def test_check_does_not_change_the_values_and_apply_does():
 def test_check_takes_arrays_as_ros_delivers_them():
     live = LiveParameters(defaults())
     assert live.check([RosParameter("tau_max", value=array("d", [1.0, 2.0]))]).successful is True
-    result = live.check([RosParameter("tau_max", value=array("d", [1.0]))])
+    assert live.check([RosParameter("tau_max", value=array("d", [1.0]))]).successful is True  # one for every joint
+    result = live.check([RosParameter("tau_max", value=array("d", [1.0, 2.0, 3.0]))])
     assert result == SetParametersResult(
-        successful=False, reason="parameter 'tau_max' has 1 values, expected 2 (one per joint in 'joint_names')")
+        successful=False,
+        reason="parameter 'tau_max' has 3 values, expected 2 (one per joint in 'joint_names') or 1 (for every joint)")

@@ -60,7 +60,8 @@ class ControllerNode(GraphNode):
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
         self.create_subscription(JOINT_TRAJECTORY.type, GOAL_SUBSCRIPTION, self.on_goal, JOINT_TRAJECTORY.qos)
-        self.watchdog_timer = self.create_timer(self.period, self.check_state) if self.realtime else None
+        if self.realtime:  # every period; a reset per state would upset the executor's other timers
+            self.create_timer(self.period, self.check_state)
         self.get_logger().info(
             f"{options.mode} mode, joints {list(self.config.joint_names)}, controller {self.config.values['controller.variant']}, "
             f"tau_max {self.config.torque_limit.tolist()} N m, goals on {self.resolve_topic_name(GOAL_SUBSCRIPTION)}, "
@@ -150,7 +151,6 @@ class ControllerNode(GraphNode):
             estimate = self._zeros
         step = interval.interval if interval.arrival is Arrival.NEXT else None
         self.compute(stamp_key(state.stamp_ns), state, estimate, step)
-        self.watchdog_timer.reset()  # the next check one period after this command
 
     def count_outcome(self, outcome: str | None) -> None:
         if outcome is not None:
@@ -167,8 +167,9 @@ class ControllerNode(GraphNode):
             self.compute(step, inputs["state"], inputs["estimate"]["d_hat"], None)
 
     def check_state(self) -> None:
-        """Realtime watchdog, one period after the newest command and every period while no
-        state follows: the safe command while the state is stale."""
+        """Realtime watchdog, every period: the safe command while the state is stale."""
+        if not self.context.ok():
+            return  # stopping: nothing more to publish
         if self.watchdog.check(self.get_clock().now().nanoseconds) is Freshness.WENT_STALE:
             self.get_logger().warning(
                 f"no state for safety.input_timeout = {self.live['safety.input_timeout']} s: "

@@ -102,7 +102,7 @@ class GraphNode(Node):
         """``callback`` gets a StampedArray, or with ``blocks`` the list of a message's steps."""
         self._subscribe_decoded(topic, self.codec(topic).decode_steps if blocks else self.codec(topic).decode, callback)
 
-    def _subscribe_decoded(self, topic: Topic, decode: Callable[[bytes], Any], callback: Callable[[Any], None]) -> None:
+    def _subscribe_decoded(self, topic: Topic, decode: Callable[[bytes], Any], callback: Callable[[Any], None]):
         """A raw subscription whose messages reach ``callback`` decoded; a rejected one is dropped."""
         def receive(raw: bytes) -> None:
             try:
@@ -112,7 +112,7 @@ class GraphNode(Node):
                 return
             callback(sample)
 
-        self.create_subscription(topic.type, topic.local, receive, topic.qos, raw=True)
+        return self.create_subscription(topic.type, topic.local, receive, topic.qos, raw=True)
 
     def drop_input(self, topic: str, error: Exception) -> None:
         """Count a rejected message and warn, at most once per WARNING_THROTTLE seconds."""

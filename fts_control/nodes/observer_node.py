@@ -35,9 +35,10 @@ class ObserverNode(GraphNode):
         self.torque_source = self.config.values["observer.torque_source"]
         self.last_rows: tuple | None = None
         self.newest_command = None
+        self.command_subscription = None
         if self.torque_source != "effort":
             codec = CommandCodec(self.config.joint_names)
-            self._subscribe_decoded(EFFORT_COMMAND, codec.decode, self.on_command)
+            self.command_subscription = self._subscribe_decoded(EFFORT_COMMAND, codec.decode, self.on_command)
         self.subscribe_joint_states(self.on_state, require_effort=self.torque_source == "effort")
         self.get_logger().info(
             f"{options.mode} mode, joints {list(self.config.joint_names)}, torque from "
@@ -55,6 +56,10 @@ class ObserverNode(GraphNode):
     def applied_torque(self, state: JointSample):
         """The torque held over the interval that ended at ``state`` (None: not known yet)."""
         if self.torque_source == "effort" or (self.torque_source == "auto" and state.has_effort):
+            if self.command_subscription is not None:  # auto: the driver reports effort, commands not needed
+                self.destroy_subscription(self.command_subscription)
+                self.command_subscription = None
+                self.get_logger().info("the driver reports JointState.effort: the observer uses it")
             return state.effort
         return self.newest_command
 

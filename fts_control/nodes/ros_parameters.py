@@ -101,6 +101,7 @@ def descriptor(parameter: Parameter) -> ParameterDescriptor:
         type=PARAMETER_TYPES[parameter.kind],
         description=parameter.description,
         read_only=parameter.read_only,
+        dynamic_typing=parameter.per_joint,  # one number may stand for every joint
     )
     check = parameter.check
     notes: list[str] = []
@@ -126,7 +127,7 @@ def descriptor(parameter: Parameter) -> ParameterDescriptor:
         if parameter.kind == "integer" and set(check) == set(range(min(check), max(check) + 1)):
             result.integer_range = [IntegerRange(from_value=min(check), to_value=max(check), step=1)]
     if parameter.per_joint:
-        notes.append("one value per joint in joint_names")
+        notes.append("one value for every joint, or one per joint in joint_names")
     result.additional_constraints = "; ".join(notes)
     return result
 
@@ -140,6 +141,9 @@ def _plain(value: Any) -> Any:
     return value
 
 
+_ARRAY_TYPES = {"double_array": RosParameter.Type.DOUBLE_ARRAY, "string_array": RosParameter.Type.STRING_ARRAY}
+
+
 def declare_schema_parameters(node: Node) -> dict[str, Any]:
     """Declare every schema parameter with its descriptor and default; their values, arrays as lists.
 
@@ -149,8 +153,10 @@ def declare_schema_parameters(node: Node) -> dict[str, Any]:
     """
     values: dict[str, Any] = {}
     for parameter in SCHEMA:
+        # an empty default declares the type only (rclpy would type [] as a byte array)
+        default = parameter.default if parameter.default != [] else _ARRAY_TYPES[parameter.kind]
         try:
-            declared = node.declare_parameter(parameter.name, parameter.default, descriptor(parameter))
+            declared = node.declare_parameter(parameter.name, default, descriptor(parameter))
         except InvalidParameterTypeException as error:
             raise ParameterError(
                 f"parameter '{parameter.name}' is not of type {parameter.kind} ({error.args[0] if error.args else error}); "
@@ -160,7 +166,7 @@ def declare_schema_parameters(node: Node) -> dict[str, Any]:
             raise ParameterError(
                 f"parameter '{parameter.name}' must be {allowed(parameter)} ({error.args[0] if error.args else error})"
             ) from error
-        values[parameter.name] = _plain(declared.value)
+        values[parameter.name] = [] if declared.value is None else _plain(declared.value)
     return values
 
 

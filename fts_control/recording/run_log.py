@@ -41,7 +41,7 @@ from .. import __version__
 from ..cdr import clock_cdr
 from ..core.components import DisturbanceObserver, TrajectoryGenerator
 from ..core.parameters import ParameterError, SystemConfig, build
-from ..core.plant import true_disturbance
+from ..core.components import ManipulatorPlant
 from ..messages import (
     CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
     JOINT_STATES, TOPICS, CommandCodec, JointStateCodec, StampedArrayCodec, Topic, stamp_key, step_from_stamp_ns,
@@ -197,8 +197,9 @@ def load_run(path: str | Path) -> RecordedRun:
     # realtime: time from the stamps, t = 0 at the first controlled state
     time = (steps_array - steps_array[0]) * 1e-6 if realtime else steps_array * config.control_period
     applied = command[:, 0]
+    plant = ManipulatorPlant(config)
     truth = np.array([
-        true_disturbance(config.model, config.scenario, t, q, dq, u)
+        plant.lumped_disturbance(t, q, dq, u)
         for t, q, dq, u in zip(time, position, velocity, applied)
     ])
     trace = Trace(time, position, velocity, trajectory[:, 0], trajectory[:, 1], internals[:, 0], applied,
