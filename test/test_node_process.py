@@ -18,6 +18,9 @@ STARTED = {"controller_node": "realtime mode, joints ['joint1', 'joint2'], contr
            "plant_node": "realtime mode, joints ['joint1', 'joint2'], scenario 1"}
 
 
+SPINNING = 0.5  # s after the start-up line: the node is spinning (see docs/topics.md, "Stopping")
+
+
 def interrupted(name: str, after: float, domain_id: int) -> tuple[int, str]:
     """Start ``name``, send SIGINT (as a terminal's Ctrl-C does) after ``after`` seconds."""
     process = subprocess.Popen([sys.executable, "-m", f"fts_control.nodes.{name}"], env=graph_environment(domain_id),
@@ -31,6 +34,7 @@ def interrupted(name: str, after: float, domain_id: int) -> tuple[int, str]:
                 if "[INFO]" in line:
                     break
             head = line
+            time.sleep(SPINNING)
         else:
             time.sleep(after)
             head = ""

@@ -108,7 +108,7 @@ class GraphNode(Node):
             try:
                 sample = decode(raw)
             except MessageError as error:
-                self.drop_input(topic.name, error)
+                self.drop_input(self.resolve_topic_name(topic.local), error)
                 return
             callback(sample)
 

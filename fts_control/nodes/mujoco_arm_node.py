@@ -74,7 +74,7 @@ class MujocoArmNode(GraphNode):
         try:
             command = self.command_codec.decode(raw)
         except MessageError as error:
-            self.drop_input(COMMAND_TOPIC, error)
+            self.drop_input(self.resolve_topic_name(COMMAND_TOPIC), error)
             return
         self.command = command
         self.commands_received += 1
