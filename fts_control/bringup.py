@@ -507,6 +507,7 @@ def summarize(run: GraphRun) -> dict[str, Any]:
     names = [name for name in (PLANTS[run.plant], *CONTROL_NODES) if name]
     plant = run.statuses.get(PLANTS[run.plant] or "", {})
     controller = run.statuses.get("controller_node", {}).get("counters", {})
+    arm_states = plant.get("states_published", plant.get("step", 0))
     result = run_summary(trace, config) if trace.time.size else {"settling_time_s": None, "metrics": None,
                                                                   "max_abs_applied_torque": None,
                                                                   "tau_max": config.torque_limit.tolist(),
@@ -516,7 +517,8 @@ def summarize(run: GraphRun) -> dict[str, Any]:
         "plant": run.plant,
         "recording": None if run.recording is None else str(run.recording),
         "safe_episodes": safe_episodes,
-        "commands_per_state": controller.get("controlled", 0) / controller["states"] if controller.get("states") else None,
+        # the controller's computed commands per state the arm published (a state lost on the way counts)
+        "commands_per_state": controller.get("controlled", 0) / arm_states if arm_states else None,
         "error_after_1s_rad": tracking_error_after(trace.time, trace.error, TRACKING_FROM) if trace.time.size else None,
         "steps": int(plant.get("step", 0)),
         "steps_target": config.steps,

@@ -42,6 +42,7 @@ TRACKING_BOUND = 0.01  # rad: |e| for 99 % of the states from TRACKING_FROM on
 TRACKING_PEAK = 0.05  # rad: |e| never above this from TRACKING_FROM on
 MIN_COMMANDS_PER_STATE = 0.999
 DEFAULT_REALTIME_DURATION = 10.0  # s
+DEFAULT_DRIVER_RATE = 250.0  # Hz of mujoco_arm_node in the realtime part (docs/topics.md, "Spinning")
 
 
 def add_parser(subparsers) -> None:
@@ -51,6 +52,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/benchmark"), help="output directory (default: out/benchmark)")
     parser.add_argument("--realtime-duration", type=float, default=DEFAULT_REALTIME_DURATION,
                         help=f"length of the realtime run [s] (default: {DEFAULT_REALTIME_DURATION:g})")
+    parser.add_argument("--driver-rate", type=float, default=DEFAULT_DRIVER_RATE,
+                        help=f"mujoco_arm_node's rate in the realtime part [Hz] (default {DEFAULT_DRIVER_RATE:g}; 100-1000)")
     parser.add_argument("--skip-realtime", action="store_true", help="run the lockstep part only")
     add_priority_option(parser)
     parser.set_defaults(handler=run)
@@ -118,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
             failures.append(f"lockstep graph differs from simulate ({recorded.steps} of {config.steps} steps, {difference})")
         failures += lockstep["graph"]["failures"]
         if not args.skip_realtime:
-            realtime_config = build({**config.values, "duration": args.realtime_duration})
+            realtime_config = build({**config.values, "duration": args.realtime_duration,
+                                     "driver.rate": args.driver_rate})
             realtime, recorded = _graph_run(realtime_config, "realtime", out, args.priority, "mujoco")
             realtime["judged"] = judge_realtime(realtime["graph"], recorded)
             report["realtime"] = realtime
