@@ -28,6 +28,7 @@ import numpy as np
 from ..analysis.plots import plot_run
 from ..core.parameters import build
 from ..bringup import TRACKING_FROM, BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
+from ..messages import JOINT_STATES
 from ..metrics import tracking_error_after
 from ..recording.errors import LogError
 from ..recording.run_log import load_run
@@ -83,14 +84,18 @@ def _graph_run(config, mode: str, out: Path, priority: int, plant: str) -> tuple
 
 
 def judge_realtime(graph: dict, recorded) -> dict:
-    """Tracking and safety of the realtime run, from its recording and the controller's counts."""
+    """Tracking and safety of the realtime run, from its recording: commands per state is the
+    share of the arm's recorded states that have the controller's command, internals and
+    desired sample recorded too (one recorder, so both sides are counted alike)."""
     error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
     p99, peak = error["p99"], error["max"]
-    judged = {"commands_per_state": graph["commands_per_state"], "safe_episodes": recorded.safe_episodes,
+    states = recorded.topic_counts.get(JOINT_STATES.name, 0)
+    per_state = recorded.steps / states if states else None
+    judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,
               "error_p99_rad": p99, "error_max_rad": peak, "failures": []}
     failures = judged["failures"]
-    if graph["commands_per_state"] is None or graph["commands_per_state"] < MIN_COMMANDS_PER_STATE:
-        failures.append(f"realtime: commands per state {graph['commands_per_state']} < {MIN_COMMANDS_PER_STATE}")
+    if per_state is None or per_state < MIN_COMMANDS_PER_STATE:
+        failures.append(f"realtime: commands for {per_state} of the arm's states < {MIN_COMMANDS_PER_STATE}")
     if recorded.safe_episodes:
         failures.append(f"realtime: {recorded.safe_episodes} safe-command episodes while the arm ran")
     if p99 is None or max(p99) > TRACKING_BOUND or max(peak) > TRACKING_PEAK:
