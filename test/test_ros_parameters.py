@@ -179,20 +179,13 @@ def test_use_sim_time_true_is_accepted_and_switches_the_clock_to_ros_time(node_a
     assert live.values == defaults()
 
 
-def test_input_timeout_minus_one_is_refused_by_rclpy_naming_the_parameter_and_range(node_and_live):
+@pytest.mark.parametrize("value, reason", [
+    (-1.0, "Parameter safety.input_timeout out of range Min: 0.0, Max: inf, value: -1.0"),  # rclpy, by the range
+    (0.0, "parameter 'safety.input_timeout' = 0.0 is outside the allowed range (0, inf)"),  # the schema: exclusive
+])
+def test_an_input_timeout_outside_its_range_is_refused_with_the_reason_and_changes_nothing(node_and_live, value, reason):
     node, live = node_and_live
-    result = set_one(node, "safety.input_timeout", -1.0)
-    assert result == SetParametersResult(
-        successful=False, reason="Parameter safety.input_timeout out of range Min: 0.0, Max: inf, value: -1.0")
-    assert node.get_parameter("safety.input_timeout").value == 0.05
-    assert live["safety.input_timeout"] == 0.05
-
-
-def test_input_timeout_zero_is_refused_by_the_schema_as_the_bound_is_exclusive(node_and_live):
-    node, live = node_and_live
-    result = set_one(node, "safety.input_timeout", 0.0)
-    assert result == SetParametersResult(
-        successful=False, reason="parameter 'safety.input_timeout' = 0.0 is outside the allowed range (0, inf)")
+    assert set_one(node, "safety.input_timeout", value) == SetParametersResult(successful=False, reason=reason)
     assert node.get_parameter("safety.input_timeout").value == 0.05
     assert live["safety.input_timeout"] == 0.05
 
