@@ -1,7 +1,9 @@
 """The 2-link planar arm of eq 53 on the MuJoCo physics engine: a stand-in for real hardware.
 
 :func:`arm_mjcf` writes the arm as an MJCF model; :class:`MujocoArm` steps it with a held effort
-command, as a ros2_control effort interface would. No ROS import: ``mujoco_arm_node`` drives it.
+command, as a ros2_control effort interface would. For model 'urdf' :class:`UrdfDriverArm` drives
+the true URDF arm the same way (:mod:`fts_control.urdf_mujoco`); :func:`driver_arm` picks one.
+No ROS import: ``mujoco_arm_node`` drives it.
 
 The model, in the arm's plane (x, y), gravity along -y, both hinges about z:
 
@@ -30,7 +32,7 @@ import numpy as np
 
 from .core.jit import entry_point
 from .core.models import TWO_LINK
-from .core.parameters import SystemConfig
+from .core.parameters import URDF_MODEL, SystemConfig
 from .core.references import external_disturbance_into
 
 POINT_INERTIA = 1e-10  # kg m^2: rotational inertia of each point mass about its centre (see above)
@@ -95,53 +97,57 @@ def arm_mjcf(config: SystemConfig, timestep: float) -> str:
 """
 
 
-class MujocoArm:
-    """The configured arm in MuJoCo, driven by a held joint-torque command.
+class _DrivenArm:
+    """What mujoco_arm_node drives: a MuJoCo model whose joints ``joint_names`` are at qpos
+    ``_qpos``, dof ``_dof`` and motor ``_actuators``, held at a joint-torque command.
 
-    Timestep h = 1 / driver.rate / integration_substeps. ``step(command, duration)`` holds the
-    command (zero-order hold) over ``duration`` seconds, an integer number of timesteps. With
-    ``driver.disturbance`` the scenario's tau_d(t) (Section 5) is added through ``qfrc_applied``,
-    held over each timestep at its mean over the step by Simpson's rule (the weights RK4 gives
-    a force that depends on time only), so each timestep receives tau_d's impulse to fourth
-    order in h. Before the first command the arm gets zero torque. Arrays are in joint_names
-    order, in rad, rad/s and N m.
+    ``step(command, duration)`` holds the command (zero-order hold) over ``duration`` seconds,
+    an integer number of timesteps. With ``driver.disturbance`` the scenario's tau_d(t)
+    (Section 5; scenario 3: on every joint) is added through ``qfrc_applied``, held over each
+    timestep at its mean over the step by Simpson's rule (the weights RK4 gives a force that
+    depends on time only), so each timestep receives tau_d's impulse to fourth order in h.
+    Before the first command the arm gets zero torque. Arrays are in joint_names order, in rad,
+    rad/s and N m.
     """
 
-    def __init__(self, config: SystemConfig):
-        self.config = config
-        self.joint_names = config.joint_names
-        self.timestep = 1.0 / config.values["driver.rate"] / config.substeps
-        self.model = mujoco.MjModel.from_xml_string(arm_mjcf(config, self.timestep))
-        self.data = mujoco.MjData(self.model)
+    config: SystemConfig
+    joint_names: tuple[str, ...]
+    timestep: float
+    model: mujoco.MjModel
+    data: mujoco.MjData
+
+    def _start(self, config: SystemConfig, qpos: np.ndarray, dof: np.ndarray, actuators: np.ndarray) -> None:
+        """Set up the stepping state and put the arm at the configured q(0), dq(0)."""
+        self._qpos, self._dof, self._actuators = qpos, dof, actuators
         self.disturbance = bool(config.values["driver.disturbance"])
         self._steps = 0  # timesteps taken: time = steps * h, without accumulated rounding
         n = len(self.joint_names)
         self._disturbance_into = entry_point(external_disturbance_into, config.scenario, 0.0, np.zeros(n))
         self._disturbance = np.zeros((3, n))  # tau_d at a timestep's start, middle, end
-        self.data.qpos[:] = config.initial_position
-        self.data.qvel[:] = config.initial_velocity
+        self.data.qpos[qpos] = config.initial_position
+        self.data.qvel[dof] = config.initial_velocity
         mujoco.mj_forward(self.model, self.data)
 
     # ---- state -------------------------------------------------------------------------------
     @property
     def position(self) -> np.ndarray:
         """q [rad]."""
-        return self.data.qpos.copy()
+        return self.data.qpos[self._qpos]
 
     @property
     def velocity(self) -> np.ndarray:
         """dq [rad/s]."""
-        return self.data.qvel.copy()
+        return self.data.qvel[self._dof]
 
     @property
     def applied_effort(self) -> np.ndarray:
         """The torque the motors applied over the last step, after their limit [N m] (0 at start)."""
-        return self.data.actuator_force.copy()
+        return self.data.actuator_force[self._actuators]
 
     @property
     def command(self) -> np.ndarray:
         """The held command, before the motors' limit [N m]."""
-        return self.data.ctrl.copy()
+        return self.data.ctrl[self._actuators]
 
     @property
     def time(self) -> float:
@@ -150,8 +156,8 @@ class MujocoArm:
 
     def set_state(self, position: Sequence[float], velocity: Sequence[float]) -> None:
         """Put the arm at q [rad], dq [rad/s] (the time and the held command stay)."""
-        self.data.qpos[:] = self._joint_vector(position, "position")
-        self.data.qvel[:] = self._joint_vector(velocity, "velocity")
+        self.data.qpos[self._qpos] = self._joint_vector(position, "position")
+        self.data.qvel[self._dof] = self._joint_vector(velocity, "velocity")
         mujoco.mj_forward(self.model, self.data)
 
     # ---- stepping ----------------------------------------------------------------------------
@@ -188,24 +194,38 @@ class MujocoArm:
         vector = self.check_command(command)
         count = self.timesteps(duration)
         model, data = self.model, self.data
-        data.ctrl[:] = vector
+        data.ctrl[self._actuators] = vector
         if not self.disturbance:
             if count:
                 mujoco.mj_step(model, data, count)
         else:
-            h, scenario, applied = self.timestep, self.config.scenario, data.qfrc_applied
+            h, scenario, applied, dof = self.timestep, self.config.scenario, data.qfrc_applied, self._dof
             start, middle, end = self._disturbance
             self._disturbance_into(scenario, self._steps * h, end)
             for k in range(self._steps, self._steps + count):
                 start[:] = end
                 self._disturbance_into(scenario, (k + 0.5) * h, middle)
                 self._disturbance_into(scenario, (k + 1) * h, end)
-                applied[:] = (start + 4.0 * middle + end) / 6.0  # Simpson's rule: the mean over the step
+                applied[dof] = (start + 4.0 * middle + end) / 6.0  # Simpson's rule: the mean over the step
                 mujoco.mj_step(model, data)
         self._steps += count
         reset = [warning.name for warning in _RESET_WARNINGS if data.warning[warning].number]
         if reset:
             raise RuntimeError(f"MuJoCo reset the diverged arm at t = {self.time:.6f} s ({', '.join(reset)})")
+
+
+class MujocoArm(_DrivenArm):
+    """The configured eq 53 arm in MuJoCo, driven by a held joint-torque command (see
+    :class:`_DrivenArm`). Timestep h = 1 / driver.rate / integration_substeps."""
+
+    def __init__(self, config: SystemConfig):
+        self.config = config
+        self.joint_names = config.joint_names
+        self.timestep = 1.0 / config.values["driver.rate"] / config.substeps
+        self.model = mujoco.MjModel.from_xml_string(arm_mjcf(config, self.timestep))
+        self.data = mujoco.MjData(self.model)
+        every = np.arange(len(self.joint_names))
+        self._start(config, every, every, every)
 
     # ---- dynamics terms, for checks --------------------------------------------------------
     def mass_matrix(self) -> np.ndarray:
@@ -219,3 +239,31 @@ class MujocoArm:
         """C(q, dq) dq + G(q) at the current state [N m]."""
         mujoco.mj_forward(self.model, self.data)
         return self.data.qfrc_bias.copy()
+
+
+class UrdfDriverArm(_DrivenArm):
+    """The configured TRUE URDF arm (``config.true_arm``: masses times urdf.mass_scale, friction
+    urdf.viscous and urdf.coulomb) in MuJoCo (:class:`~fts_control.urdf_mujoco.UrdfMujocoArm`),
+    its motors limited to tau_max, driven as :class:`MujocoArm` is. Its tau_d is the scenario's on
+    every joint, as :class:`~fts_control.core.components.ManipulatorPlant` gives a URDF plant.
+    Timestep h = 1 / driver.rate / integration_substeps."""
+
+    def __init__(self, config: SystemConfig):
+        from .urdf_mujoco import UrdfMujocoArm
+
+        if config.true_arm is None:
+            raise ValueError(f"UrdfDriverArm simulates model 'urdf' only, not model {config.values['model']!r}")
+        self.config = config
+        self.joint_names = config.joint_names
+        self.timestep = 1.0 / config.values["driver.rate"] / config.substeps
+        self.engine = UrdfMujocoArm(config.true_arm.copy(), self.timestep, torque_limit=config.torque_limit)
+        if tuple(self.engine.joint_names) != tuple(self.joint_names):
+            raise ValueError(f"joint_names {list(self.joint_names)} differ from the URDF's "
+                             f"{list(self.engine.joint_names)}")
+        self.model, self.data = self.engine.model, self.engine.data
+        self._start(config, self.engine._qpos, self.engine._dof, self.engine._actuators)
+
+
+def driver_arm(config: SystemConfig) -> _DrivenArm:
+    """The arm mujoco_arm_node simulates: the true URDF arm for model 'urdf', else eq 53's."""
+    return UrdfDriverArm(config) if config.values["model"] == URDF_MODEL else MujocoArm(config)

@@ -10,7 +10,8 @@ URDF importer, then makes it the same arm as Pinocchio's reduced model:
 * each controlled joint gets the arm's armature, ``damping`` = viscous and ``frictionloss`` =
   coulomb (MuJoCo's frictionloss is a soft constraint, close to but not exactly coulomb *
   sign(dq)), and no position limit (UrdfPlant has none); the URDF's ``<dynamics>`` is replaced;
-* a motor per controlled joint (gear 1) with ``ctrlrange`` +-tau_max (the URDF's effort limits);
+* a motor per controlled joint (gear 1) with ``ctrlrange`` +-tau_max (by default the URDF's effort
+  limits; the configured tau_max where given, as UrdfPlant's ``torque_limit``);
 * the arm's gravity, RK4 at the given timestep, contacts off.
 
 No ROS import.
@@ -60,8 +61,10 @@ def _lock(spec: mujoco.MjSpec, joint: mujoco.MjsJoint, position: float) -> None:
     spec.delete(joint)
 
 
-def urdf_spec(arm: UrdfArm, timestep: float) -> mujoco.MjSpec:
-    """The MuJoCo spec of ``arm`` (see the module docstring), integrator timestep [s]."""
+def urdf_spec(arm: UrdfArm, timestep: float, torque_limit: Sequence[float] | None = None) -> mujoco.MjSpec:
+    """The MuJoCo spec of ``arm`` (see the module docstring), integrator timestep [s]; the motors
+    are limited to ``torque_limit`` [N m] per joint (default: the URDF's effort limits)."""
+    limits = arm.effort_limit if torque_limit is None else arm.joint_vector(torque_limit, "torque_limit")
     spec = mujoco.MjSpec.from_string(arm.urdf)
     for equality in list(spec.equalities):
         spec.delete(equality)
@@ -75,7 +78,7 @@ def urdf_spec(arm: UrdfArm, timestep: float) -> mujoco.MjSpec:
         joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
         motor = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         motor.set_to_motor()
-        limit = float(arm.effort_limit[i])
+        limit = float(limits[i])
         if math.isinf(limit):
             motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
         else:
@@ -89,16 +92,18 @@ def urdf_spec(arm: UrdfArm, timestep: float) -> mujoco.MjSpec:
 
 
 class UrdfMujocoArm:
-    """``arm`` in MuJoCo, stepped with a held joint-torque command at integrator ``timestep`` [s].
+    """``arm`` in MuJoCo, stepped with a held joint-torque command at integrator ``timestep`` [s],
+    the motors limited to ``torque_limit`` (default: the URDF's effort limits).
 
     Arrays are in ``arm.joint_names`` order (mapped by name to MuJoCo's joints).
+    :class:`fts_control.mujoco_arm.UrdfDriverArm` drives it from a SystemConfig.
     """
 
-    def __init__(self, arm: UrdfArm, timestep: float):
+    def __init__(self, arm: UrdfArm, timestep: float, torque_limit: Sequence[float] | None = None):
         self.arm = arm
         self.joint_names = arm.joint_names
         self.timestep = float(timestep)
-        self.model = urdf_spec(arm, self.timestep).compile()
+        self.model = urdf_spec(arm, self.timestep, torque_limit).compile()
         self.data = mujoco.MjData(self.model)
         joints = [self.model.joint(name) for name in self.joint_names]
         if self.model.nv != len(joints) or self.model.njnt != len(joints):

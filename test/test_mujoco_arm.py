@@ -241,3 +241,89 @@ def test_node_publishes_wall_stamped_states_at_its_rate_and_applies_the_clamped_
             os.killpg(process.pid, signal.SIGKILL)  # anything the node left in its group
         except (ProcessLookupError, PermissionError):
             pass
+
+
+
+# ---- (f) the node with a URDF arm -----------------------------------------------------------------
+
+UR5_CONFIG = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "config", "ur5.yaml")
+UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
+              "wrist_3_joint"]
+
+
+def test_the_urdf_driver_arm_is_the_true_arm_limited_to_tau_max():
+    from fts_control.core.parameters import load_parameter_file
+    from fts_control.mujoco_arm import UrdfDriverArm, driver_arm
+
+    config = build({**load_parameter_file(UR5_CONFIG), "driver.rate": RATE})
+    arm = driver_arm(config)
+    assert isinstance(arm, UrdfDriverArm) and list(arm.joint_names) == UR5_JOINTS
+    assert arm.timestep == pytest.approx(1.0 / RATE / config.substeps)
+    assert arm.position.tolist() == config.initial_position.tolist()
+    # the true arm: the URDF's masses times urdf.mass_scale, and its friction
+    assert arm.engine.arm.viscous.tolist() == config.true_arm.viscous.tolist() == [2.0, 2.0, 2.0, 0.5, 0.5, 0.5]
+    assert arm.model.dof_frictionloss.tolist() == [3.0, 3.0, 3.0, 1.0, 1.0, 1.0]
+    assert sum(arm.model.body_mass) == pytest.approx(1.1 * sum(config.arm.model.inertias[i].mass
+                                                                for i in range(1, config.arm.model.njoints)), rel=1e-12)
+    arm.step(10.0 * config.torque_limit, 1.0 / RATE)
+    assert arm.applied_effort.tolist() == config.torque_limit.tolist() == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+    assert arm.time == pytest.approx(1.0 / RATE)
+    before = (arm.position.tolist(), arm.time)
+    with pytest.raises(ValueError, match="effort command"):
+        arm.step([1.0, 2.0], 1.0 / RATE)
+    assert (arm.position.tolist(), arm.time) == before
+
+
+def test_node_with_the_ur5_config_simulates_its_6_joints_at_its_rate_and_clamps_to_its_limits(ros_domain_id, tmp_path):
+    from fts_control.bringup import graph_environment
+    from fts_control.core.parameters import load_parameter_file
+
+    config = build(load_parameter_file(UR5_CONFIG))
+    limits = config.torque_limit.tolist()
+    assert list(config.joint_names) == UR5_JOINTS and limits == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+    log_path = tmp_path / "mujoco_arm_node.log"
+    command = [sys.executable, "-m", "fts_control.nodes.mujoco_arm_node", "--ros-args", "--params-file", UR5_CONFIG,
+               "-p", f"driver.rate:={RATE}"]
+    with open(log_path, "wb") as log:
+        process = subprocess.Popen(command, env=graph_environment(ros_domain_id), stdout=log, stderr=subprocess.STDOUT,
+                                   start_new_session=True)
+    probe = Probe(ros_domain_id)
+    try:
+        assert wait_for(lambda: len(probe.states) > 10, START_TIMEOUT, probe.spin), log_path.read_text()
+        first = len(probe.states)
+        probe.spin(MEASURE)
+        window = probe.states[first:]
+        arrival_rate = (len(window) - 1) / (window[-1][0] - window[0][0])
+        stamps = [message.header.stamp.sec + message.header.stamp.nanosec * 1e-9 for _, message in window]
+        stamp_rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+        assert 0.8 * RATE < arrival_rate < 1.2 * RATE and 0.8 * RATE < stamp_rate < 1.2 * RATE, (arrival_rate, stamp_rate)
+        assert all(list(message.name) == UR5_JOINTS for _, message in window)
+        assert all(len(message.position) == len(message.velocity) == len(message.effort) == 6 for _, message in window)
+        assert probe.newest_effort() == [0.0] * 6  # zero torque before the first command
+
+        ten_times = [10.0 * limit * sign for limit, sign in zip(limits, [1, -1, 1, -1, 1, -1])]
+        expected = [limit * sign for limit, sign in zip(limits, [1, -1, 1, -1, 1, -1])]
+
+        def applied() -> bool:
+            probe.command(ten_times)  # again until the subscription has matched
+            probe.spin(0.05)
+            return probe.newest_effort() == expected
+
+        assert wait_for(applied, 10.0), probe.newest_effort()
+        probe.command([1.0, 2.0])  # the wrong size: dropped whole, the held command stays
+        probe.spin(0.1)
+        assert probe.newest_effort() == expected
+        assert process.poll() is None, log_path.read_text()
+
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(15.0) == 0, log_path.read_text()
+        assert f"MuJoCo arm: joints {UR5_JOINTS}, 250 Hz, model urdf" in log_path.read_text()
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        try:
+            os.killpg(process.pid, signal.SIGKILL)  # anything the node left in its group
+        except (ProcessLookupError, PermissionError):
+            pass

@@ -1,4 +1,8 @@
-"""mujoco_arm_node: the 2-link arm on MuJoCo behind ros2_control's interfaces, in real time.
+"""mujoco_arm_node: the arm on MuJoCo behind ros2_control's interfaces, in real time.
+
+The arm is eq 53's 2-link one, or for ``model: urdf`` the TRUE URDF arm (masses times
+urdf.mass_scale, friction urdf.viscous / urdf.coulomb, motors limited to tau_max) with the
+scenario's tau_d on every joint, as the core's URDF plant.
 
 It behaves as joint_state_broadcaster plus an effort forward_command_controller on hardware:
 ``joint_states`` (sensor_msgs/JointState: position, velocity, effort = the applied torque, stamp =
@@ -20,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..cdr import JointStateTemplate
 from ..messages import EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, CommandCodec, MessageError
-from ..mujoco_arm import INTEGRATOR, MujocoArm
+from ..mujoco_arm import INTEGRATOR, driver_arm
 from ..rates import latency_summary
 from .arguments import NodeOptions
 from .graph_node import GraphNode
@@ -45,7 +49,7 @@ class MujocoArmNode(GraphNode):
 
     def __init__(self, options: NodeOptions):
         super().__init__(NAME, options)
-        self.arm = MujocoArm(self.config)
+        self.arm = driver_arm(self.config)
         self.rate = self.config.values["driver.rate"]
         self.command = np.zeros(len(self.joints))  # zero torque until the first command
         self.command_codec = CommandCodec(self.config.joint_names)
@@ -65,7 +69,7 @@ class MujocoArmNode(GraphNode):
         self.create_timer(1.0 / self.rate, self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         disturbance = f"scenario {self.config.scenario}" if self.arm.disturbance else "off"
         self.get_logger().info(
-            f"MuJoCo arm: joints {list(self.config.joint_names)}, {self.rate:g} Hz, "
+            f"MuJoCo arm: joints {list(self.config.joint_names)}, {self.rate:g} Hz, model {self.config.values['model']}, "
             f"tau_max {self.config.torque_limit.tolist()} N m, {INTEGRATOR} timestep {self.arm.timestep:g} s, "
             f"disturbance {disturbance}; states on {self.publisher.topic_name}, commands on {COMMAND_TOPIC}")
 
