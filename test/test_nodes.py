@@ -256,10 +256,10 @@ def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_
     node = None
     try:
         node = PlantNode(NodeOptions(mode="realtime"))
-        node.started_at = time.monotonic() - 5.5 * node.period  # the first tick comes 4.5 periods late
-        node.tick()
+        node.started_at = 100.0
+        node.tick(now=100.0 + 5.5 * node.period)  # the first tick comes 4.5 periods late
         assert node.plant.step_index == 5 and node.counters["caught_up"] == 4
-        node.tick()  # again within the same period: one step, as a tick always makes
+        node.tick(now=100.0 + 5.9 * node.period)  # again within the same period: one step, as a tick always makes
         assert node.plant.step_index == 6 and node.counters["caught_up"] == 4
     finally:
         if node is not None:

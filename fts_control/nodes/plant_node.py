@@ -135,14 +135,16 @@ class PlantNode(GraphNode):
         self.newest_plain = command
         self.command_fresh = True
 
-    def tick(self) -> None:
-        """Realtime: hold the newest command over every period that has ended by now.
+    def tick(self, now: float | None = None) -> None:
+        """Realtime: hold the newest command over every period that has ended by ``now``
+        (monotonic seconds; default: the present).
 
         Simulation time stays locked to the wall clock: a tick that comes late (a loaded host)
         steps the plant once per period missed, each step counted in ``caught_up``, instead of
         letting the simulated arm fall behind real time.
         """
-        due = max(int((time.monotonic() - self.started_at) / self.period), self.plant.step_index + 1)
+        now = time.monotonic() if now is None else now
+        due = max(int((now - self.started_at) / self.period), self.plant.step_index + 1)
         missed = due - self.plant.step_index - 1
         if missed:
             self.count("caught_up", missed)
