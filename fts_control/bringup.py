@@ -40,7 +40,6 @@ from .summary import format_bounds, run_summary
 #: The graph's nodes besides the arm, and the arms bring-up can start (``--plant``): the
 #: package's simulated plant, the MuJoCo arm, or none (a driver already publishes /joint_states).
 PLANTS = {**ARM_NODES, "none": None}
-NODE_NAMES = ("plant_node", *CONTROL_NODES)
 START_TIMEOUT = 120.0  # s for every node to report (a first start compiles the numba kernels)
 TRACKING_FROM = 1.0  # s: realtime runs report |e| from here on (after the start's transient)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled

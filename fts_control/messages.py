@@ -82,10 +82,6 @@ MONITOR_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
-#: Goals: reliable, volatile, keep-last 10 like joint_trajectory_controller's subscription, so
-#: any goal sender's publisher matches it (trajectory_node publishes once matched).
-TRAJECTORY_QOS = GRAPH_QOS
-
 #: Node status (JSON in std_msgs/String, a few per second); latched (transient local, the
 #: newest per node) so a late listener sees the last one.
 STATUS_QOS = QoSProfile(
@@ -146,7 +142,7 @@ CLOCK = Topic(
 JOINT_TRAJECTORY = Topic(
     "/controller_node/joint_trajectory", JointTrajectory, "trajectory_node or any goal sender",
     "trajectory_msgs/JointTrajectory goals (docs/topics.md, 'Goals'): zero stamp = now, points by time_from_start, joints by name.",
-    qos=TRAJECTORY_QOS,
+    qos=GRAPH_QOS,  # volatile like joint_trajectory_controller's subscription: any goal sender matches
 )
 GOAL_SUBSCRIPTION = "~/joint_trajectory"
 GOAL_TOPIC = "controller_node/joint_trajectory"
