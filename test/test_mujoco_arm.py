@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -191,37 +192,65 @@ class Probe:
         self.context.try_shutdown()
 
 
-def test_node_publishes_wall_stamped_states_at_its_rate_and_applies_the_clamped_command(ros_domain_id, tmp_path):
+@contextlib.contextmanager
+def running_node(domain_id: int, log_path, *ros_args: str):
+    """mujoco_arm_node as a process with ``ros_args`` and a probe listening to it; the node and
+    anything left in its process group are killed at the end."""
     from fts_control.bringup import graph_environment
 
-    log_path = tmp_path / "mujoco_arm_node.log"
-    command = [sys.executable, "-m", "fts_control.nodes.mujoco_arm_node", "--ros-args", "-p", f"driver.rate:={RATE}"]
+    command = [sys.executable, "-m", "fts_control.nodes.mujoco_arm_node", "--ros-args", *ros_args,
+               "-p", f"driver.rate:={RATE}"]
     with open(log_path, "wb") as log:
-        process = subprocess.Popen(command, env=graph_environment(ros_domain_id), stdout=log, stderr=subprocess.STDOUT,
+        process = subprocess.Popen(command, env=graph_environment(domain_id), stdout=log, stderr=subprocess.STDOUT,
                                    start_new_session=True)
-    probe = Probe(ros_domain_id)
+    probe = Probe(domain_id)
     try:
-        assert wait_for(lambda: len(probe.states) > 10, START_TIMEOUT, probe.spin), log_path.read_text()
-        first = len(probe.states)
-        probe.spin(MEASURE)
-        window = probe.states[first:]
-        arrival_rate = (len(window) - 1) / (window[-1][0] - window[0][0])
-        stamps = [message.header.stamp.sec + message.header.stamp.nanosec * 1e-9 for _, message in window]
-        stamp_rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-        assert 0.8 * RATE < arrival_rate < 1.2 * RATE and 0.8 * RATE < stamp_rate < 1.2 * RATE, (arrival_rate, stamp_rate)
-        assert all(abs(arrived - stamp) < 1.0 for (arrived, _), stamp in zip(window, stamps))
-        assert all(list(message.name) == ["joint1", "joint2"] and message.header.frame_id == "" for _, message in window)
+        yield process, probe
+    finally:
+        probe.close()
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        try:
+            os.killpg(process.pid, signal.SIGKILL)  # anything the node left in its group
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
+def measured_states(probe: Probe, log_path) -> list:
+    """The states of MEASURE seconds once they flow; asserts they come at RATE by arrival and
+    by stamp, and stamped with the wall clock."""
+    assert wait_for(lambda: len(probe.states) > 10, START_TIMEOUT, probe.spin), log_path.read_text()
+    first = len(probe.states)
+    probe.spin(MEASURE)
+    window = probe.states[first:]
+    arrival_rate = (len(window) - 1) / (window[-1][0] - window[0][0])
+    stamps = [message.header.stamp.sec + message.header.stamp.nanosec * 1e-9 for _, message in window]
+    stamp_rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert 0.8 * RATE < arrival_rate < 1.2 * RATE and 0.8 * RATE < stamp_rate < 1.2 * RATE, (arrival_rate, stamp_rate)
+    assert all(abs(arrived - stamp) < 1.0 for (arrived, _), stamp in zip(window, stamps))
+    return [message for _, message in window]
+
+
+def applied_once_matched(probe: Probe, command: list[float], expected: list[float]) -> bool:
+    """Send ``command`` until the node's effort reads ``expected`` (or 10 s pass)."""
+    def applied() -> bool:
+        probe.command(command)  # again until the subscription has matched
+        probe.spin(0.05)
+        return probe.newest_effort() == expected
+
+    return wait_for(applied, 10.0)
+
+
+def test_node_publishes_wall_stamped_states_at_its_rate_and_applies_the_clamped_command(ros_domain_id, tmp_path):
+    log_path = tmp_path / "mujoco_arm_node.log"
+    with running_node(ros_domain_id, log_path) as (process, probe):
+        window = measured_states(probe, log_path)
+        assert all(list(message.name) == ["joint1", "joint2"] and message.header.frame_id == "" for message in window)
         assert probe.newest_effort() == [0.0, 0.0]  # zero torque before the first command
 
         tau_max = build({}).torque_limit
-        ten_times = [10.0 * tau_max[0], 0.0]
-
-        def applied(values, expected) -> bool:
-            probe.command(values)  # again until the subscription has matched
-            probe.spin(0.05)
-            return probe.newest_effort() == expected
-
-        assert wait_for(lambda: applied(ten_times, [200.0, 0.0]), 10.0), probe.newest_effort()
+        assert applied_once_matched(probe, [10.0 * tau_max[0], 0.0], [200.0, 0.0]), probe.newest_effort()
         for invalid in ([math.nan, 0.0], [1.0, 2.0, 3.0]):  # dropped whole: the held command stays
             probe.command(invalid)
             probe.spin(0.1)
@@ -232,15 +261,6 @@ def test_node_publishes_wall_stamped_states_at_its_rate_and_applies_the_clamped_
         assert process.wait(15.0) == 0, log_path.read_text()
         assert "MuJoCo arm: joints ['joint1', 'joint2'], 250 Hz" in log_path.read_text()
         assert "dropped input on /effort_controller/commands" in log_path.read_text()
-    finally:
-        probe.close()
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-        try:
-            os.killpg(process.pid, signal.SIGKILL)  # anything the node left in its group
-        except (ProcessLookupError, PermissionError):
-            pass
 
 
 
@@ -275,41 +295,21 @@ def test_the_urdf_driver_arm_is_the_true_arm_limited_to_tau_max():
 
 
 def test_node_with_the_ur5_config_simulates_its_6_joints_at_its_rate_and_clamps_to_its_limits(ros_domain_id, tmp_path):
-    from fts_control.bringup import graph_environment
     from fts_control.core.parameters import load_parameter_file
 
     config = build(load_parameter_file(UR5_CONFIG))
     limits = config.torque_limit.tolist()
     assert list(config.joint_names) == UR5_JOINTS and limits == [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
     log_path = tmp_path / "mujoco_arm_node.log"
-    command = [sys.executable, "-m", "fts_control.nodes.mujoco_arm_node", "--ros-args", "--params-file", UR5_CONFIG,
-               "-p", f"driver.rate:={RATE}"]
-    with open(log_path, "wb") as log:
-        process = subprocess.Popen(command, env=graph_environment(ros_domain_id), stdout=log, stderr=subprocess.STDOUT,
-                                   start_new_session=True)
-    probe = Probe(ros_domain_id)
-    try:
-        assert wait_for(lambda: len(probe.states) > 10, START_TIMEOUT, probe.spin), log_path.read_text()
-        first = len(probe.states)
-        probe.spin(MEASURE)
-        window = probe.states[first:]
-        arrival_rate = (len(window) - 1) / (window[-1][0] - window[0][0])
-        stamps = [message.header.stamp.sec + message.header.stamp.nanosec * 1e-9 for _, message in window]
-        stamp_rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
-        assert 0.8 * RATE < arrival_rate < 1.2 * RATE and 0.8 * RATE < stamp_rate < 1.2 * RATE, (arrival_rate, stamp_rate)
-        assert all(list(message.name) == UR5_JOINTS for _, message in window)
-        assert all(len(message.position) == len(message.velocity) == len(message.effort) == 6 for _, message in window)
+    with running_node(ros_domain_id, log_path, "--params-file", UR5_CONFIG) as (process, probe):
+        window = measured_states(probe, log_path)
+        assert all(list(message.name) == UR5_JOINTS for message in window)
+        assert all(len(message.position) == len(message.velocity) == len(message.effort) == 6 for message in window)
         assert probe.newest_effort() == [0.0] * 6  # zero torque before the first command
 
         ten_times = [10.0 * limit * sign for limit, sign in zip(limits, [1, -1, 1, -1, 1, -1])]
         expected = [limit * sign for limit, sign in zip(limits, [1, -1, 1, -1, 1, -1])]
-
-        def applied() -> bool:
-            probe.command(ten_times)  # again until the subscription has matched
-            probe.spin(0.05)
-            return probe.newest_effort() == expected
-
-        assert wait_for(applied, 10.0), probe.newest_effort()
+        assert applied_once_matched(probe, ten_times, expected), probe.newest_effort()
         probe.command([1.0, 2.0])  # the wrong size: dropped whole, the held command stays
         probe.spin(0.1)
         assert probe.newest_effort() == expected
@@ -318,12 +318,3 @@ def test_node_with_the_ur5_config_simulates_its_6_joints_at_its_rate_and_clamps_
         process.send_signal(signal.SIGTERM)
         assert process.wait(15.0) == 0, log_path.read_text()
         assert f"MuJoCo arm: joints {UR5_JOINTS}, 250 Hz, model urdf" in log_path.read_text()
-    finally:
-        probe.close()
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-        try:
-            os.killpg(process.pid, signal.SIGKILL)  # anything the node left in its group
-        except (ProcessLookupError, PermissionError):
-            pass
