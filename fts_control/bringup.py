@@ -528,7 +528,7 @@ def summarize(run: GraphRun) -> dict[str, Any]:
         "latency_ms": plant.get("latency_ms", {}),
         "safe_commands": int(monitor.safe[:config.steps].sum()) if monitor.trace else controller.get("safe_commands", 0),
         "counters": {name: run.statuses.get(name, {}).get("counters", {}) for name in names},
-        "late_commands": plant.get("late_commands", plant.get("counters", {}).get("late_commands")),
+        "late_commands": plant.get("counters", {}).get("late_commands"),
         "exit_codes": run.exit_codes,
         "forced_teardowns": run.forced_teardowns,
         "failures": run.failures,

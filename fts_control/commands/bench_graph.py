@@ -66,7 +66,7 @@ def measure(mode: str, plant: str, config: SystemConfig, priority: int) -> dict:
         result.monitor.close()
     arm = result.statuses.get(PLANTS[plant], {})
     states = arm.get("states_published", arm.get("step", 0))
-    late = arm.get("late_commands", arm.get("counters", {}).get("late_commands", 0))
+    late = arm.get("counters", {}).get("late_commands", 0)
     return {
         "steps_per_s": arm.get("steps_per_s"),
         "rate_hz": summary["rate_hz"],

@@ -57,9 +57,6 @@ class MujocoArmNode(GraphNode):
         self.publisher = self.create_publisher(JointState, STATE_TOPIC, DRIVER_QOS)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self.on_command, DRIVER_QOS, raw=True)
         self.periods = 0  # driver periods simulated
-        self.caught_up = 0  # periods stepped beyond one per tick, for ticks that came late
-        self.commands_received = 0
-        self.late_commands = 0
         self.published_at: float | None = None  # monotonic time of the newest state
         self.command_since_state = False
         self.latency = np.full(LATENCY_WINDOW, np.nan)  # ring buffer, seconds
@@ -81,7 +78,7 @@ class MujocoArmNode(GraphNode):
             self.drop_input(self.resolve_topic_name(COMMAND_TOPIC), error)
             return
         self.command = command
-        self.commands_received += 1
+        self.count("commands_received")
         if not self.command_since_state and self.published_at is not None:
             self.record_latency(time.monotonic() - self.published_at)
         self.command_since_state = True
@@ -93,9 +90,10 @@ class MujocoArmNode(GraphNode):
     def tick(self) -> None:
         """Step every period that has ended by now (at least one), then publish the state."""
         due = max(int((time.monotonic() - self.started_at) * self.rate), self.periods + 1)
-        self.caught_up += due - self.periods - 1
-        if self.commands_received and not self.command_since_state:
-            self.late_commands += 1
+        if due - self.periods > 1:  # a late tick: the periods stepped beyond one
+            self.count("caught_up", due - self.periods - 1)
+        if self.counters.get("commands_received") and not self.command_since_state:
+            self.count("late_commands")
         self.arm.step(self.command, (due - self.periods) / self.rate)
         self.periods = self.step = due
         self.publish_state()
@@ -116,9 +114,6 @@ class MujocoArmNode(GraphNode):
             "rate_target_hz": self.rate,
             "sim_time_s": self.arm.time,
             "states_published": self.output_rate.count,
-            "commands_received": self.commands_received,
-            "late_commands": self.late_commands,
-            "caught_up": self.caught_up,
             "latency_ms": latency_summary(self.latency[np.isfinite(self.latency)]),
         })
         return status
