@@ -44,9 +44,9 @@ from trajectory_msgs.msg import JointTrajectory
 from .cdr import (
     CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate, MultiArray,
 )
+from .realtime import NANOSECONDS  # one definition, in the ROS-free module
 
 HEADER_LENGTH = 2  # data[0:2] = [key, t] of every step-stamped Float64MultiArray (see stamp_key)
-NANOSECONDS = 1_000_000_000
 
 #: The two modes of every node (docs/topics.md). realtime, the default, drives hardware: time is
 #: each state's header.stamp on the node's clock. lockstep is the deterministic simulation.
@@ -224,6 +224,11 @@ def stamp_key(stamp_ns: int) -> int:
     """data[0] of a realtime step-stamped array: its state's stamp in whole microseconds, the key
     that joins a state's estimate, command and internals (exact in a float64)."""
     return stamp_ns // 1000
+
+
+def stamp_ns_from_key(key: int) -> int:
+    """The stamp [ns] a realtime key stands for (to the microsecond): the inverse of :func:`stamp_key`."""
+    return key * 1000
 
 
 def step_from_stamp_ns(stamp_ns: int, period: float) -> int:

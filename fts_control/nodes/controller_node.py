@@ -17,7 +17,7 @@ from ..lockstep import StepJoiner
 from ..messages import (
     COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
     GOAL_SUBSCRIPTION, JOINT_TRAJECTORY, NANOSECONDS, CommandCodec, JointSample, StampedArray, all_finite,
-    stamp_key, step_time_ns,
+    stamp_key, stamp_ns_from_key, step_time_ns,
 )
 from ..realtime import Arrival, EstimateHolder, Freshness, StateClock, Watchdog
 from .arguments import NodeOptions
@@ -65,7 +65,7 @@ class ControllerNode(GraphNode):
         self.get_logger().info(
             f"{options.mode} mode, joints {list(self.config.joint_names)}, controller {self.config.values['controller.variant']}, "
             f"tau_max {self.config.torque_limit.tolist()} N m, goals on {self.resolve_topic_name(GOAL_SUBSCRIPTION)}, "
-            f"commands on {EFFORT_COMMAND.name}, safe action {self.live['safety.stale_action']} after "
+            f"commands on {self.resolve_topic_name(EFFORT_COMMAND.local)}, safe action {self.live['safety.stale_action']} after "
             f"{self.live['safety.input_timeout']} s without a state")
 
     def _warm_up(self) -> None:
@@ -105,7 +105,7 @@ class ControllerNode(GraphNode):
 
     def on_estimate(self, estimate: StampedArray) -> None:
         if self.realtime:
-            self.estimates.offer(estimate["d_hat"], estimate.step * 1000)
+            self.estimates.offer(estimate["d_hat"], stamp_ns_from_key(estimate.step))
             return
         self.count_outcome(self.joiner.add("estimate", estimate.step, estimate))
         self.compute_complete_steps()
