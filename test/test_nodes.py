@@ -230,8 +230,14 @@ def test_stale_input_gives_the_safe_command_and_fresh_input_resumes(controller):
     stamps = controller.feed(0.3)
     assert controller.wait_answered(stamps[0], resumed_from), (controller.answers(resumed_from)[-3:], controller.status)
     assert wait_for(lambda: controller.status.get("state_stale") is False, 10.0, controller.spin), controller.status
-    tail = [c for c in controller.answers(resumed_from) if c.step >= m.stamp_key(stamps[0])]
-    assert tail and all(c["safe"][0] == 0.0 for c in tail)
+    # Every fresh state is answered by a computed command again. (A stall of either process
+    # longer than the timeout while feeding is a true stale event: its safe command may sit
+    # between them, keyed to the last state before the stall.)
+    assert controller.wait_answered(stamps[-1], resumed_from)
+    assert all(controller.answered(stamp, resumed_from) for stamp in stamps)
+    fed = {m.stamp_key(stamp) for stamp in stamps}
+    assert all(c.step in fed for c in controller.answers(resumed_from)
+               if c["safe"][0] == 1.0 and c.step >= m.stamp_key(stamps[0]))
     assert controller.counter("safe_commands") >= stale_count
 
 
