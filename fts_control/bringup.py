@@ -547,8 +547,10 @@ def format_summary(summary: Mapping[str, Any]) -> str:
     """One screen of text."""
     latency = summary["latency_ms"] or {}
     lines = [
-        f"fts_control graph, {summary['mode']} mode: {summary['steps']} of {summary['steps_target']} steps "
-        f"in {summary['wall_time_s']:.1f} s wall ({summary['steps_per_s']:.0f} steps/s), "
+        f"fts_control graph, {summary['mode']} mode: " + (
+            f"{summary['steps']} of {summary['steps_target']} steps in {summary['wall_time_s']:.1f} s wall "
+            f"({summary['steps_per_s']:.0f} steps/s), " if summary["mode"] == "lockstep" else
+            f"{summary['steps']} arm states in {summary['wall_time_s']:.1f} s wall (start-up included), ")
         + ("the monitor traced statuses only" if summary["samples_missing"] is None
            else f"{summary['samples_missing']} samples missing at the monitor"),
         "rates [Hz]: " + ", ".join(f"{name} {rate:.1f}" for name, rate in summary["rate_hz"].items()),

@@ -18,13 +18,22 @@ def _finite_or_none(values) -> list[float | None]:
     return [float(v) if math.isfinite(v) else None for v in np.asarray(values, dtype=float)]
 
 
+def trace_duration(time: np.ndarray, period: float) -> float:
+    """Seconds a trace covers: the span of its times plus one mean sample interval, which is
+    steps x ``period`` for a simulated run and follows the stamps of a recorded realtime one."""
+    if time.shape[0] < 2:
+        return float(time.shape[0] * period)
+    span = float(time[-1] - time[0])
+    return span + span / (time.shape[0] - 1)
+
+
 def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
     """Settling time, eq 57-61 metrics, torque extremes, divergence and the full parameter set."""
     band = config.values["metrics.settling_band"]
     summary: dict[str, Any] = {
         "fts_control_version": __version__,
         "steps": int(trace.time.shape[0]),
-        "duration_s": float(trace.time.shape[0] * config.control_period),
+        "duration_s": trace_duration(trace.time, config.control_period),
         "settling_band_rad": band,
         "tau_max": _finite_or_none(config.torque_limit),
         "parameters": config.values,
@@ -55,7 +64,7 @@ def format_bounds(summary: dict[str, Any]) -> str:
 
 def format_summary(summary: dict[str, Any], joint_names: tuple[str, ...]) -> str:
     """A one-screen text rendering of :func:`run_summary`."""
-    lines = [f"steps {summary['steps']}  ({summary['duration_s']:.3f} s simulated)", format_bounds(summary)]
+    lines = [f"steps {summary['steps']}  ({summary['duration_s']:.3f} s)", format_bounds(summary)]
     if summary["diverged"]:
         d = summary["diverged"]
         lines.append(

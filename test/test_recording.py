@@ -24,6 +24,7 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from conftest import write_realtime_recording
 from fts_control.messages import StampedArrayCodec
 from fts_control.recording import (
     LogError,
@@ -417,37 +418,14 @@ def test_run_columns_equal_the_codecs_message_by_message_and_count_what_they_rej
 def test_a_realtime_run_is_keyed_by_each_state_stamp_in_microseconds(tmp_path: Path) -> None:
     """load_run of a realtime recording: states and their arrays joined by messages.stamp_key,
     time from the stamps; a message the codecs reject leaves its state incomplete and is counted."""
-    from fts_control.core.components import TrajectoryGenerator
     from fts_control.core.parameters import build
-    from fts_control.messages import (
-        COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES,
-        JointStateCodec, stamp_key,
-    )
+    from fts_control.messages import DISTURBANCE_ESTIMATE, stamp_key
     from fts_control.recording.run_log import load_run
-    from fts_control.recording.run_recorder import RunRecorder
-    from fts_control.simulation import simulate
 
     config = build({"duration": 0.05})
-    trace, names, dt = simulate(config), config.joint_names, config.control_period
-    trajectory = TrajectoryGenerator(config)
-    state_codec = JointStateCodec(names, dt)
-    codecs = {topic.name: StampedArrayCodec(topic, names, dt)
-              for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
     stamps = [T0_NS + k * PERIOD_NS + (k % 3) * 137_000 + 789 for k in range(config.steps)]  # jitter, sub-µs part
     path = tmp_path / "realtime.mcap"
-    with RunRecorder(path, config.values, "realtime") as recorder:
-        for k, stamp in enumerate(stamps):
-            zeros = np.zeros(len(names))
-            recorder.record(JOINT_STATES.name, state_codec.encode_at(stamp, trace.position[k], trace.velocity[k], zeros),
-                            stamp)
-            estimate = trace.disturbance_estimate[k] if k != 7 else np.full(len(names), np.nan)
-            for topic, rows in (
-                (DESIRED_TRAJECTORY, trajectory.sample(k)),
-                (DISTURBANCE_ESTIMATE, (estimate, trace.epsilon3_estimate[k], zeros)),
-                (COMMAND_STAMPED, (trace.applied_torque[k], zeros)),
-                (CONTROLLER_INTERNALS, (trace.command[k], trace.surface[k], trace.eta[k], zeros)),
-            ):
-                recorder.record(topic.name, codecs[topic.name].encode(stamp_key(stamp), rows, time=stamp * 1e-9), stamp)
+    trace = write_realtime_recording(path, config, stamps, nan_estimate={7})
     run = load_run(path)
     kept = [k for k in range(config.steps) if k != 7]
     keys = np.array([stamp_key(stamps[k]) for k in kept])

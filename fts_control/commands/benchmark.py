@@ -11,7 +11,7 @@
 
 Exit status 0 only if both runs completed, no node died, the lockstep graph equals the
 simulation (<= 1e-9 rad), and the realtime controller tracked and stayed safe: a command for
-at least 99.9 % of the arm's states, no safe-command episode, |e| <= 0.01 rad on every joint for
+at least 99.9 % of the arm's states from its first command on, no safe-command episode, |e| <= 0.01 rad on every joint for
 99 % of the states from 1 s on and never above 0.05 rad. Rates, latency and late commands are
 reported as measurements of the platform, not judged.
 """
@@ -28,7 +28,7 @@ import numpy as np
 from ..analysis.plots import plot_run
 from ..core.parameters import build
 from ..bringup import TRACKING_FROM, BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
-from ..messages import JOINT_STATES
+from ..messages import stamp_key
 from ..metrics import tracking_error_after
 from ..recording.errors import LogError
 from ..recording.run_log import load_run
@@ -83,21 +83,40 @@ def _graph_run(config, mode: str, out: Path, priority: int, plant: str) -> tuple
     return {"graph": graph, "from_recording": analysed}, recorded
 
 
+def _figures(value) -> str:
+    """A judged figure or list of per-joint figures, to 4 significant digits."""
+    if isinstance(value, list):
+        return "[" + ", ".join(_figures(v) for v in value) + "]"
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
+
+
 def judge_realtime(graph: dict, recorded) -> dict:
     """Tracking and safety of the realtime run, from its recording: commands per state is the
-    share of the arm's recorded states that have the controller's command, internals and
-    desired sample recorded too (one recorder, so both sides are counted alike)."""
+    share of the arm's recorded states, from the first one the controller answered on, that have
+    the controller's command, internals and desired sample recorded too (one recorder, so both
+    sides are counted alike). The arm runs from its start, as a driver does: the states it
+    publishes before the controller's subscription has matched its publisher never reach the
+    controller and are not counted."""
     error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
     p99, peak = error["p99"], error["max"]
-    states = recorded.topic_counts.get(JOINT_STATES.name, 0)
+    first_answered = int(recorded.steps_recorded[0]) if recorded.steps else None
+    keys = np.array([stamp_key(int(stamp)) for stamp in recorded.state_stamps_ns], dtype=np.int64)
+    states = int(np.count_nonzero(keys >= first_answered)) if first_answered is not None else 0
     per_state = recorded.steps / states if states else None
+    gaps = np.diff(np.sort(recorded.state_stamps_ns)) / 1e9
+    timeout = recorded.config.values["safety.input_timeout"]
     judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,
-              "error_p99_rad": p99, "error_max_rad": peak, "failures": []}
+              "error_p99_rad": p99, "error_max_rad": peak,
+              # the arm's own pauses, measured: a gap longer than the timeout is a true stale input
+              "arm_max_state_gap_ms": float(gaps.max() * 1e3) if gaps.size else None,
+              "arm_gaps_over_timeout": int(np.count_nonzero(gaps > timeout)), "failures": []}
     failures = judged["failures"]
     if per_state is None or per_state < MIN_COMMANDS_PER_STATE:
         failures.append(f"realtime: commands for {per_state} of the arm's states < {MIN_COMMANDS_PER_STATE}")
     if recorded.safe_episodes:
-        failures.append(f"realtime: {recorded.safe_episodes} safe-command episodes while the arm ran")
+        failures.append(f"realtime: {recorded.safe_episodes} safe-command episodes while the arm ran (the arm "
+                        f"paused longer than the {timeout:g} s input timeout {judged['arm_gaps_over_timeout']} times, "
+                        f"at most {judged['arm_max_state_gap_ms']:.1f} ms)")
     if p99 is None or max(p99) > TRACKING_BOUND or max(peak) > TRACKING_PEAK:
         failures.append(f"realtime: |e| from {TRACKING_FROM:g} s on: p99 {p99}, max {peak} rad "
                         f"(bounds {TRACKING_BOUND}, {TRACKING_PEAK})")
@@ -132,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
             realtime["judged"] = judge_realtime(realtime["graph"], recorded)
             report["realtime"] = realtime
             print("realtime controller driving mujoco_arm_node: " + ", ".join(
-                f"{name} {value}" for name, value in realtime["judged"].items() if name != "failures"))
+                f"{name} {_figures(value)}" for name, value in realtime["judged"].items() if name != "failures"))
             failures += realtime["graph"]["failures"] + realtime["judged"]["failures"]
     except (BringupError, LogError) as error:  # a node failed, or its recording cannot be read back
         failures.append(str(error))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import faulthandler
+import gc
 import os
 import signal
 import sys
@@ -43,6 +44,7 @@ def run_process(build: Callable[[], Node], name: str, argv: Sequence[str], prior
         except refused as error:
             rclpy.logging.get_logger(name).fatal(str(error))
             return refused_status
+        gc.freeze()  # what start-up built is never collected: later collections scan only the run's objects
         spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,0 +1,41 @@
+"""The main job's realtime verdict (`fts-control benchmark`), judged from a recording alone."""
+
+from __future__ import annotations
+
+import pytest
+
+from conftest import write_realtime_recording
+from fts_control.commands.benchmark import MIN_COMMANDS_PER_STATE, judge_realtime
+from fts_control.core.parameters import build
+from fts_control.recording.run_log import load_run
+
+T0_NS = 1_800_000_000_000_000_000
+PERIOD_NS = 1_000_000
+PAUSE_AT, PAUSE_NS = 900, 80_000_000  # the arm's one pause, longer than the 50 ms input timeout
+
+
+def recorded_run(tmp_path, unanswered):
+    config = build({"duration": 1.5, "safety.input_timeout": 0.05})
+    stamps = [T0_NS + k * PERIOD_NS + (PAUSE_NS if k >= PAUSE_AT else 0) for k in range(config.steps)]
+    path = tmp_path / "realtime.mcap"
+    write_realtime_recording(path, config, stamps, unanswered=unanswered, safe={PAUSE_AT - 1})
+    return load_run(path)
+
+
+def test_states_before_the_first_answer_are_not_counted_and_an_arm_pause_is_measured(tmp_path):
+    # The first 4 states went out before the controller's subscription matched: not counted.
+    judged = judge_realtime({}, recorded_run(tmp_path, unanswered=set(range(4))))
+    assert judged["commands_per_state"] == 1.0
+    assert judged["safe_episodes"] == 1
+    assert judged["arm_gaps_over_timeout"] == 1
+    assert judged["arm_max_state_gap_ms"] == pytest.approx((PAUSE_NS + PERIOD_NS) / 1e6, rel=1e-12)
+    assert len(judged["failures"]) == 1
+    assert judged["failures"][0].startswith("realtime: 1 safe-command episodes while the arm ran (the arm paused "
+                                            "longer than the 0.05 s input timeout 1 times, at most 81.0 ms)")
+
+
+def test_a_state_the_controller_missed_after_its_first_answer_fails_the_run(tmp_path):
+    judged = judge_realtime({}, recorded_run(tmp_path, unanswered={0, 1000, 1001}))
+    states = 1500 - 1
+    assert judged["commands_per_state"] == (states - 2) / states < MIN_COMMANDS_PER_STATE
+    assert any(failure.startswith(f"realtime: commands for {(states - 2) / states}") for failure in judged["failures"])
