@@ -318,3 +318,37 @@ def test_node_with_the_ur5_config_simulates_its_6_joints_at_its_rate_and_clamps_
         process.send_signal(signal.SIGTERM)
         assert process.wait(15.0) == 0, log_path.read_text()
         assert f"MuJoCo arm: joints {UR5_JOINTS}, 250 Hz, model urdf" in log_path.read_text()
+
+
+def test_without_a_urdf_parameter_the_node_waits_for_the_robot_description_topic(ros_domain_id, tmp_path):
+    """Model 'urdf' with neither urdf.path nor robot_description: the URDF comes from the latched
+    robot_description topic (robot_state_publisher's), published here by a plain rclpy node."""
+    from std_msgs.msg import String
+
+    from fts_control.core.parameters import load_parameter_file
+    from fts_control.core.urdf_model import read_urdf
+    from fts_control.messages import STATUS_QOS
+
+    text = read_urdf(load_parameter_file(UR5_CONFIG)["urdf.path"])
+    log_path = tmp_path / "mujoco_arm_node.log"
+    with running_node(ros_domain_id, log_path, "--params-file", UR5_CONFIG, "-p", "urdf.path:=''") as (process, probe):
+        waiting = "model 'urdf' without urdf.path or robot_description: waiting for the URDF on /robot_description"
+        assert wait_for(lambda: waiting in log_path.read_text(), START_TIMEOUT), log_path.read_text()
+        probe.spin(0.5)
+        assert probe.states == [] and process.poll() is None
+        publisher = probe.node.create_publisher(String, "/robot_description", STATUS_QOS)
+        publisher.publish(String(data=text))
+        window = measured_states(probe, log_path)
+        assert all(list(message.name) == UR5_JOINTS for message in window)
+        assert f"URDF taken from /robot_description ({len(text)} characters)" in log_path.read_text()
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(15.0) == 0, log_path.read_text()
+
+
+def test_a_node_stopped_while_it_waits_for_the_robot_description_exits_0(ros_domain_id, tmp_path):
+    log_path = tmp_path / "mujoco_arm_node.log"
+    with running_node(ros_domain_id, log_path, "--params-file", UR5_CONFIG, "-p", "urdf.path:=''") as (process, _):
+        assert wait_for(lambda: "waiting for the URDF on /robot_description" in log_path.read_text(), START_TIMEOUT)
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(15.0) == 0, log_path.read_text()
+        assert "Traceback" not in log_path.read_text()

@@ -93,7 +93,7 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("uncertainty.gravity", "double", 0.1, "dG / G of eq 17 (model 'two_link').", Range(0.0, 1.0, True, False)),
     Parameter("nominal.inertia_identity", "double", 0.0, "If > 0, M0 = this * I (the paper prints 'M0 = 0.65I'); 0 uses M0 = (1 - dM/M) M (model 'two_link').", NON_NEGATIVE),
     Parameter("urdf.path", "string", "", "Model 'urdf': the URDF file, a path or package://PACKAGE/PATH (found under PACKAGE's share directory); or give robot_description.", model=URDF_MODEL),
-    Parameter("robot_description", "string", "", "Model 'urdf': the URDF text, as ROS passes it (robot_state_publisher's parameter); or give urdf.path.", model=URDF_MODEL),
+    Parameter("robot_description", "string", "", "Model 'urdf': the URDF text, as ROS passes it (robot_state_publisher's parameter); or give urdf.path. Both empty: a node waits for the robot_description topic.", model=URDF_MODEL),
     Parameter("urdf.controlled_joints", "string_array", [], "Model 'urdf': the joints the controller drives; [] (the default): joint_names if set, else every revolute, continuous and prismatic joint that is not a mimic joint or mimicked.", model=URDF_MODEL, may_be_empty=True),
     Parameter("urdf.fixed_joints", "string_array", [], "Model 'urdf': movable joints locked at urdf.fixed_positions (every other joint that is not controlled is locked at 0, a mimic joint where it follows).", model=URDF_MODEL, may_be_empty=True),
     Parameter("urdf.fixed_positions", "double_array", [], "Model 'urdf': the position [rad or m] of each of urdf.fixed_joints, in its order.", FINITE, model=URDF_MODEL, may_be_empty=True),

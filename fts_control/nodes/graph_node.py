@@ -14,13 +14,14 @@ from functools import partial
 from typing import Any, Callable, Sequence
 
 import numpy as np
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from std_msgs.msg import String
 
-from ..core.parameters import SystemConfig, build
+from ..core.parameters import URDF_MODEL, SystemConfig, build
 from ..messages import (
-    JOINT_STATES, STATUS, JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec, Topic,
+    JOINT_STATES, STATUS, STATUS_QOS, JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec, Topic,
 )
 from ..rates import RateMeter
 from .arguments import NodeOptions
@@ -29,11 +30,44 @@ from .process import fifo_priority
 
 STATUS_PERIOD = 0.5  # s between two status messages of a node
 WARNING_THROTTLE = 1.0  # s between two warnings about dropped inputs
+ROBOT_DESCRIPTION_TOPIC = "robot_description"  # robot_state_publisher's URDF text (std_msgs/String, latched)
+DESCRIPTION_WAIT_LOG = 5.0  # s between two lines while a node waits for it
 
 
 def load_config(node: Node) -> SystemConfig:
-    """The node's parameters, validated by the schema; ParameterError (one line) if invalid."""
-    return build(declare_schema_parameters(node))
+    """The node's parameters, validated by the schema; ParameterError (one line) if invalid.
+
+    Model 'urdf' with neither ``urdf.path`` nor ``robot_description`` set takes the URDF from the
+    ``robot_description`` topic, as ros2_control's controller manager does: it waits for it.
+    """
+    values = declare_schema_parameters(node)
+    if values["model"] == URDF_MODEL and not values["urdf.path"] and not values["robot_description"]:
+        values["robot_description"] = wait_for_robot_description(node)
+    return build(values)
+
+
+def wait_for_robot_description(node: Node) -> str:
+    """The text of the first message on ``robot_description`` (relative: it follows the node's
+    namespace), latched as robot_state_publisher publishes it; an INFO line every
+    DESCRIPTION_WAIT_LOG seconds while none has come. Stopping the node ends the wait."""
+    received: list[str] = []
+    subscription = node.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, lambda message: received.append(message.data),
+                                            STATUS_QOS)
+    topic = node.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while not received:
+            node.get_logger().info(f"model 'urdf' without urdf.path or robot_description: waiting for the URDF on {topic}")
+            waited = time.monotonic()
+            while not received and time.monotonic() - waited < DESCRIPTION_WAIT_LOG:
+                executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+        node.destroy_subscription(subscription)
+    node.get_logger().info(f"URDF taken from {topic} ({len(received[0])} characters)")
+    return received[0]
 
 
 class GraphNode(Node):
