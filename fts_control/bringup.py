@@ -406,10 +406,12 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
               record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim",
-              namespace: str = "", foxglove_port: int | None = None) -> GraphRun:
+              namespace: str = "", foxglove_port: int | None = None, arm_priority: int | None = None) -> GraphRun:
     """Start the graph (and, with ``record``, the recorder) on ``config`` with the arm ``plant``
     (:data:`PLANTS`), run ``config.steps`` steps of the package's plant or ``duration`` seconds
     of any other arm, stop it; ``namespace`` (e.g. ``/arm1``) puts every node and topic in it.
+    ``priority``: the nodes' SCHED_FIFO priority (0: normal scheduling); ``arm_priority``, the
+    arm's, if it differs (default: ``priority``).
     ``trace`` (default: in lockstep only): the monitor takes every
     sample; in realtime it would load the loop it measures, so it listens to the statuses and
     the recording holds the run. Raises BringupError on failure (processes are stopped either
@@ -436,7 +438,8 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
         extra.append(foxglove_command(foxglove_port, mode, params_file, namespace))
     listeners = monitor.listeners + sum(command.listens for command in extra)
     control = [node_command(name, mode, params_file, listeners, priority, namespace) for name in CONTROL_NODES] + extra
-    arm = [node_command(PLANTS[plant], mode, params_file, listeners, priority, namespace)] if PLANTS[plant] else []
+    arm_priority = priority if arm_priority is None else arm_priority
+    arm = [node_command(PLANTS[plant], mode, params_file, listeners, arm_priority, namespace)] if PLANTS[plant] else []
     processes: list[NodeProcess] = []
     started = time.monotonic()
     try:
@@ -528,6 +531,7 @@ def summarize(run: GraphRun) -> dict[str, Any]:
         "latency_ms": plant.get("latency_ms", {}),
         "safe_commands": int(monitor.safe[:config.steps].sum()) if monitor.trace else controller.get("safe_commands", 0),
         "counters": {name: run.statuses.get(name, {}).get("counters", {}) for name in names},
+        "fifo_priority": {name: run.statuses.get(name, {}).get("fifo_priority", 0) for name in names},
         "late_commands": plant.get("counters", {}).get("late_commands"),
         "exit_codes": run.exit_codes,
         "forced_teardowns": run.forced_teardowns,
@@ -567,6 +571,9 @@ def format_summary(summary: Mapping[str, Any]) -> str:
     lines.append(f"max |applied torque| [N m]: {_joint_list(summary['max_abs_applied_torque'], '')} "
                  f"(tau_max {_joint_list(summary['tau_max'], '', none='inf')})")
     lines.append(f"safe commands: {summary['safe_commands']}")
+    fifo = {name: priority for name, priority in summary["fifo_priority"].items() if priority}
+    lines.append("scheduler: " + (", ".join(f"{name} SCHED_FIFO {priority}" for name, priority in fifo.items())
+                                  + ", the others normal" if fifo else "normal for every node"))
     for name, counters in summary["counters"].items():
         interesting = {k: v for k, v in counters.items() if v}
         if interesting:

@@ -4,8 +4,8 @@
    the recorder writes ``lockstep.mcap``; the run is read back from the file and compared with
    ``fts-control simulate`` sample by sample (the proof that the graph is the paper's controller);
 2. realtime: trajectory, observer and controller nodes drive ``mujoco_arm_node`` (the eq 53 arm
-   on the MuJoCo engine, behaving like a ros2_control driver) on the wall clock, recorded to
-   ``realtime.mcap``;
+   on the MuJoCo engine, behaving like a ros2_control driver, under SCHED_FIFO where permitted
+   as a driver's hardware loop runs) on the wall clock, recorded to ``realtime.mcap``;
 3. each recording is analysed from the file alone: summary JSON, metrics and PNG figures in
    ``OUT/lockstep/`` and ``OUT/realtime/``; ``OUT/benchmark.json`` gathers everything.
 
@@ -44,6 +44,10 @@ TRACKING_PEAK = 0.05  # rad: |e| never above this from TRACKING_FROM on
 MIN_COMMANDS_PER_STATE = 0.999
 DEFAULT_REALTIME_DURATION = 10.0  # s
 DEFAULT_DRIVER_RATE = 250.0  # Hz of mujoco_arm_node in the realtime part (docs/topics.md, "Spinning")
+#: mujoco_arm_node's SCHED_FIFO priority in the realtime part: ros2_control's controller manager
+#: runs its hardware loop at 50 where permitted. The arm stands in for hardware, which the
+#: controller's host cannot starve; the nodes under test keep --priority (default: none).
+DEFAULT_ARM_PRIORITY = 50
 
 
 def add_parser(subparsers) -> None:
@@ -55,19 +59,23 @@ def add_parser(subparsers) -> None:
                         help=f"length of the realtime run [s] (default: {DEFAULT_REALTIME_DURATION:g})")
     parser.add_argument("--driver-rate", type=float, default=DEFAULT_DRIVER_RATE,
                         help=f"mujoco_arm_node's rate in the realtime part [Hz] (default {DEFAULT_DRIVER_RATE:g}; 100-1000)")
+    parser.add_argument("--arm-priority", type=int, default=DEFAULT_ARM_PRIORITY, choices=range(0, 100), metavar="0-99",
+                        help=f"mujoco_arm_node's SCHED_FIFO priority in the realtime part, as a ros2_control driver's "
+                             f"(default {DEFAULT_ARM_PRIORITY}; 0: normal scheduling; where not permitted the arm "
+                             f"warns and runs under normal scheduling)")
     parser.add_argument("--skip-realtime", action="store_true", help="run the lockstep part only")
     add_priority_option(parser)
     parser.set_defaults(handler=run)
 
 
-def _graph_run(config, mode: str, out: Path, priority: int, plant: str) -> tuple[dict, object]:
+def _graph_run(config, mode: str, out: Path, priority: int, plant: str, arm_priority: int | None = None) -> tuple[dict, object]:
     """Run, record and analyse one mode; returns (graph summary, recorded run)."""
     directory = out / mode
     directory.mkdir(parents=True, exist_ok=True)
     recording = out / f"{mode}.mcap"
     recording.unlink(missing_ok=True)
     result = run_graph(config, mode, default_domain_id(), record=recording, trace=False, log_dir=directory / "logs",
-                       priority=priority, plant=plant)
+                       priority=priority, plant=plant, arm_priority=arm_priority)
     graph = summarize(result)
     result.monitor.close()
     print(format_graph_summary(graph))
@@ -147,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
         if not args.skip_realtime:
             realtime_config = build({**config.values, "duration": args.realtime_duration,
                                      "driver.rate": args.driver_rate})
-            realtime, recorded = _graph_run(realtime_config, "realtime", out, args.priority, "mujoco")
+            realtime, recorded = _graph_run(realtime_config, "realtime", out, args.priority, "mujoco", args.arm_priority)
             realtime["judged"] = judge_realtime(realtime["graph"], recorded)
             report["realtime"] = realtime
             print("realtime controller driving mujoco_arm_node: " + ", ".join(
