@@ -383,3 +383,55 @@ def test_a_reader_matched_late_still_gets_what_was_already_sent(ros_domain_id, t
         assert [sample.step for sample in received] == [0, 1, 2]
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_launcher, ros_domain_id, tmp_path):
+    """The first block goes out only once the controller's goal subscription is matched: a
+    recorder matched first must not get it alone (the controller would then wait for step 0's
+    goal forever)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from fts_control.bringup import write_parameter_file
+
+    config = build({})
+    params = write_parameter_file(config, tmp_path / "parameters.yaml")
+    node_launcher(node_command("trajectory_node", "lockstep", params))
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    executor = SingleThreadedExecutor(context=context)
+    goal_topic = "/" + m.GOAL_TOPIC
+    try:
+        goals: dict[str, list] = {"recorder_like": [], "controller_node": []}
+        listener = rclpy.create_node("recorder_like", context=context)
+        listening = listener.create_subscription(m.JOINT_TRAJECTORY.type, goal_topic, goals["recorder_like"].append,
+                                                 m.JOINT_TRAJECTORY.qos)
+        clock = listener.create_publisher(Clock, m.CLOCK.name, m.CLOCK.qos)
+        executor.add_node(listener)
+
+        def tick() -> None:
+            clock.publish(Clock())  # step 0, again and again, as a plant waiting for its command
+            executor.spin_once(timeout_sec=0.01)
+
+        assert wait_for(lambda: listening.get_publisher_count() >= 1 and clock.get_subscription_count() >= 1, TIMEOUT, tick)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            tick()
+        assert goals["recorder_like"] == []
+
+        controller = rclpy.create_node("controller_node", context=context)
+        controller.create_subscription(m.JOINT_TRAJECTORY.type, goal_topic, goals["controller_node"].append,
+                                       m.JOINT_TRAJECTORY.qos)
+        executor.add_node(controller)
+        assert wait_for(lambda: len(goals["controller_node"]) >= 1, TIMEOUT, tick)
+        first = goals["controller_node"][0]
+        block = config.values["trajectory.block_steps"]
+        assert (first.header.stamp.sec, first.header.stamp.nanosec) == (0, 0)
+        assert [p.time_from_start.nanosec for p in first.points] == [k * 1_000_000 for k in range(block + 1)]
+        assert wait_for(lambda: len(goals["recorder_like"]) >= 1, 5.0, tick)
+        assert goals["recorder_like"][0] == first
+    finally:
+        executor.shutdown()
+        context.try_shutdown()

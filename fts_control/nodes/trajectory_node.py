@@ -24,6 +24,7 @@ from .process import run_node
 NAME = "trajectory_node"
 BLOCKS_AHEAD = 2  # lockstep: blocks published beyond the newest /clock step, so the controller never waits
 RETRY_PERIOD = 0.01  # s between two attempts to publish what is due while the controller is not matched
+CONTROLLER_NAME = GOAL_TOPIC.split("/")[0]  # the node whose ~/joint_trajectory takes the goals
 REFRESH_SHARE = 0.5  # realtime: a new goal once less than this share of the lookahead is left
 
 
@@ -39,6 +40,7 @@ class TrajectoryNode(GraphNode):
         self.next_step = 0  # first step not yet published
         self.due_step = 0  # publish up to (not including) this step
         self.origin_ns: int | None = None  # realtime: the scenario's t = 0 on the node's clock
+        self.controller_seen = False  # lockstep: see controller_matched
         if options.mode == "lockstep":
             self.create_subscription(CLOCK.type, CLOCK.local, self.on_clock, CLOCK.qos)
         else:
@@ -62,8 +64,22 @@ class TrajectoryNode(GraphNode):
         self.get_logger().info(f"scenario {self.config.scenario} starts at the first state's stamp")
         self.publish_due()
 
+    def controller_matched(self) -> bool:
+        """A goal sent now reaches the controller. In realtime: the publisher has a subscription
+        (whoever takes the goals: they are refreshed anyway). In lockstep, where a lost block
+        stalls the graph, the package's controller_node must be among the goal subscriptions the
+        graph shows, and the publisher must have matched every one of them: the recorder's
+        alone was once matched first."""
+        matched = self.publisher.get_subscription_count()
+        if self.options.mode != "lockstep" or self.controller_seen:
+            return matched >= 1
+        subscriptions = self.get_subscriptions_info_by_topic(self.publisher.topic_name)
+        self.controller_seen = (any(info.node_name == CONTROLLER_NAME for info in subscriptions)
+                                and matched >= len(subscriptions))
+        return self.controller_seen
+
     def publish_due(self) -> None:
-        if self.publisher.get_subscription_count() < 1:
+        if not self.controller_matched():
             return  # a goal sent before the controller's subscription is matched would be lost
         if self.origin_ns is None:
             self.publish_steps()
