@@ -71,13 +71,17 @@ GRAPH_QOS = QoSProfile(
     durability=DurabilityPolicy.VOLATILE,
 )
 
+#: Samples a passive listener's reader and every step topic's writer keep: 4 s at 1 kHz. A
+#: reliable writer repairs what a reader missed only from its own history, and Fast DDS's
+#: periodic heartbeat, which may be what starts a repair, comes every 3 s.
+LISTENER_HISTORY = 4000
+
 #: For passive listeners that must not lose samples (bring-up's monitor, the recorder), and
-#: for every publisher of a step topic: a reliable writer drops what its history no longer
-#: holds, so a listener that falls up to 1 s behind (the recorder, on 2 cores) loses nothing
-#: while the graph's own readers keep only the newest 10.
+#: for every publisher of a step topic (LISTENER_HISTORY), while the graph's own readers keep
+#: only the newest 10.
 MONITOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1000,
+    depth=LISTENER_HISTORY,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
@@ -183,7 +187,7 @@ STATUS = Topic(
 #: match these publishers as well.
 STAMPED_PUBLISHER_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=MONITOR_QOS.depth,
+    depth=LISTENER_HISTORY,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )

@@ -39,3 +39,24 @@ def test_a_state_the_controller_missed_after_its_first_answer_fails_the_run(tmp_
     states = 1500 - 1
     assert judged["commands_per_state"] == (states - 2) / states < MIN_COMMANDS_PER_STATE
     assert any(failure.startswith(f"realtime: commands for {(states - 2) / states}") for failure in judged["failures"])
+
+
+def test_the_lockstep_comparison_pairs_each_recorded_step_with_the_same_simulated_step(tmp_path):
+    """A recording that lost 42 states in the middle is compared step by step, not row by row."""
+    from fts_control.commands.benchmark import COMPARED, graph_vs_simulate
+    from fts_control.messages import JOINT_STATES
+    from fts_control.recording.run_log import lockstep_messages, write_lockstep_log
+    from fts_control.simulation import simulate
+
+    config = build({"duration": 0.5})
+    trace = simulate(config)
+    lost = range(200, 242)
+    path = tmp_path / "lockstep.mcap"
+    write_lockstep_log(path, trace, config, (
+        (name, cdr, t_ns) for name, cdr, t_ns in lockstep_messages(trace, config)
+        if not (name == JOINT_STATES.name and t_ns // PERIOD_NS in lost)))
+    recorded = load_run(path)
+    assert recorded.steps_recorded.tolist() == [k for k in range(config.steps) if k not in lost]
+    assert graph_vs_simulate(recorded, trace) == {name: 0.0 for name in COMPARED}
+    recorded.trace.position[300 - len(lost), 1] += 1e-6  # the row of step 300
+    assert graph_vs_simulate(recorded, trace)["position"] == pytest.approx(1e-6, rel=1e-6)

@@ -91,6 +91,15 @@ def _graph_run(config, mode: str, out: Path, priority: int, plant: str, arm_prio
     return {"graph": graph, "from_recording": analysed}, recorded
 
 
+def graph_vs_simulate(recorded, reference) -> dict[str, float]:
+    """Max |recorded - simulated| per COMPARED quantity over the steps the recording holds, each
+    compared with the simulation's sample of the same step k."""
+    simulated = recorded.steps_recorded < reference.time.shape[0]
+    steps = recorded.steps_recorded[simulated]
+    return {name: float(np.max(np.abs(getattr(recorded.trace, name)[simulated] - getattr(reference, name)[steps])))
+            for name in COMPARED}
+
+
 def _figures(value) -> str:
     """A judged figure or list of per-joint figures, to 4 significant digits."""
     if isinstance(value, list):
@@ -141,16 +150,16 @@ def run(args: argparse.Namespace) -> int:
     failures: list[str] = []
     try:
         lockstep, recorded = _graph_run(config, "lockstep", out, args.priority, "sim")
-        reference = simulate(config)
-        steps = min(recorded.steps, reference.time.shape[0])
-        difference = {name: float(np.max(np.abs(getattr(recorded.trace, name)[:steps] - getattr(reference, name)[:steps])))
-                      for name in COMPARED}
+        difference = graph_vs_simulate(recorded, simulate(config))
         lockstep["graph_vs_simulate_max_abs_difference"] = difference
         report["lockstep"] = lockstep
-        print("lockstep graph vs fts-control simulate, max |difference| over every sample: "
+        print(f"lockstep graph vs fts-control simulate, max |difference| over the {recorded.steps} recorded steps: "
               + ", ".join(f"{name} {value:.3g}" for name, value in difference.items()))
-        if recorded.steps != config.steps or max(difference.values()) > EQUALITY_TOLERANCE:
-            failures.append(f"lockstep graph differs from simulate ({recorded.steps} of {config.steps} steps, {difference})")
+        if max(difference.values()) > EQUALITY_TOLERANCE:
+            failures.append(f"lockstep graph differs from simulate: {difference}")
+        if recorded.steps != config.steps:
+            failures.append(f"lockstep recording holds {recorded.steps} of {config.steps} complete steps "
+                            f"(the recorder missed {recorded.recorder.get('missing_steps')})")
         failures += lockstep["graph"]["failures"]
         if not args.skip_realtime:
             realtime_config = build({**config.values, "duration": args.realtime_duration,

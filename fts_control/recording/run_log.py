@@ -274,8 +274,9 @@ def lockstep_messages(trace: Trace, config: SystemConfig):
         previous_applied = applied
 
 
-def write_lockstep_log(path: str | Path, trace: Trace, config: SystemConfig) -> dict[str, int]:
-    """Write the recording of a lockstep run of ``config`` whose in-process trace is ``trace``.
+def write_lockstep_log(path: str | Path, trace: Trace, config: SystemConfig, messages=None) -> dict[str, int]:
+    """Write the recording of a lockstep run of ``config`` whose in-process trace is ``trace``:
+    ``messages`` (default: every one of :func:`lockstep_messages`; a test may leave some out).
 
     Every topic of the contract is declared (status gets no message); log and publish time are
     t_k. Returns the messages written per topic.
@@ -285,7 +286,7 @@ def write_lockstep_log(path: str | Path, trace: Trace, config: SystemConfig) -> 
         for topic in TOPICS.values():
             recorder.add_topic(topic.name, topic.type_name, topic_qos_yaml(topic))
         recorder.add_metadata(METADATA_NAME, run_metadata(config.values, "lockstep"))
-        for name, cdr, t_ns in lockstep_messages(trace, config):
+        for name, cdr, t_ns in lockstep_messages(trace, config) if messages is None else messages:
             recorder.write(name, cdr, t_ns, t_ns)
             counts[name] += 1
     return counts
