@@ -15,6 +15,7 @@ import sys
 import time
 from typing import Sequence
 
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -28,6 +29,7 @@ from ..exit_codes import EXIT_BAD_INPUT
 
 NAME = "replay_node"
 LATE_WARNING = 0.05  # s behind schedule before a message counts as late
+ACK_TIMEOUT = 5.0  # s for the subscribers to acknowledge the last messages before the node exits
 SETTLE_TIME = 0.5  # s after the subscribers are seen, for the reliable handshake to complete (docs/recording.md)
 
 
@@ -63,6 +65,14 @@ class ReplayNode(Node):
             self.publishers_by_topic[message.topic].publish(message.data)
             self.published += 1
 
+    def wait_for_all_acked(self, timeout: float) -> bool:
+        """Until every reliable subscriber has acknowledged every message (as rosbag2's
+        ``ros2 bag play --wait-for-all-acked``), or ``timeout`` seconds in all: leaving at once
+        would take what is still in flight with the writers."""
+        deadline = time.monotonic() + timeout
+        return all(publisher.wait_for_all_acked(Duration(nanoseconds=max(int((deadline - time.monotonic()) * 1e9), 0)))
+                   for publisher in self.publishers_by_topic.values())
+
 
 def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
@@ -95,7 +105,9 @@ def replay_main(log: str, rate: float = 1.0, start: float = 0.0, topics: Sequenc
                                f"at rate {rate}{' (loop)' if loop else ''}")
         node.wait_for_subscribers(wait_subscribers)
         node.play()
-        node.get_logger().info(f"done: {node.published} messages published, {node.late} late")
+        acked = node.wait_for_all_acked(ACK_TIMEOUT)
+        node.get_logger().info(f"done: {node.published} messages published, {node.late} late"
+                               + ("" if acked else f"; not all acknowledged within {ACK_TIMEOUT:g} s"))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
