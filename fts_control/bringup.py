@@ -441,12 +441,13 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     arm_priority = priority if arm_priority is None else arm_priority
     arm = [node_command(PLANTS[plant], mode, params_file, listeners, arm_priority, namespace)] if PLANTS[plant] else []
     processes: list[NodeProcess] = []
+    running = processes  # what must still run when the run ends
     started = time.monotonic()
     try:
         if plant == "sim":  # the package's plant waits for its listeners before step 0
-            processes = start_processes(arm + control, env, log_path)
+            processes += start_processes(arm + control, env, log_path)
         else:  # another arm runs from its start: start it once the controller is up
-            processes = start_processes(control, env, log_path)
+            processes += start_processes(control, env, log_path)
             _wait_started(monitor, processes, start_timeout)
             processes += start_processes(arm, env, log_path)
         _wait_started(monitor, processes, start_timeout)
@@ -454,9 +455,12 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
             _wait_done(monitor, processes, mode, config)
         else:
             _wait_duration(processes, config.values["duration"])
+            # the arm first, as a driver that stops: the graph still answers its last states
+            running = processes[:len(control)]
+            stop_processes(processes[len(control):])
         time.sleep(DRAIN_TIME)
         _wait_drained(monitor, config.steps, DRAIN_TIMEOUT)
-        _check_alive(processes)
+        _check_alive(running)
     except BaseException:
         stop_processes(processes)
         monitor.close()
@@ -570,7 +574,11 @@ def format_summary(summary: Mapping[str, Any]) -> str:
             lines.append(f"  {name:5s} {_joint_list(values, '')}")
     lines.append(f"max |applied torque| [N m]: {_joint_list(summary['max_abs_applied_torque'], '')} "
                  f"(tau_max {_joint_list(summary['tau_max'], '', none='inf')})")
-    lines.append(f"safe commands: {summary['safe_commands']}")
+    episodes = summary.get("safe_episodes")
+    lines.append(f"safe commands: {summary['safe_commands']}" + (
+        "" if summary["plant"] == "sim" else
+        f" (the arm is stopped first and the controller holds it until it stops too; safe episodes while "
+        f"the arm ran, from the recording: {'n/a' if episodes is None else episodes})"))
     fifo = {name: priority for name, priority in summary["fifo_priority"].items() if priority}
     lines.append("scheduler: " + (", ".join(f"{name} SCHED_FIFO {priority}" for name, priority in fifo.items())
                                   + ", the others normal" if fifo else "normal for every node"))
