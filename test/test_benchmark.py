@@ -14,17 +14,20 @@ PERIOD_NS = 1_000_000
 PAUSE_AT, PAUSE_NS = 900, 80_000_000  # the arm's one pause, longer than the 50 ms input timeout
 
 
-def recorded_run(tmp_path, unanswered):
+def recorded_run(tmp_path, unanswered, nan_estimate=()):
     config = build({"duration": 1.5, "safety.input_timeout": 0.05})
     stamps = [T0_NS + k * PERIOD_NS + (PAUSE_NS if k >= PAUSE_AT else 0) for k in range(config.steps)]
     path = tmp_path / "realtime.mcap"
-    write_realtime_recording(path, config, stamps, unanswered=unanswered, safe={PAUSE_AT - 1})
+    write_realtime_recording(path, config, stamps, unanswered=unanswered, safe={PAUSE_AT - 1}, nan_estimate=nan_estimate)
     return load_run(path)
 
 
 def test_states_before_the_first_answer_are_not_counted_and_an_arm_pause_is_measured(tmp_path):
-    # The first 4 states went out before the controller's subscription matched: not counted.
-    judged = judge_realtime({}, recorded_run(tmp_path, unanswered=set(range(4))))
+    # The first 4 states went out before the controller's subscription matched: not counted. The
+    # estimate of state 500 did not reach the recorder: still a state the controller answered.
+    run = recorded_run(tmp_path, unanswered=set(range(4)), nan_estimate={500})
+    assert run.incomplete_steps == 4 + 1
+    judged = judge_realtime({}, run)
     assert judged["commands_per_state"] == 1.0
     assert judged["safe_episodes"] == 1
     assert judged["arm_gaps_over_timeout"] == 1

@@ -109,17 +109,17 @@ def _figures(value) -> str:
 
 def judge_realtime(graph: dict, recorded) -> dict:
     """Tracking and safety of the realtime run, from its recording: commands per state is the
-    share of the arm's recorded states, from the first one the controller answered on, that have
-    the controller's command, internals and desired sample recorded too (one recorder, so both
-    sides are counted alike). The arm runs from its start, as a driver does: the states it
-    publishes before the controller's subscription has matched its publisher never reach the
-    controller and are not counted."""
+    share of the arm's recorded states, from the first one the controller answered on, for which
+    a computed command is recorded (one recorder, so both sides are counted alike; what the
+    recorder itself misses of the estimates, internals or desired samples is not the
+    controller's). The arm runs from its start, as a driver does: the states it publishes before
+    the controller's subscription has matched its publisher never reach the controller and are
+    not counted."""
     error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
     p99, peak = error["p99"], error["max"]
-    first_answered = int(recorded.steps_recorded[0]) if recorded.steps else None
     keys = np.array([stamp_key(int(stamp)) for stamp in recorded.state_stamps_ns], dtype=np.int64)
-    states = int(np.count_nonzero(keys >= first_answered)) if first_answered is not None else 0
-    per_state = recorded.steps / states if states else None
+    states = keys[keys >= recorded.command_keys.min()] if recorded.command_keys.size else keys[:0]
+    per_state = float(np.isin(states, recorded.command_keys).mean()) if states.size else None
     gaps = np.diff(np.sort(recorded.state_stamps_ns)) / 1e9
     timeout = recorded.config.values["safety.input_timeout"]
     judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,

@@ -98,6 +98,7 @@ class RecordedRun:
     safe_episodes: int = 0  # runs of safe commands that control followed (not the one after the last state)
     rejected: dict[str, int] = field(default_factory=dict)  # messages per topic the codecs refused
     state_stamps_ns: np.ndarray | None = None  # every decoded /joint_states stamp, in the file's order
+    command_keys: np.ndarray | None = None  # the key of every computed (not safe) command recorded
 
     @property
     def steps(self) -> int:
@@ -212,7 +213,7 @@ def load_run(path: str | Path) -> RecordedRun:
         duplicates={name: duplicates for name, (_, duplicates) in firsts.items() if duplicates},
         incomplete_steps=len(every) - len(complete), recorder=recorder,
         desired_acceleration=trajectory[: trace.time.shape[0], 2], steps_recorded=steps_array[: trace.time.shape[0]],
-        safe_episodes=safe_episodes, state_stamps_ns=stamps,
+        safe_episodes=safe_episodes, state_stamps_ns=stamps, command_keys=command_steps[not_safe],
         rejected={name: collector.rejected for name, collector in collectors.items() if collector.rejected},
     )
 
