@@ -217,8 +217,15 @@ def test_study_quick_exits_0_with_the_report_the_figures_and_one_verdict_line_pe
     assert all(each.text in report for each in PAPER_CLAIMS + CHATTERING_TARGETS)
     assert "88.219" in report and "Chattering option" in report and "Saturation option" in report
     pngs = sorted(out.glob("*.png"))
-    assert len(pngs) == 19 and all(png.stat().st_size > 1000 for png in pngs)
+    assert len(pngs) == 20 and all(png.stat().st_size > 1000 for png in pngs)
     assert "runs" in done.stderr  # the progress bar
+    # The robustness section: controllers 1-4 on the same 8 sampled arms of config/montecarlo_masses.yaml.
+    assert "## Robustness: controllers 1-4 under the same sampled uncertainty" in report
+    assert "8 runs of 3 s per controller, seed 1" in report and "robustness-settling.png" in report
+    robustness = done.stdout.splitlines()[len(PAPER_CLAIMS):len(PAPER_CLAIMS) + 4]
+    assert [line[:len("robustness: Controller 1 settled within 1 s in")] for line in robustness] == [
+        f"robustness: Controller {variant} settled within 1 s in" for variant in (1, 2, 3, 4)]
+    assert all(line.split(" - ")[0].removeprefix("robustness: ") in report for line in robustness)
 
 
 def test_study_exits_2_naming_the_path_when_out_is_a_file(tmp_path):

@@ -2,8 +2,12 @@
 
 :func:`run_study` runs the cases of :func:`study_cases` at every torque limit of the sweep (two
 worker processes; each run is one compiled :func:`fts_control.simulation.simulate`), keeps the
-traces of the runs at the schema's default tau_max for the figures, and returns a
-:class:`StudyResult`.
+traces of the runs at the schema's default tau_max for the figures, then, given a
+:class:`~fts_control.analysis.robustness.RobustnessPlan`, controllers 1-4 under the same sampled
+uncertainty through the Monte Carlo engine (:mod:`fts_control.analysis.robustness`), and returns a
+:class:`StudyResult`. The cases themselves do not go through that engine: its table has no
+unsaturated command, velocity settling time, observer error or trace, which the claims and the
+figures read.
 
 Each statement of the paper is a :class:`Claim`: its wording, the paper's number(s) in it
 (``figure``, written once and formatted into the wording), and the :class:`Check` s it is judged
@@ -18,7 +22,6 @@ reported as diverged, never as numbers.
 from __future__ import annotations
 
 import math
-import multiprocessing
 import sys
 import time as wallclock
 from collections.abc import Callable, Iterable, Sequence
@@ -35,6 +38,9 @@ from ..core.parameters import PARAMETERS, build, load_parameter_file
 from ..metrics import performance_metrics, settling_time
 from ..simulation import simulate
 from ..theory import fixed_time_bounds
+from .pool import pool_map
+from .robustness import RobustnessPlan, RobustnessResult, run_robustness
+from .robustness import section as robustness_section
 
 # The two options beyond the paper, at the values docs/study.md explains.
 CHATTERING_OPTION: dict[str, Any] = {"reaching.boundary_layer": 0.01}
@@ -44,12 +50,15 @@ FULL_SWEEP = (50.0, 100.0, 200.0, 500.0, 1000.0, math.inf)
 QUICK_SWEEP = (200.0, math.inf)
 DEFAULT_TAU_MAX = float(PARAMETERS["tau_max"].default[0])
 PAPER_DURATION = 10.0  # [s] the runs of Section 5 (config/scenarioN.yaml)
-QUICK_DURATION = 3.0  # [s] the runs of --quick, except from [80, 80] rad
+QUICK_DURATION = 3.0  # [s] the runs of --quick, except from [80, 80] rad; also its robustness runs
+ROBUSTNESS_RUNS = 100  # per controller
+QUICK_ROBUSTNESS_RUNS = 8  # per controller, in --quick
 LONG_DURATION = 60.0  # [s] the longer runs from [80, 80] rad, against the Theorem 3 bound
 STEADY_WINDOW = 1.0  # [s] steady error = max |e_i| over the last second of a run
 ESTIMATE_SKIP = 1.0  # [s] observer accuracy: RMS(d_hat - d) over t >= this, speed over t < this
 SETTLING_TOLERANCE = 0.1  # [s] a settling time read from the paper holds if measured <= it + this
 PERCENT_TOLERANCE = 1.0  # [percentage points] a printed reduction holds if measured >= it - this
+ROBUSTNESS_FIGURE = "robustness-settling.png"
 TRACE_FIELDS = ("time", "position", "velocity", "desired_position", "desired_velocity", "command",
                 "applied_torque", "disturbance_estimate", "true_disturbance", "eta")
 
@@ -111,7 +120,7 @@ class Run:
     """The summary of one simulated run (and its trace arrays when kept)."""
 
     key: str
-    tau_max: float
+    tau_max: float  # [N m] on every joint; in an arm study, the fraction of the arm's limits
     duration: float
     diverged: bool
     diverged_time: float | None = None
@@ -146,9 +155,13 @@ def run_case(job: tuple[Case, float, float | None, bool]) -> Run:
     """Simulate one case at one torque limit; the worker function of the pool."""
     case, tau_max, duration, keep_trace = job
     config = build(case.values(tau_max, duration))
-    trace = simulate(config)
+    return measure(case.key, tau_max, config, simulate(config), keep_trace)
+
+
+def measure(key: str, tau_max: float, config, trace, keep_trace: bool) -> Run:
+    """The summary of ``trace``, the run of ``config`` (its arrays too if ``keep_trace``)."""
     bounds = fixed_time_bounds(config)
-    run = Run(case.key, tau_max, config.steps * config.control_period, trace.diverged,
+    run = Run(key, tau_max, config.steps * config.control_period, trace.diverged,
               bound_total=bounds.total, bound_to_band=bounds.total_to_band)
     if trace.diverged:
         run.diverged_time = trace.diverged_state["time_s"]
@@ -180,6 +193,7 @@ class StudyResult:
     long_runs: dict[tuple[str, float], Run]  # [80, 80] rad runs of LONG_DURATION
     quick: bool
     elapsed: float
+    robustness: RobustnessResult | None = None
 
     def run(self, key: str, tau_max: float = DEFAULT_TAU_MAX) -> Run:
         return self.runs[(key, tau_max)]
@@ -202,8 +216,10 @@ def progress_bar(done: int, total: int, started: float, stream=sys.stderr, width
 
 
 def run_study(quick: bool = False, workers: int = 2,
-              progress: Callable[[int, int, float], None] | None = progress_bar) -> StudyResult:
-    """Every case at every tau_max of the sweep, plus the long [80, 80] rad runs (not in quick).
+              progress: Callable[[int, int, float], None] | None = progress_bar,
+              robustness: RobustnessPlan | None = None) -> StudyResult:
+    """Every case at every tau_max of the sweep, plus the long [80, 80] rad runs (not in quick),
+    then the ``robustness`` plan's runs (in this process in quick, else on ``workers``).
 
     quick: tau_max in QUICK_SWEEP, QUICK_DURATION runs except from [80, 80] rad (the paper's
     10 s), no long runs.
@@ -222,23 +238,21 @@ def run_study(quick: bool = False, workers: int = 2,
     all_jobs = jobs + long_jobs
     # Longest first, so that the workers finish together.
     order = sorted(range(len(all_jobs)), key=lambda i: -(all_jobs[i][2] or PAPER_DURATION))
-    results: list[Run | None] = [None] * len(all_jobs)
+    total = len(all_jobs) + (robustness.total if robustness else 0)
     # Compile (or load the cached kernels) once here, so that forked workers inherit them.
     simulate(build({"duration": 0.002}))
-    context = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    with context.Pool(max(1, workers)) as pool:
-        for done, (index, run) in enumerate(pool.imap_unordered(_indexed_run, [(i, all_jobs[i]) for i in order]), 1):
-            results[index] = run
-            if progress:
-                progress(done, len(all_jobs), started)
+    counted = (lambda done: progress(done, total, started)) if progress else None
+    in_order = pool_map(run_case, [all_jobs[i] for i in order], workers, counted)
+    results: list[Run | None] = [None] * len(all_jobs)
+    for index, run in zip(order, in_order):
+        results[index] = run
     runs = {(job[0].key, job[1]): results[i] for i, job in enumerate(jobs)}
     long_runs = {(job[0].key, job[1]): results[len(jobs) + i] for i, job in enumerate(long_jobs)}
-    return StudyResult(cases, sweep, runs, long_runs, quick, wallclock.monotonic() - started)
-
-
-def _indexed_run(item):
-    index, job = item
-    return index, run_case(job)
+    robust = None
+    if robustness:
+        counted = (lambda done, _: progress(len(all_jobs) + done, total, started)) if progress else None
+        robust = run_robustness(robustness, workers=1 if quick else workers, progress=counted)
+    return StudyResult(cases, sweep, runs, long_runs, quick, wallclock.monotonic() - started, robust)
 
 
 # ----------------------------------------------------------------------------- what is measured
@@ -653,7 +667,8 @@ def _sweep_header(first: str, sweep: tuple[float, ...]) -> list[str]:
 
 def write_report(result: StudyResult, out_dir: Path, figures: list[Path], command: str) -> Path:
     """DIR/report.md: claims at the default tau_max, their dependence on tau_max, every run,
-    the theory's bounds against measured times, the two options and the figures."""
+    the theory's bounds against measured times, the two options, the robustness of controllers
+    1-4 (if run) and the figures."""
     out_dir = Path(out_dir)
     sweep = result.sweep
     default_verdicts = evaluate_claims(result, DEFAULT_TAU_MAX)
@@ -744,6 +759,9 @@ def write_report(result: StudyResult, out_dir: Path, figures: list[Path], comman
         clipped = "" if option.diverged else f"{100 * option.saturated_fraction:.1f} % of samples"
         lines.append(f"| {_tau(tau_max)} | {_settling_text(paper)} | {_settling_text(option)} | {peak} | {clipped} |")
 
+    if result.robustness:
+        figure = next((path.name for path in figures if path.name == ROBUSTNESS_FIGURE), None)
+        lines += [""] + robustness_section(result.robustness, figure=figure)
     lines += ["", "## Figures", ""]
     lines += [f"- [{path.name}]({path.name})" for path in figures]
     path = out_dir / "report.md"
