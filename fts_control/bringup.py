@@ -503,11 +503,12 @@ def summarize(run: GraphRun) -> dict[str, Any]:
     from .recording.run_log import load_run
 
     config, monitor = run.config, run.monitor
-    trace, safe_episodes = monitored_trace(run), None
+    trace, safe_episodes, recorded_per_state = monitored_trace(run), None, None
     if not monitor.trace and run.recording is not None:
         try:
             recorded = load_run(run.recording)
             trace, safe_episodes = recorded.trace, recorded.safe_episodes
+            recorded_per_state = recorded.commands_per_state() if run.mode == "realtime" else None
         except LogError as error:
             run.failures.append(f"the run's recording holds no complete state: {error}")
     names = [name for name in (PLANTS[run.plant], *CONTROL_NODES) if name]
@@ -523,8 +524,10 @@ def summarize(run: GraphRun) -> dict[str, Any]:
         "plant": run.plant,
         "recording": None if run.recording is None else str(run.recording),
         "safe_episodes": safe_episodes,
-        # the controller's computed commands per state the arm published (a state lost on the way counts)
-        "commands_per_state": controller.get("controlled", 0) / arm_states if arm_states else None,
+        # realtime, recorded: from the recording (RecordedRun.commands_per_state); else the
+        # controller's computed commands per state the arm published, from their last statuses
+        "commands_per_state": recorded_per_state if recorded_per_state is not None else (
+            controller.get("controlled", 0) / arm_states if arm_states else None),
         "error_after_1s_rad": tracking_error_after(trace.time, trace.error, TRACKING_FROM) if trace.time.size else None,
         "steps": int(plant.get("step", 0)),
         "steps_target": config.steps,

@@ -398,17 +398,18 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
 
     config = build({})
     params = write_parameter_file(config, tmp_path / "parameters.yaml")
-    node_launcher(node_command("trajectory_node", "lockstep", params))
+    namespace = "/goal_test"  # away from the module's controller_node
+    node_launcher(node_command("trajectory_node", "lockstep", params, namespace=namespace))
     context = Context()
     rclpy.init(context=context, domain_id=ros_domain_id)
     executor = SingleThreadedExecutor(context=context)
-    goal_topic = "/" + m.GOAL_TOPIC
+    goal_topic = f"{namespace}/{m.GOAL_TOPIC}"
     try:
         goals: dict[str, list] = {"recorder_like": [], "controller_node": []}
         listener = rclpy.create_node("recorder_like", context=context)
         listening = listener.create_subscription(m.JOINT_TRAJECTORY.type, goal_topic, goals["recorder_like"].append,
                                                  m.JOINT_TRAJECTORY.qos)
-        clock = listener.create_publisher(Clock, m.CLOCK.name, m.CLOCK.qos)
+        clock = listener.create_publisher(Clock, namespace + m.CLOCK.name, m.CLOCK.qos)
         executor.add_node(listener)
 
         def tick() -> None:
@@ -421,7 +422,7 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
             tick()
         assert goals["recorder_like"] == []
 
-        controller = rclpy.create_node("controller_node", context=context)
+        controller = rclpy.create_node("controller_node", namespace=namespace, context=context)
         controller.create_subscription(m.JOINT_TRAJECTORY.type, goal_topic, goals["controller_node"].append,
                                        m.JOINT_TRAJECTORY.qos)
         executor.add_node(controller)

@@ -28,7 +28,6 @@ import numpy as np
 from ..analysis.plots import plot_run
 from ..core.parameters import build
 from ..bringup import TRACKING_FROM, BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
-from ..messages import stamp_key
 from ..metrics import tracking_error_after
 from ..recording.errors import LogError
 from ..recording.run_log import load_run
@@ -108,18 +107,12 @@ def _figures(value) -> str:
 
 
 def judge_realtime(graph: dict, recorded) -> dict:
-    """Tracking and safety of the realtime run, from its recording: commands per state is the
-    share of the arm's recorded states, from the first one the controller answered on, for which
-    a computed command is recorded (one recorder, so both sides are counted alike; what the
-    recorder itself misses of the estimates, internals or desired samples is not the
-    controller's). The arm runs from its start, as a driver does: the states it publishes before
-    the controller's subscription has matched its publisher never reach the controller and are
-    not counted."""
+    """Tracking and safety of the realtime run, from its recording (one recorder, so the arm's
+    states and the controller's commands are counted alike): ``RecordedRun.commands_per_state``,
+    safe episodes while the arm ran, |e| from TRACKING_FROM on."""
     error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
     p99, peak = error["p99"], error["max"]
-    keys = np.array([stamp_key(int(stamp)) for stamp in recorded.state_stamps_ns], dtype=np.int64)
-    states = keys[keys >= recorded.command_keys.min()] if recorded.command_keys.size else keys[:0]
-    per_state = float(np.isin(states, recorded.command_keys).mean()) if states.size else None
+    per_state = recorded.commands_per_state()
     gaps = np.diff(np.sort(recorded.state_stamps_ns)) / 1e9
     timeout = recorded.config.values["safety.input_timeout"]
     judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,

@@ -119,13 +119,21 @@ class GraphNode(Node):
                 "counters": dict(self.counters), "done": self.done,
                 "cpu_us_per_output": self.output_rate.cpu_us_per_tick, "fifo_priority": self.fifo_priority}
 
+    def create_timer(self, timer_period_sec: float, callback: Callable[[], None], *args, **kwargs):
+        """Node.create_timer, for a callback that may publish as the node stops: SIGTERM can shut
+        the context down between the timer firing and its publish, which then raises; the
+        callback's work is dropped then, since the node is stopping."""
+        def tolerating_stop() -> None:
+            try:
+                callback()
+            except Exception:
+                if self.context.ok():
+                    raise
+
+        return super().create_timer(timer_period_sec, tolerating_stop, *args, **kwargs)
+
     def publish_status(self) -> None:
-        try:
-            self._status_publisher.publish(String(data=json.dumps(self.status())))
-        except Exception:
-            if self.context.ok():
-                raise
-            # SIGTERM shut the context down between the timer firing and this publish: no status
+        self._status_publisher.publish(String(data=json.dumps(self.status())))
 
     # ---- inputs (taken serialized and decoded by messages.py's codecs) -----------------------
     def subscribe_joint_states(self, callback: Callable[[JointSample], None], require_effort: bool = True) -> None:

@@ -104,6 +104,17 @@ class RecordedRun:
     def steps(self) -> int:
         return int(self.trace.time.shape[0])
 
+    def commands_per_state(self) -> float | None:
+        """Realtime: the share of the recorded states, from the first one the controller
+        answered on, for which a computed command is recorded (states an arm published before
+        the controller's subscription had matched never reached it; what the recorder missed of
+        the estimates, internals or desired samples is not the controller's). None without any."""
+        if self.state_stamps_ns is None or not self.command_keys.size:
+            return None
+        keys = np.array([stamp_key(int(stamp)) for stamp in self.state_stamps_ns], dtype=np.int64)
+        states = keys[keys >= self.command_keys.min()]
+        return float(np.isin(states, self.command_keys).mean()) if states.size else None
+
 
 # --------------------------------------------------------------------------------------------
 # Reading
