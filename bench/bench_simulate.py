@@ -1,68 +1,79 @@
-"""Benchmark: `simulate` (compiled kernels) against the straightforward reference loop.
+"""Benchmark: the compiled closed loop against the plain numpy loop of the same mathematics.
 
-The reference is the same closed loop stepped in Python through the node-facing objects with
-numba switched off (NUMBA_DISABLE_JIT=1): plain numpy, one call per component and period, RK4
-with the same 4 substeps at 1 kHz. Both run the paper's scenario 1 here, in this process and a
-child process. Prints medians of steps per second and their ratio.
+The compiled loop is `simulate` (a full trace) and `simulate_outcome` (the Monte Carlo path: no
+trace, the run's metrics accumulated in the loop), both on a 10 s run of the paper's scenario 1
+from q0 = [1, 2] rad (1 kHz, RK4 with 4 substeps).
 
-    .venv/bin/python bench/bench_simulate.py [--repeats 5] [--reference-seconds 1]
+The reference is `simulate_stepwise` with NUMBA_DISABLE_JIT=1: the same kernels as plain numpy,
+one Python call per component and period. numba reads that switch when the kernels are
+decorated, so the reference runs in a child process that stays up for the whole benchmark. The
+two are measured side by side: every round times one compiled run here, then one reference run
+in the child, so load from other jobs falls on both. Prints the medians over the rounds of the
+microseconds per control period and of the per-round ratio.
+
+    .venv/bin/python bench/bench_simulate.py [--rounds 7] [--reference-seconds 1]
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
 import sys
 import time
 
+# The reference child: one reference run per line read, its microseconds per period printed.
 REFERENCE = """
-import json, sys, time
+import sys, time
 from fts_control.core.parameters import build
 from fts_control.simulation import simulate_stepwise
 config = build({"duration": float(sys.argv[1])})
-rates = []
-for _ in range(int(sys.argv[2])):
+for _ in sys.stdin:
     start = time.perf_counter()
     simulate_stepwise(config)
-    rates.append(config.steps / (time.perf_counter() - start))
-print(json.dumps(rates))
+    print((time.perf_counter() - start) / config.steps * 1e6, flush=True)
 """
 
 
-def compiled_rates(repeats: int) -> list[float]:
-    from fts_control.core.parameters import build
-    from fts_control.simulation import simulate
-
-    config = build({"duration": 10.0})
-    simulate(config)  # load the compiled kernels from the cache (or compile them) first
-    rates = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        simulate(config)
-        rates.append(config.steps / (time.perf_counter() - start))
-    return rates
-
-
-def reference_rates(seconds: float, repeats: int) -> list[float]:
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    out = subprocess.run([sys.executable, "-c", REFERENCE, str(seconds), str(repeats)],
-                         env=env, check=True, capture_output=True, text=True).stdout
-    return json.loads(out)
+def microseconds_per_period(run, config) -> float:
+    start = time.perf_counter()
+    run(config)
+    return (time.perf_counter() - start) / config.steps * 1e6
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--reference-seconds", type=float, default=1.0, help="simulated seconds per reference run")
     args = parser.parse_args()
-    compiled = statistics.median(compiled_rates(args.repeats))
-    reference = statistics.median(reference_rates(args.reference_seconds, max(3, args.repeats // 2)))
-    print(f"simulate (compiled):       {compiled:10.0f} steps/s  = {10_000 / compiled:.3f} s per simulated 10 s")
-    print(f"reference loop (no JIT):   {reference:10.0f} steps/s  = {10_000 / reference:.3f} s per simulated 10 s")
-    print(f"speed-up (median ratio):   {compiled / reference:10.1f} x")
+
+    from fts_control.core.parameters import build
+    from fts_control.simulation import simulate, simulate_outcome
+
+    config = build({"duration": 10.0})
+    simulate(config)  # load the compiled kernels from the cache (or compile them) first
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    child = subprocess.Popen([sys.executable, "-c", REFERENCE, str(args.reference_seconds)], env=env,
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    compiled, outcome, reference = [], [], []
+    try:
+        for _ in range(args.rounds):
+            compiled.append(microseconds_per_period(simulate, config))
+            outcome.append(microseconds_per_period(simulate_outcome, config))
+            child.stdin.write("run\n")
+            child.stdin.flush()
+            reference.append(float(child.stdout.readline()))
+    finally:
+        child.stdin.close()
+        child.wait()
+    ratios = [r / c for r, c in zip(reference, compiled)]
+    median = statistics.median
+    print(f"rounds: {args.rounds}; median [min, max] over the rounds")
+    print(f"simulate (compiled, full trace):    {median(compiled):8.3f} us/period  [{min(compiled):.3f}, {max(compiled):.3f}]")
+    print(f"simulate_outcome (compiled, no trace): {median(outcome):5.3f} us/period  [{min(outcome):.3f}, {max(outcome):.3f}]")
+    print(f"reference (plain numpy loop):       {median(reference):8.1f} us/period  [{min(reference):.1f}, {max(reference):.1f}]")
+    print(f"ratio reference / simulate, per round: {median(ratios):6.1f} x  [{min(ratios):.1f}, {max(ratios):.1f}]")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,9 @@ parameters drawn from a spec of distributions over the parameter schema (docs/mo
 
 Run i of seed S draws its parameters from ``numpy.random.default_rng([S, i])``, so a run is the
 same whatever the chunking, the worker count or the backend. :func:`run_chunk` is the pure task
-``(spec, seed, indices) -> rows`` that the local process pool and a Dask cluster both run; the
-table is sorted by run index. No ROS, no files (the spec is read by :func:`load_spec`).
+``(spec, seed, indices) -> rows`` that local threads (compiled loops release the GIL), a local
+process pool and a Dask cluster all run; the table is sorted by run index. A run is one call of
+:func:`fts_control.simulation.simulate_outcome` (no trace is recorded). No ROS, no files (the spec is read by :func:`load_spec`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import dataclasses
 import difflib
 import math
 import re
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from functools import partial
 from multiprocessing import get_context
@@ -24,10 +26,11 @@ import yaml
 
 from .config_files import scenario_file
 from .core.models import manipulator_terms, nominal_terms
-from .core.parameters import PARAMETERS, ParameterError, SystemConfig, build, load_parameter_file, validate
+from .core.parameters import (
+    NOMINAL_ARM, PARAMETERS, ParameterError, SystemConfig, arm_model, build, load_parameter_file, validate,
+)
 from .metrics import performance_metrics
-from .simulation import simulate
-from .summary import run_summary
+from .simulation import simulate, simulate_outcome
 
 DEFAULT_SETTLE_WITHIN = 1.0  # [s]: a run fails if it has not settled by then (or diverged)
 
@@ -44,6 +47,8 @@ TRUE_ARM_SCALE = "true_arm_scale"
 TRUE_ARM_PARAMETERS = ("arm.masses", "arm.inertias")
 # The per-joint metrics of fts_control.metrics (eq 57-61), named once there.
 METRIC_NAMES = tuple(performance_metrics(np.zeros((2, 1)), np.zeros((2, 1))))
+
+NOISE_SEED = "noise.seed"  # drawn per run (sample_run) unless the spec gives it
 
 _ELEMENT = re.compile(r"^(?P<name>[^\[\]]+)\[(?P<index>\d+)\]$")
 
@@ -220,6 +225,9 @@ def _target(mode: str, key: str, value: Any, base: dict[str, Any], prefix: str) 
             raise SpecError(f"{where}: unknown parameter '{name}' (fts-control params lists them){hint}")
     parameter = PARAMETERS.get(name)
     is_array = parameter is not None and parameter.kind.endswith("array")
+    if is_array and not base[name]:
+        raise SpecError(f"{where}: '{name}' is empty in the base parameters: give it one value per joint in the "
+                        "params file to sample it, or under 'set' to scale it with 'scale:'")
     if index is not None:
         if not is_array:
             raise SpecError(f"{where}: '{name}' is not an array, it has no element [{index}]")
@@ -332,7 +340,8 @@ class Sample:
 def sample_run(spec: Spec, seed: int, index: int) -> Sample:
     """Run ``index``'s parameters from ``numpy.random.default_rng([seed, index])``: the targets
     draw in spec order; grids take point ``index mod P`` of their Cartesian product (the last
-    grid varies fastest) and draw nothing."""
+    grid varies fastest) and draw nothing. Then, unless ``set`` or a target gives it,
+    noise.seed (the run's measurement noise, if any) is drawn from the same generator."""
     rng = np.random.default_rng([seed, index])
     positions = _grid_positions(spec, index)
     values = _copy(spec.base)
@@ -343,6 +352,8 @@ def sample_run(spec: Spec, seed: int, index: int) -> Sample:
         drawn.update(zip(target.columns, numbers if target.width > 1 else [numbers[0]]))
         applied = _apply(values, target, numbers)
         scale = applied if applied is not None else scale
+    if NOISE_SEED not in (spec.document.get("set") or {}) and all(t.parameter != NOISE_SEED for t in spec.targets):
+        values[NOISE_SEED] = int(rng.integers(int(PARAMETERS[NOISE_SEED].check.high), endpoint=True))
     return Sample(index, values, scale, drawn)
 
 
@@ -405,17 +416,21 @@ def _scaled_config(values: Mapping[str, Any], scale: float) -> SystemConfig:
     if not scale > 0:
         raise ParameterError(f"true_arm_scale = {scale!r} must be > 0")
     true_values = _copy(nominal.values)
-    for name in TRUE_ARM_PARAMETERS:
+    for name in TRUE_ARM_PARAMETERS:  # > 0 times valid values: valid, and only the arm changes
         true_values[name] = [scale * x for x in true_values[name]]
-    true = build(true_values)
     uncertainty = 1.0 - (1.0 - nominal.model.uncertainty) / scale
     names = ("uncertainty.inertia", "uncertainty.coriolis", "uncertainty.gravity")
-    true_values = dict(true.values, **{name: float(u) for name, u in zip(names, uncertainty)})
-    return dataclasses.replace(true, values=true_values, model=true.model._replace(uncertainty=uncertainty))
+    true_values.update({name: float(u) for name, u in zip(names, uncertainty)})
+    return dataclasses.replace(nominal, values=true_values, model=arm_model(true_values)._replace(uncertainty=uncertainty))
 
 
 def _check_true_arm_scale(base: dict[str, Any], where: str, scale: float = 1.25) -> None:
-    """Refuse true_arm_scale for a model whose M, C, G do not scale with arm.masses, arm.inertias."""
+    """Refuse true_arm_scale for a model whose M, C, G do not scale with arm.masses, arm.inertias,
+    or whose nominal arm is given on its own (nominal.*)."""
+    given = [name for name in NOMINAL_ARM if base.get(name)]
+    if given:
+        raise SpecError(f"{where}: {' and '.join(given)} fix the nominal model already; sample or scale "
+                        f"{' and '.join(TRUE_ARM_PARAMETERS)} instead of true_arm_scale")
     unscaled, scaled = build(base), _scaled_config(base, scale)
     q = unscaled.initial_position + 0.3
     dq = np.full(q.shape, 0.7)
@@ -428,13 +443,16 @@ def _check_true_arm_scale(base: dict[str, Any], where: str, scale: float = 1.25)
                         f"{' and '.join(TRUE_ARM_PARAMETERS)}; scale them with 'scale:' instead")
 
 
-def check_runs(spec: Spec, seed: int, runs: int) -> None:
-    """Build every run's configuration before running any (normal draws are unbounded)."""
+def check_runs(spec: Spec, seed: int, runs: int) -> bool:
+    """Build every run's configuration before running any (normal draws are unbounded); return
+    whether every run is a compiled loop (``SystemConfig.compiled``)."""
+    compiled = True
     for index in range(runs):
         try:
-            run_config(sample_run(spec, seed, index))
+            compiled = run_config(sample_run(spec, seed, index)).compiled and compiled
         except ParameterError as error:
             raise SpecError(f"run {index} of seed {seed}: {error} (narrow the distribution in {spec.source})") from None
+    return compiled
 
 
 # ------------------------------------------------------------------------------------------ running
@@ -452,25 +470,26 @@ def is_failure(settling_time_s: float, diverged: bool, settle_within: float) -> 
 
 
 def run_row(spec: Spec, seed: int, index: int) -> dict[str, Any]:
-    """Run ``index``: its sampled parameters and outcome as one table row."""
+    """Run ``index``: its sampled parameters and outcome as one table row. The outcome is
+    :func:`fts_control.simulation.simulate_outcome`'s, equal to what ``run_summary`` reads from
+    the trace of ``simulate`` (tested), without recording the trace."""
     sample = sample_run(spec, seed, index)
     config = run_config(sample)
-    trace = simulate(config)
-    summary = run_summary(trace, config)
+    outcome = simulate_outcome(config)
     joints = config.joint_names
     nan = [math.nan] * len(joints)
-    settle = [math.nan if t is None else t for t in summary["settling_time_s"] or nan]
+    settle = [math.nan if t is None else t for t in outcome.settling_time_s or nan]
     per_joint: dict[str, list[float]] = {"settling_time_s": settle}
     for name in METRIC_NAMES:
-        per_joint[name] = summary["metrics"][name] if summary["metrics"] else nan
-    per_joint["max_abs_applied_torque"] = summary["max_abs_applied_torque"] or nan
-    per_joint["final_abs_error_rad"] = summary.get("final_abs_error_rad") or nan
+        per_joint[name] = outcome.metrics[name] if outcome.metrics else nan
+    per_joint["max_abs_applied_torque"] = outcome.max_abs_applied_torque or nan
+    per_joint["final_abs_error_rad"] = outcome.final_abs_error_rad or nan
     settling = max(settle)  # NaN if any joint never settled
     settling = math.nan if any(math.isnan(t) for t in settle) else settling
-    diverged = summary["diverged"] is not None
     row: dict[str, Any] = {"run": index, "seed": seed, **sample.drawn}
-    row.update(failed=is_failure(settling, diverged, spec.settle_within), diverged=diverged,
-               diverged_time_s=summary["diverged"]["time_s"] if diverged else math.nan, settling_time_s=settling)
+    row.update(failed=is_failure(settling, outcome.diverged, spec.settle_within), diverged=outcome.diverged,
+               diverged_time_s=outcome.diverged_step * config.control_period if outcome.diverged else math.nan,
+               settling_time_s=settling)
     for name, values in per_joint.items():
         row.update({f"{name}[{joint}]": float(v) for joint, v in zip(joints, values)})
     return row
@@ -500,8 +519,10 @@ Progress = Callable[[int, int], None]
 
 
 def run_local(spec: Spec, seed: int, runs: int, workers: int = 1, chunk_size: int | None = None,
-              progress: Progress | None = None) -> list[dict[str, Any]]:
-    """All runs in this process (``workers`` = 1) or in a pool of ``workers`` processes."""
+              progress: Progress | None = None, threads: bool = False) -> list[dict[str, Any]]:
+    """All runs in this process (``workers`` = 1), or in ``workers`` threads of this process
+    (``threads``: for compiled loops, which release the GIL), or in a pool of ``workers``
+    processes (a URDF arm's loop runs in Python)."""
     parts = chunks(runs, chunk_size or default_chunk_size(runs, workers))
     rows: list[dict[str, Any]] = []
     warm_up()
@@ -511,6 +532,8 @@ def run_local(spec: Spec, seed: int, runs: int, workers: int = 1, chunk_size: in
             if progress:
                 progress(len(rows), runs)
         return rows
+    if threads:
+        return _run_threads(spec, seed, parts, workers, progress)
     pool = get_context("spawn").Pool(workers)
     try:
         for part_rows in pool.imap_unordered(partial(run_chunk, spec, seed), parts):
@@ -523,6 +546,26 @@ def run_local(spec: Spec, seed: int, runs: int, workers: int = 1, chunk_size: in
     finally:
         pool.close()
         pool.join()
+    return rows
+
+
+def _run_threads(spec: Spec, seed: int, parts: list[tuple[int, ...]], workers: int,
+                 progress: Progress | None) -> list[dict[str, Any]]:
+    """The chunks in ``workers`` threads; on Ctrl-C or a failed chunk the queued chunks are
+    dropped and the running ones (at most ``workers``) finish."""
+    rows: list[dict[str, Any]] = []
+    runs = sum(len(part) for part in parts)
+    with ThreadPoolExecutor(workers, thread_name_prefix="fts-montecarlo") as pool:
+        futures = [pool.submit(run_chunk, spec, seed, part) for part in parts]
+        try:
+            for future in as_completed(futures):
+                rows += future.result()
+                if progress:
+                    progress(len(rows), runs)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
     return rows
 
 
@@ -557,11 +600,11 @@ def run_montecarlo(spec: Spec, seed: int, runs: int, *, workers: int = 1, schedu
         raise SpecError(f"--runs {runs} must be >= 1")
     if seed < 0:
         raise SpecError(f"--seed {seed} must be >= 0")
-    check_runs(spec, seed, runs)
+    compiled = check_runs(spec, seed, runs)
     if scheduler:
         rows = run_dask(spec, seed, runs, scheduler, chunk_size, progress)
     else:
-        rows = run_local(spec, seed, runs, workers, chunk_size, progress)
+        rows = run_local(spec, seed, runs, workers, chunk_size, progress, threads=compiled)
     return table(rows, spec)
 
 

@@ -15,7 +15,10 @@ updates every step either way.
 
 :func:`simulate` runs this loop as one compiled kernel; :func:`simulate_stepwise` runs the same
 kernels through the node-facing objects of :mod:`fts_control.core.components`. Both give
-bit-identical arrays (tested).
+bit-identical arrays (tested). The compiled loop allocates its arrays once per run and none per
+period, and counts no references in its periods (:func:`_closed_loop_periods`).
+:func:`simulate_outcome` runs it without recording a trace and returns what
+:func:`fts_control.summary.run_summary` would read from one (the Monte Carlo runs).
 
 A URDF arm (model 'urdf', whose M0, C0, G0 and plant are Pinocchio's, in Python) and scenario 3
 (whose goal has per-joint parameters) have no compiled loop: :func:`simulate` runs
@@ -23,6 +26,8 @@ A URDF arm (model 'urdf', whose M0, C0, G0 and plant are Pinocchio's, in Python)
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,16 +37,23 @@ from .core.components import (
     SaturatedController,
     TrajectoryGenerator,
 )
-from .core.controllers import controller_step
+from .core.controllers import controller_step_into, controller_workspace
+from .core.functions import surface_alphas
 from .core.jit import kernel
-from .core.observers import observer_update
+from .core.models import nominal_arm_terms_into, nominal_terms_into
+from .core.observers import nominal_free_acceleration_into, observer_update_into
 from .core.parameters import SystemConfig
-from .core.plant import plant_step, true_disturbance
-from .core.references import desired_trajectory
+from .core.plant import plant_step_into, plant_workspace
+from .core.references import desired_trajectory_into
 from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 
+# Rows of the running outcome (n joints each) that the compiled loop accumulates for
+# :func:`simulate_outcome`: sum |e| (eq 57), sum |sat(tau)| (eq 59), sum |sat(tau_k) - sat(tau_{k-1})|
+# (eq 61), max |sat(tau)|, the last step with |e| > settling band (-1: none) and |e| at the last step.
+OUTCOME_ROWS = ("error_sum", "torque_sum", "torque_change_sum", "torque_peak", "last_outside_band", "final_error")
 
-@kernel
+
+@kernel(inline=True)
 def _state_diverged(q, dq, limit):
     for i in range(q.shape[0]):
         if not (abs(q[i]) < limit and abs(dq[i]) < limit):
@@ -49,49 +61,135 @@ def _state_diverged(q, dq, limit):
     return False
 
 
-@kernel
-def _run_closed_loop(model, scenario, controller, observer, q, dq, epsilon3_initial, dt, substeps,
-                     steps, limit, estimate_delay, traces):
-    """The loop of the module docstring with D = ``estimate_delay`` (0 or 1); fills ``traces``
-    (11, steps, n); returns the diverged step or -1."""
+@kernel(inline=True)
+def _accumulate_outcome(outcome, k, q, desired_q, applied, previous_applied, band):
+    """Add step k's |e| = |q - q_d| and |sat(tau)| to the running outcome (rows:
+    :data:`OUTCOME_ROWS`), in the order numpy's column sums in :mod:`fts_control.metrics` add
+    them (row after row)."""
+    for j in range(q.shape[0]):
+        magnitude, torque = abs(q[j] - desired_q[j]), abs(applied[j])
+        if k == 0:
+            outcome[0, j], outcome[1, j], outcome[2, j], outcome[3, j], outcome[4, j] = magnitude, torque, 0.0, torque, -1.0
+        else:
+            outcome[0, j] += magnitude
+            outcome[1, j] += torque
+            change = abs(applied[j] - previous_applied[j])
+            outcome[2, j] = change if k == 1 else outcome[2, j] + change
+            outcome[3, j] = max(outcome[3, j], torque)
+        if magnitude > band:
+            outcome[4, j] = k
+        outcome[5, j] = magnitude
+
+
+@kernel(nogil=True)
+def _run_closed_loop(model, scenario, disturbance, controller, observer, initial_q, initial_dq, epsilon3_initial, dt,
+                     substeps, steps, limit, estimate_delay, band, noise, traces, outcome):
+    """The loop of the module docstring with D = ``estimate_delay`` (0 or 1) and the measurement
+    ``noise`` of :func:`measurement_noise` ((steps, 2, n), or no steps for none); fills ``traces``
+    (11, steps, n), or nothing if it has no steps, and ``outcome`` (:data:`OUTCOME_ROWS`, n);
+    returns the diverged step or -1. Allocates the run's arrays and runs :func:`_closed_loop_periods`."""
+    n = initial_q.shape[0]
+    square = (n, n)
+    state = (initial_q.copy(), initial_dq.copy(), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+             np.zeros(n), np.zeros(n), np.full(n, epsilon3_initial), np.zeros(n), np.empty(n))
+    signals = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+               np.empty(n), np.empty(n), np.empty(n), np.empty(n))
+    terms = (np.empty(square), np.empty(square), np.empty(n), np.empty(square), np.empty(square), np.empty(n))
+    workspaces = ((np.empty(n), np.empty(square), np.empty(n)), controller_workspace(n), plant_workspace(n),
+                  surface_alphas(controller.surface.delta))
+    return _closed_loop_periods(model, scenario, disturbance, controller, observer, dt, substeps, steps, limit,
+                                estimate_delay, band, noise, state, signals, terms, workspaces, traces, outcome)
+
+
+@kernel(allocation_free=True)
+def _closed_loop_periods(model, scenario, disturbance, controller, observer, dt, substeps, steps, limit, estimate_delay,
+                         band, noise, state, signals, terms, workspaces, traces, outcome):
+    """The periods of :func:`_run_closed_loop`, in the arrays it allocated: a period allocates
+    nothing and counts no references.
+
+    Each quantity is computed once per period with the operations of the node-facing kernels, so
+    the results are theirs bit for bit: the nominal M, C, G at the measured (q_k, dq_k) give M0,
+    C0, G0 for
+    the controller, then M0^-1 (sat(tau_k) - C0 dq_k - G0) for the observer's next update (eq
+    20) and, without noise, for the logged true d (eq 18) too; the true ddq at (t_k, q_k, dq_k)
+    is the plant's first RK4 stage.
+    """
+    (q, dq, next_q, next_dq, measured_q, measured_dq, previous_dq, estimate, previous_estimate, epsilon3, eta,
+     next_eta) = state
+    (command, applied, previous_applied, surface, desired_q, desired_dq, desired_ddq, free_acceleration,
+     true_free_acceleration, true_acceleration, s1) = signals
+    inertia, coriolis, gravity, nominal_inertia, nominal_coriolis, nominal_gravity = terms
+    solve_workspace, control_workspace, integration_workspace, alphas = workspaces
     n = q.shape[0]
-    estimate = np.zeros(n)
-    previous_estimate = estimate  # d_hat_{k-1}; 0 before k = 0
-    epsilon3 = np.full(n, epsilon3_initial)
-    eta = np.zeros(n)
-    applied = np.zeros(n)
-    previous_q = q
-    previous_dq = dq
+    record, noisy = traces.shape[1] > 0, noise.shape[0] > 0
     for k in range(steps):
         t = k * dt
         if _state_diverged(q, dq, limit):
             return k
-        if k > 0:
-            estimate, epsilon3, _ = observer_update(
-                model, observer, estimate, epsilon3, previous_q, previous_dq, applied, dq, dt
-            )
+        if noisy:  # what the observer and the controller receive
+            for j in range(n):
+                measured_q[j] = q[j] + noise[k, 0, j]
+                measured_dq[j] = dq[j] + noise[k, 1, j]
+        seen_q = measured_q if noisy else q
+        seen_dq = measured_dq if noisy else dq
+        for j in range(n):
+            previous_estimate[j] = estimate[j]  # d_hat_{k-1}; 0 before k = 0
+        if k > 0:  # free_acceleration is M0^-1 (sat(tau_{k-1}) - C0 dq_{k-1} - G0) at (q_{k-1}, dq_{k-1}) seen
+            observer_update_into(observer, free_acceleration, previous_dq, seen_dq, dt, estimate, epsilon3, s1)
         used_estimate = previous_estimate if estimate_delay == 1 else estimate
-        desired_q, desired_dq, desired_ddq = desired_trajectory(scenario, t)
-        command, applied, surface, next_eta = controller_step(
-            model, controller, q, dq, desired_q, desired_dq, desired_ddq, used_estimate, eta, dt
-        )
-        traces[0, k] = q
-        traces[1, k] = dq
-        traces[2, k] = desired_q
-        traces[3, k] = desired_dq
-        traces[4, k] = command
-        traces[5, k] = applied
-        traces[6, k] = used_estimate
-        traces[7, k] = true_disturbance(model, scenario, t, q, dq, applied)
-        traces[8, k] = epsilon3
-        traces[9, k] = eta
-        traces[10, k] = surface
-        previous_q = q
-        previous_dq = dq
-        previous_estimate = estimate
-        q, dq = plant_step(model, scenario, t, q, dq, applied, dt, substeps)
-        eta = next_eta
+        desired_trajectory_into(scenario, t, desired_q, desired_dq, desired_ddq)
+        nominal_arm_terms_into(model, seen_q, seen_dq, inertia, coriolis, gravity)
+        nominal_terms_into(model, inertia, coriolis, gravity, nominal_inertia, nominal_coriolis, nominal_gravity)
+        controller_step_into(controller, alphas, nominal_inertia, nominal_coriolis, nominal_gravity, seen_q, seen_dq,
+                             desired_q, desired_dq, desired_ddq, used_estimate, eta, dt, control_workspace,
+                             command, applied, surface, next_eta)
+        nominal_free_acceleration_into(nominal_inertia, nominal_coriolis, nominal_gravity, seen_dq, applied,
+                                       solve_workspace, free_acceleration)
+        if noisy and record:  # d of eq 18 is the true state's
+            nominal_arm_terms_into(model, q, dq, inertia, coriolis, gravity)
+            nominal_terms_into(model, inertia, coriolis, gravity, nominal_inertia, nominal_coriolis, nominal_gravity)
+            nominal_free_acceleration_into(nominal_inertia, nominal_coriolis, nominal_gravity, dq, applied,
+                                           solve_workspace, true_free_acceleration)
+        plant_step_into(model, scenario, disturbance, t, q, dq, applied, dt, substeps, integration_workspace, next_q,
+                        next_dq, true_acceleration)
+        _accumulate_outcome(outcome, k, q, desired_q, applied, previous_applied, band)
+        if record:
+            true_free = true_free_acceleration if noisy else free_acceleration
+            for j in range(n):
+                traces[0, k, j] = q[j]
+                traces[1, k, j] = dq[j]
+                traces[2, k, j] = desired_q[j]
+                traces[3, k, j] = desired_dq[j]
+                traces[4, k, j] = command[j]
+                traces[5, k, j] = applied[j]
+                traces[6, k, j] = used_estimate[j]
+                traces[7, k, j] = true_acceleration[j] - true_free[j]  # d of eq 18
+                traces[8, k, j] = epsilon3[j]
+                traces[9, k, j] = eta[j]
+                traces[10, k, j] = surface[j]
+        for j in range(n):
+            previous_dq[j] = seen_dq[j]
+            previous_applied[j] = applied[j]
+            eta[j] = next_eta[j]
+        q, next_q = next_q, q
+        dq, next_dq = next_dq, dq
     return -1
+
+
+def measurement_noise(config: SystemConfig, steps: int | None = None) -> np.ndarray | None:
+    """The noise on the measured (q, dq) of each step, (steps, 2, n) [rad, rad/s]: white Gaussian
+    with standard deviations noise.position_std and noise.velocity_std, drawn from
+    ``numpy.random.default_rng(noise.seed)`` (step k's the same for any run length); None
+    without noise."""
+    values = config.values
+    deviations = (values["noise.position_std"], values["noise.velocity_std"])
+    if deviations == (0.0, 0.0):
+        return None
+    steps = config.steps if steps is None else steps
+    noise = np.random.default_rng(values["noise.seed"]).standard_normal((steps, 2, len(config.joint_names)))
+    noise[:, 0] *= deviations[0]
+    noise[:, 1] *= deviations[1]
+    return noise
 
 
 def _trace_from(config: SystemConfig, traces: np.ndarray, diverged_step: int) -> Trace:
@@ -116,25 +214,92 @@ def estimate_delay(config: SystemConfig) -> int:
     return int(config.values["controller.estimate_delay"])
 
 
+def _compiled_run(config: SystemConfig, traces: np.ndarray) -> tuple[int, np.ndarray]:
+    """Run the compiled loop of ``config``, filling ``traces`` (or nothing, with 0 steps): (the
+    diverged step or -1, the outcome rows of :data:`OUTCOME_ROWS`)."""
+    n = len(config.joint_names)
+    outcome = np.zeros((len(OUTCOME_ROWS), n))
+    noise = measurement_noise(config)
+    diverged = _run_closed_loop(
+        config.model, config.scenario, config.disturbance, config.controller, config.observer,
+        config.initial_position, config.initial_velocity, config.epsilon3_initial,
+        config.control_period, config.substeps, config.steps, DIVERGENCE_LIMIT, estimate_delay(config),
+        float(config.values["metrics.settling_band"]), np.zeros((0, 2, n)) if noise is None else noise, traces, outcome,
+    )
+    return int(diverged), outcome
+
+
 def simulate(config: SystemConfig) -> Trace:
     """Run the closed loop of ``config`` for ``config.steps`` periods: compiled for the eq 53 arm
     in scenario 1 or 2, else :func:`simulate_stepwise`."""
     if not config.compiled:
         return simulate_stepwise(config)
-    n = len(config.joint_names)
-    traces = np.zeros((len(TRACE_NAMES), config.steps, n))
-    diverged = _run_closed_loop(
-        config.model, config.scenario, config.controller, config.observer,
-        config.initial_position.copy(), config.initial_velocity.copy(), config.epsilon3_initial,
-        config.control_period, config.substeps, config.steps, DIVERGENCE_LIMIT, estimate_delay(config), traces,
-    )
-    return _trace_from(config, traces, int(diverged))
+    traces = np.zeros((len(TRACE_NAMES), config.steps, len(config.joint_names)))
+    diverged, _ = _compiled_run(config, traces)
+    return _trace_from(config, traces, diverged)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What :func:`fts_control.summary.run_summary` reports of a run, without its trace.
+
+    ``steps``: the periods the run was set to (config.steps); ``diverged_step``: -1, or the step at
+    which the state left the divergence limit (then the rest is None). Per joint: ``settling_time_s`` (None: outside the band at the end), the eq
+    57-61 ``metrics`` by name, ``max_abs_applied_torque`` and ``final_abs_error_rad``.
+    """
+
+    steps: int
+    diverged_step: int
+    settling_time_s: list[float | None] | None
+    metrics: dict[str, list[float]] | None
+    max_abs_applied_torque: list[float] | None
+    final_abs_error_rad: list[float] | None
+
+    @property
+    def diverged(self) -> bool:
+        return self.diverged_step >= 0
+
+
+def simulate_outcome(config: SystemConfig) -> Outcome:
+    """The run of :func:`simulate` reduced to its :class:`Outcome`, equal to what
+    :func:`fts_control.summary.run_summary` computes from its trace (tested). The compiled loop
+    records no trace for it; the URDF arm and scenario 3 run :func:`simulate`."""
+    steps, dt = config.steps, config.control_period
+    if not config.compiled:
+        return outcome_of_trace(simulate(config), config)
+    diverged, outcome = _compiled_run(config, np.zeros((len(TRACE_NAMES), 0, len(config.joint_names))))
+    if diverged >= 0:
+        return Outcome(steps, diverged, None, None, None, None)
+    rows = dict(zip(OUTCOME_ROWS, outcome))
+    # The time after the last step outside the band, as fts_control.metrics.settling_time reads it
+    settling = [0.0 if last < 0 else None if last == steps - 1 else (int(last) + 1) * dt
+                for last in rows["last_outside_band"]]
+    metrics = {
+        "IAE": rows["error_sum"].tolist(),
+        "AAE": (rows["error_sum"] / steps).tolist(),
+        "ECI": rows["torque_sum"].tolist(),
+        "AECI": (rows["torque_sum"] / steps).tolist(),
+        "AICE": (rows["torque_change_sum"] / steps).tolist(),
+    }
+    return Outcome(steps, -1, settling, metrics, rows["torque_peak"].tolist(), rows["final_error"].tolist())
+
+
+def outcome_of_trace(trace: Trace, config: SystemConfig) -> Outcome:
+    """The :class:`Outcome` of a recorded trace (fts_control.metrics on its arrays)."""
+    from .metrics import performance_metrics, settling_time
+
+    if trace.diverged:
+        return Outcome(config.steps, trace.diverged_step, None, None, None, None)
+    return Outcome(config.steps, -1, settling_time(trace.time, trace.error, config.values["metrics.settling_band"]),
+                   performance_metrics(trace.error, trace.applied_torque),
+                   np.max(np.abs(trace.applied_torque), axis=0).tolist(), np.abs(trace.error[-1]).tolist())
 
 
 def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:
     """The same loop through the node-facing objects, one Python call per component and step."""
     steps = config.steps if steps is None else steps
     delayed = estimate_delay(config) == 1
+    noise = measurement_noise(config, steps)
     plant, observer = ManipulatorPlant(config), DisturbanceObserver(config)
     trajectory, controller = TrajectoryGenerator(config), SaturatedController(config)
     traces = np.zeros((len(TRACE_NAMES), steps, len(config.joint_names)))
@@ -143,10 +308,11 @@ def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:
         q, dq = plant.position, plant.velocity
         if _state_diverged(q, dq, DIVERGENCE_LIMIT):
             return _trace_from(config, traces, k)
-        estimate = observer.update(q, dq, plant.applied_torque).copy()
+        seen_q, seen_dq = (q, dq) if noise is None else (q + noise[k, 0], dq + noise[k, 1])
+        estimate = observer.update(seen_q, seen_dq, plant.applied_torque).copy()
         used_estimate = previous_estimate if delayed else estimate
         desired_q, desired_dq, desired_ddq = trajectory.sample(k)
-        out = controller.step(q, dq, desired_q, desired_dq, desired_ddq, used_estimate)
+        out = controller.step(seen_q, seen_dq, desired_q, desired_dq, desired_ddq, used_estimate)
         truth = plant.lumped_disturbance(plant.time, q, dq, out.saturated)
         traces[:, k] = (q, dq, desired_q, desired_dq, out.command, out.saturated, used_estimate, truth,
                         observer.epsilon3, out.eta, out.surface)

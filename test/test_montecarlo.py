@@ -14,7 +14,8 @@ from fts_control.cli import main
 from fts_control.core.models import manipulator_terms, nominal_terms
 from fts_control.core.parameters import build
 from fts_control.montecarlo import (
-    Sample, load_spec, parse_spec, read_table, run_chunk, run_config, run_montecarlo, sample_run, tables_equal,
+    Sample, check_runs, load_spec, parse_spec, read_table, run_chunk, run_config, run_local, run_montecarlo, sample_run,
+    table, tables_equal,
 )
 from fts_control.simulation import simulate
 from fts_control.summary import run_summary
@@ -60,6 +61,7 @@ def test_a_spec_parses_into_targets_columns_and_grid_points():
     ("tau_max: {uniform: [[150, 150, 150], [250, 250, 250]]}\n", ["'tau_max'", "3 values, expected 2"]),
     ("tau_max: {uniform: [250, 150]}\n", ["'tau_max'", "lower bound", "exceeds"]),
     ("arm.masses: {uniform: [-0.1, 0.6]}\n", ["'arm.masses'", "outside the allowed range"]),
+    ("nominal.masses: {uniform: [0.4, 0.6]}\n", ["'nominal.masses'", "empty in the base parameters"]),
 ])
 def test_a_malformed_spec_is_refused_with_one_line_and_exit_status_2(tmp_path, capsys, body, words):
     path = tmp_path / "bad.yaml"
@@ -74,8 +76,9 @@ def test_a_malformed_spec_is_refused_with_one_line_and_exit_status_2(tmp_path, c
 def test_run_i_is_reproducible_from_seed_and_index_whatever_the_chunking_and_worker_count():
     spec = spread_spec()
     one_by_one = run_montecarlo(spec, 11, 6, workers=1, chunk_size=1)
-    pooled = run_montecarlo(spec, 11, 6, workers=2, chunk_size=4)
-    assert tables_equal(one_by_one, pooled)
+    threaded = run_montecarlo(spec, 11, 6, workers=2, chunk_size=4)  # compiled loops: two threads
+    processes = table(run_local(spec, 11, 6, workers=2, chunk_size=3, threads=False), spec)
+    assert tables_equal(one_by_one, threaded) and tables_equal(one_by_one, processes)
     alone = run_chunk(spec, 11, [4])[0]
     assert all(np.array_equal(one_by_one[name][4], value, equal_nan=True) for name, value in alone.items())
     assert run_chunk(spec, 12, [4])[0]["tau_max"] != alone["tau_max"]
@@ -141,3 +144,10 @@ def test_wilson_interval_matches_the_textbook_values():
     assert (round(half.low, 4), round(half.high, 4)) == (0.2366, 0.7634)
     none = wilson_interval(0, 1000)
     assert none.low == 0.0 and round(none.high, 5) == 0.00383
+
+
+def test_only_specs_whose_every_run_is_a_compiled_loop_run_in_threads():
+    assert check_runs(spread_spec(), 11, 4)
+    mixed = parse_spec({"set": {"duration": 0.3}, "scenario": {"grid": [1, 3]}}, "test", REPO)
+    assert not check_runs(mixed, 0, 2)  # scenario 3 runs simulate_stepwise, in Python: processes
+    assert check_runs(mixed, 0, 1)  # run 0 takes grid point 0, scenario 1

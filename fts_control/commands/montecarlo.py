@@ -55,7 +55,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--seed", type=int, required=True, metavar="S", help="run i draws from numpy.random.default_rng([S, i])")
     parser.add_argument("--duration", type=float, metavar="S", help="run length [s] (default: the spec's, else 10 s)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    parser.add_argument("--workers", type=int, default=1, metavar="N", help="local worker processes (default 1: this process)")
+    parser.add_argument("--workers", type=int, default=1, metavar="N",
+                        help="local workers (default 1: this process): threads of this process when every run is a "
+                             "compiled loop, else processes")
     parser.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run the chunks on this Dask distributed scheduler")
     parser.add_argument("--chunk-size", type=int, metavar="N", help="runs per task (default: about 8 tasks per worker, at most 25 runs)")
     parser.add_argument("--format", choices=("parquet", "csv"), default="parquet", help="table format (default parquet)")
@@ -86,7 +88,7 @@ def _refusal(args: argparse.Namespace) -> str | None:
 
 
 def _details(spec: Spec, args: argparse.Namespace, elapsed: float) -> list[str]:
-    backend = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local process(es)"
+    backend = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
     command = ["fts-control", "montecarlo", "--spec", "spec.yaml", "--runs", str(args.runs), "--seed", str(args.seed),
                "--duration", f"{spec.base['duration']:g}", "--out", "DIR"]
     sampled = ", ".join(f"`{'scale: ' if t.mode == 'scale' else ''}{t.key}` {t.distribution.kind}" for t in spec.targets) or "nothing"

@@ -15,7 +15,6 @@ import numpy as np
 
 from .functions import sig
 from .jit import kernel
-from .linalg import matvec
 
 DRIVEN_LAW = 0
 PRINTED_LAW = 1
@@ -37,21 +36,55 @@ def saturation_excess(command, saturated_command):
 @kernel
 def auxiliary_rate(eta, excess, surface, error_rate, gains, mu2):
     """d eta / dt of the auxiliary system (eq 34), by the configured law."""
-    decay = -gains.alpha1 * sig(eta, gains.omega1) - gains.alpha2 * sig(eta, gains.omega2)
-    if gains.law == DRIVEN_LAW:
-        return decay + gains.alpha3 * excess
-    norm_squared = np.sum(eta * eta)
-    if norm_squared < gains.eta0**2 or norm_squared == 0.0:
-        return np.zeros_like(eta)
-    # |e_i'|^(1 - mu2): the printed e_i'^(1 - mu2) is complex for e_i' < 0.
-    coupling = abs(np.sum(surface / gains.lambda_diag * np.abs(error_rate) ** (1.0 - mu2) * excess))
-    normaliser = (coupling + 0.5 * gains.alpha3 * (np.sum(excess * excess) + norm_squared)) / norm_squared
-    return -normaliser * eta + decay + gains.alpha3 * excess
+    rate = np.empty_like(eta)
+    auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate)
+    return rate
+
+
+@kernel(inline=True)
+def auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate):
+    """:func:`auxiliary_rate` written into ``rate``."""
+    n = eta.shape[0]
+    printed = gains.law != DRIVEN_LAW
+    norm_squared = 0.0
+    for i in range(n):
+        norm_squared += eta[i] * eta[i]
+    if printed and (norm_squared < gains.eta0**2 or norm_squared == 0.0):
+        for i in range(n):
+            rate[i] = 0.0
+        return
+    normaliser = 0.0
+    if printed:
+        # |e_i'|^(1 - mu2): the printed e_i'^(1 - mu2) is complex for e_i' < 0.
+        coupling = 0.0
+        excess_squared = 0.0
+        for i in range(n):
+            coupling += surface[i] / gains.lambda_diag[i] * np.abs(error_rate[i]) ** (1.0 - mu2) * excess[i]
+            excess_squared += excess[i] * excess[i]
+        normaliser = (abs(coupling) + 0.5 * gains.alpha3 * (excess_squared + norm_squared)) / norm_squared
+    for i in range(n):
+        decay = -gains.alpha1 * sig(eta[i], gains.omega1) - gains.alpha2 * sig(eta[i], gains.omega2)
+        if printed:
+            rate[i] = -normaliser * eta[i] + decay + gains.alpha3 * excess[i]
+        else:
+            rate[i] = decay + gains.alpha3 * excess[i]
 
 
 @kernel
 def compensation_torque(nominal_inertia, eta, gains):
     """tau_sc = -K4 M0(q) eta (eq 35); zero when the compensator is disabled."""
+    torque = np.empty_like(eta)
+    for joint in range(eta.shape[0]):
+        torque[joint] = compensation_torque_value(nominal_inertia, eta, gains, joint)
+    return torque
+
+
+@kernel(inline=True)
+def compensation_torque_value(nominal_inertia, eta, gains, joint):
+    """Entry ``joint`` of tau_sc = -K4 M0(q) eta (eq 35); 0 when the compensator is disabled."""
     if not gains.enabled:
-        return np.zeros_like(eta)
-    return -gains.k4 * matvec(nominal_inertia, eta)
+        return 0.0
+    total = 0.0
+    for j in range(eta.shape[0]):
+        total += nominal_inertia[joint, j] * eta[j]
+    return -gains.k4[joint] * total

@@ -25,8 +25,8 @@ from .jit import entry_point, kernel
 from .models import nominal_terms
 from .observers import observer_update, observer_update_with_acceleration
 from .parameters import SystemConfig
-from .plant import plant_step, true_disturbance
-from .references import desired_trajectory, joint_disturbance, joint_sinusoids
+from .plant import disturbed_plant_step, true_disturbance
+from .references import desired_trajectory, joint_sinusoids, shaped_disturbance
 
 Disturbance = Callable[[float], np.ndarray]  # t [s] -> tau_d(t) [N m], one value per joint
 
@@ -196,17 +196,17 @@ class UrdfPlant:
 
 def scenario_disturbance(config: SystemConfig) -> Disturbance:
     """tau_d(t) of the configured scenario for the configured joints (scenario 3: scenario 1's
-    on every joint)."""
+    on every joint), shaped by disturbance.*."""
     n = len(config.joint_names)
-    disturbance = entry_point(joint_disturbance, config.scenario, 0.0, n)
-    scenario = config.scenario
-    return lambda t: disturbance(scenario, t, n)
+    scenario, shape = config.scenario, config.disturbance
+    disturbance = entry_point(shaped_disturbance, scenario, shape, 0.0, n)
+    return lambda t: disturbance(scenario, shape, t, n)
 
 
 class ManipulatorPlant:
     """The true arm with actuator saturation and the scenario's external disturbance.
 
-    The eq 53 arm runs the compiled :func:`~fts_control.core.plant.plant_step`; a URDF arm runs
+    The eq 53 arm runs the compiled :func:`~fts_control.core.plant.disturbed_plant_step`; a URDF arm runs
     :class:`UrdfPlant` on ``config.true_arm`` (the URDF with masses times urdf.mass_scale and
     friction) with the scenario's tau_d on every joint.
     """
@@ -219,9 +219,9 @@ class ManipulatorPlant:
         self.applied_torque = np.zeros_like(self.position)  # over [t_{k-1}, t_k]; 0 before k = 0
         self._urdf: UrdfPlant | None = None
         if config.true_arm is None:
-            self._plant_step = entry_point(plant_step, config.model, config.scenario, 0.0, self.position,
-                                           self.velocity, self.applied_torque, config.control_period,
-                                           config.substeps)
+            self._plant_step = entry_point(disturbed_plant_step, config.model, config.scenario, config.disturbance,
+                                           0.0, self.position, self.velocity, self.applied_torque,
+                                           config.control_period, config.substeps)
         else:
             self._urdf = UrdfPlant(config.true_arm.copy(), config.control_period, config.substeps,
                                    torque_limit=config.torque_limit, disturbance=scenario_disturbance(config))
@@ -238,7 +238,7 @@ class ManipulatorPlant:
         applied = self._saturate(joint_vector(command, len(cfg.joint_names)), cfg.torque_limit)
         if self._urdf is None:
             self.position, self.velocity = self._plant_step(
-                cfg.model, cfg.scenario, self.time, self.position, self.velocity, applied,
+                cfg.model, cfg.scenario, cfg.disturbance, self.time, self.position, self.velocity, applied,
                 cfg.control_period, cfg.substeps,
             )
         else:
@@ -253,7 +253,8 @@ class ManipulatorPlant:
         n = len(self.config.joint_names)
         q, dq, torque = joint_vector(position, n), joint_vector(velocity, n), joint_vector(applied_torque, n)
         if self._urdf is None:
-            return true_disturbance(self.config.model, self.config.scenario, time, q, dq, torque)
+            return true_disturbance(self.config.model, self.config.scenario, self.config.disturbance, time, q, dq,
+                                    torque)
         return self._urdf.acceleration(time, q, dq, torque) - self._nominal.forward_dynamics(q, dq, torque)
 
 

@@ -13,13 +13,14 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-from .compensator import auxiliary_rate, compensation_torque, saturation_excess
-from .functions import saturate, sig
+import numpy as np
+
+from .compensator import auxiliary_rate_into, compensation_torque_value, saturation_excess
+from .functions import saturate_into, sig, surface_alphas
 from .jit import kernel
-from .linalg import matvec
 from .models import nominal_terms
 from .observers import switching
-from .surfaces import sliding_surface, tracking_error
+from .surfaces import sliding_surface_value, tracking_error
 
 ReachingGains = namedtuple("ReachingGains", "k1 k2 k3 omega1 omega2 boundary_layer")
 ReachingGains.__doc__ = """Reaching law of eq 33: K1, K2, K3 = diag(k1), diag(k2), diag(k3)
@@ -31,25 +32,40 @@ ControllerGains.__doc__ = """surface: SurfaceGains; reaching: ReachingGains; com
 CompensatorGains; torque_limit: per-joint tau_max [N m] of the actuator (eq 11)."""
 
 
-@kernel
-def reaching_law(surface, gains):
-    """K1 Sig^w1(s) + K2 Sig^w2(s) + K3 sign(s) (eq 33)."""
+@kernel(inline=True)
+def reaching_law(surface, joint, gains):
+    """K1 Sig^w1(s) + K2 Sig^w2(s) + K3 sign(s) (eq 33), entry ``joint``, from its s."""
     return (
-        gains.k1 * sig(surface, gains.omega1)
-        + gains.k2 * sig(surface, gains.omega2)
-        + gains.k3 * switching(surface, gains.boundary_layer)
+        gains.k1[joint] * sig(surface, gains.omega1)
+        + gains.k2[joint] * sig(surface, gains.omega2)
+        + gains.k3[joint] * switching(surface, gains.boundary_layer)
     )
 
 
+@kernel(inline=True)
+def nfsmc_torque_value(nominal_inertia, nominal_coriolis, nominal_gravity, dq, inner, joint):
+    """Entry ``joint`` of tau = M0 inner + C0 dq + G0 (eq 33; eq 54 for controller 2), with
+    inner = ddq_d - drift - d_hat - reaching (:func:`nfsmc_inner`)."""
+    inertial = 0.0
+    for j in range(dq.shape[0]):
+        inertial += nominal_inertia[joint, j] * inner[j]
+    coriolis = 0.0
+    for j in range(dq.shape[0]):
+        coriolis += nominal_coriolis[joint, j] * dq[j]
+    return inertial + coriolis + nominal_gravity[joint]
+
+
+@kernel(inline=True)
+def nfsmc_inner(desired_acceleration, surface_drift, disturbance_estimate, reaching):
+    """ddq_d - drift - d_hat - reaching, the acceleration M0 multiplies in eq 33 (one joint)."""
+    return desired_acceleration - surface_drift - disturbance_estimate - reaching
+
+
 @kernel
-def nfsmc_torque(nominal_inertia, nominal_coriolis, nominal_gravity, dq,
-                 desired_acceleration, surface_drift, disturbance_estimate, reaching):
-    """tau = M0 (ddq_d - drift - d_hat - reaching) + C0 dq + G0 (eq 33; eq 54 for controller 2)."""
-    return (
-        matvec(nominal_inertia, desired_acceleration - surface_drift - disturbance_estimate - reaching)
-        + matvec(nominal_coriolis, dq)
-        + nominal_gravity
-    )
+def controller_workspace(n):
+    """Scratch arrays of :func:`controller_step_into`: e, de, ddq_d - drift - d_hat - reaching,
+    dtau and d eta / dt."""
+    return np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
 
 
 @kernel
@@ -69,21 +85,44 @@ def controller_step_with_terms(gains, nominal_inertia, nominal_coriolis, nominal
                                disturbance_estimate, eta, dt):
     """One control period of eq 41 given M0(q), C0(q, dq), G0(q) computed by the caller (a URDF
     arm's, :class:`fts_control.core.urdf_model.UrdfArm`): returns (tau, sat(tau), s, eta at the
-    next period).
+    next period); see :func:`controller_step_into`."""
+    n = q.shape[0]
+    command, saturated, surface, next_eta = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    controller_step_into(gains, surface_alphas(gains.surface.delta), nominal_inertia, nominal_coriolis,
+                         nominal_gravity, q, dq, desired_position, desired_velocity, desired_acceleration,
+                         disturbance_estimate, eta, dt, controller_workspace(n), command, saturated, surface,
+                         next_eta)
+    return command, saturated, surface, next_eta
+
+
+@kernel(inline=True)
+def controller_step_into(gains, alphas, nominal_inertia, nominal_coriolis, nominal_gravity, q, dq,
+                         desired_position, desired_velocity, desired_acceleration, disturbance_estimate,
+                         eta, dt, workspace, command, saturated, surface, next_eta):
+    """One control period of eq 41, written into ``command``, ``saturated``, ``surface`` and
+    ``next_eta`` (``alphas`` = surface_alphas(delta); ``workspace`` = :func:`controller_workspace`).
 
     tau is the unsaturated command including the compensation -K4 M0 eta (eq 35); sat(tau) is
     what the actuator applies (eq 11); eta advances by explicit Euler on eq 34.
     """
-    error, error_rate = tracking_error(q, dq, desired_position, desired_velocity)
-    surface, drift = sliding_surface(error, error_rate, gains.surface)
-    command = nfsmc_torque(
-        nominal_inertia, nominal_coriolis, nominal_gravity, dq, desired_acceleration, drift,
-        disturbance_estimate, reaching_law(surface, gains.reaching),
-    ) + compensation_torque(nominal_inertia, eta, gains.compensator)
-    saturated = saturate(command, gains.torque_limit)
-    next_eta = eta
+    error, error_rate, inner, excess, eta_rate = workspace
+    n = q.shape[0]
+    for j in range(n):
+        error[j], error_rate[j] = tracking_error(q[j], dq[j], desired_position[j], desired_velocity[j])
+        surface[j], drift = sliding_surface_value(error[j], error_rate[j], j, gains.surface, alphas)
+        inner[j] = nfsmc_inner(desired_acceleration[j], drift, disturbance_estimate[j],
+                               reaching_law(surface[j], j, gains.reaching))
+    for j in range(n):
+        command[j] = (nfsmc_torque_value(nominal_inertia, nominal_coriolis, nominal_gravity, dq, inner, j)
+                      + compensation_torque_value(nominal_inertia, eta, gains.compensator, j))
+    saturate_into(command, gains.torque_limit, saturated)
     if gains.compensator.enabled:
-        excess = saturation_excess(command, saturated)
+        for j in range(n):
+            excess[j] = saturation_excess(command[j], saturated[j])
         mu2 = 1.0 - gains.surface.delta
-        next_eta = eta + dt * auxiliary_rate(eta, excess, surface, error_rate, gains.compensator, mu2)
-    return command, saturated, surface, next_eta
+        auxiliary_rate_into(eta, excess, surface, error_rate, gains.compensator, mu2, eta_rate)
+        for j in range(n):
+            next_eta[j] = eta[j] + dt * eta_rate[j]
+    else:
+        for j in range(n):
+            next_eta[j] = eta[j]

@@ -25,10 +25,16 @@ def saturate(command, limit):
     A NaN command saturates to 0 N m: whatever comes in, the result is within the limit.
     """
     saturated = np.empty_like(command)
+    saturate_into(command, limit, saturated)
+    return saturated
+
+
+@kernel(inline=True)
+def saturate_into(command, limit, saturated):
+    """:func:`saturate` written into ``saturated``."""
     for i in range(command.shape[0]):
         value = command[i]
         saturated[i] = 0.0 if np.isnan(value) else min(max(value, -limit[i]), limit[i])
-    return saturated
 
 
 @kernel
@@ -46,33 +52,46 @@ def surface_alphas(delta):
 
 @kernel
 def nonsingular_h(theta, delta):
-    """Z(theta) = [h(theta_i)] (eq 12-13), with the factor theta of eq 31 in the inner branch.
+    """Z(theta) = [h(theta_i)] (eq 12-13): :func:`nonsingular_h_value` per entry."""
+    alphas = surface_alphas(delta)
+    values = np.empty_like(theta)
+    for i in range(theta.shape[0]):
+        values[i] = nonsingular_h_value(theta[i], delta, alphas)
+    return values
+
+
+@kernel(inline=True)
+def nonsingular_h_value(theta, delta, alphas):
+    """h(theta) of eq 12 for one scalar, with ``alphas`` = :func:`surface_alphas` (delta); the
+    factor theta of eq 31 in the inner branch.
 
     Eq 12 prints ``alpha_2 delta^|theta|`` without the factor theta; eq 14 (its derivative) and
     eq 31 have it, and only with it is h odd and continuous at |theta| = delta.
     """
-    alpha1, alpha2, mu1, mu2 = surface_alphas(delta)
-    values = np.empty_like(theta)
-    for i in range(theta.shape[0]):
-        magnitude = abs(theta[i])
-        if magnitude < delta:
-            values[i] = alpha1 * sig(theta[i], mu1) + alpha2 * delta**magnitude * theta[i]
-        else:
-            values[i] = sig(theta[i], mu2)
-    return values
+    alpha1, alpha2, mu1, mu2 = alphas
+    magnitude = abs(theta)
+    if magnitude < delta:
+        return alpha1 * sig(theta, mu1) + alpha2 * delta**magnitude * theta
+    return sig(theta, mu2)
 
 
 @kernel
 def nonsingular_h_derivative(theta, delta):
-    """The diagonal of H = diag(dh/dtheta_i) (eq 14-15); finite everywhere (the point of eq 12)."""
-    alpha1, alpha2, mu1, mu2 = surface_alphas(delta)
+    """The diagonal of H = diag(dh/dtheta_i) (eq 14-15): :func:`nonsingular_h_slope` per entry."""
+    alphas = surface_alphas(delta)
     slopes = np.empty_like(theta)
     for i in range(theta.shape[0]):
-        magnitude = abs(theta[i])
-        if magnitude < delta:
-            slopes[i] = alpha1 * mu1 * magnitude ** (mu1 - 1.0) + alpha2 * delta**magnitude * (
-                magnitude * math.log(delta) + 1.0
-            )
-        else:  # |theta| >= delta > 0: the negative power is finite
-            slopes[i] = mu2 * magnitude ** (mu2 - 1.0)
+        slopes[i] = nonsingular_h_slope(theta[i], delta, alphas)
     return slopes
+
+
+@kernel(inline=True)
+def nonsingular_h_slope(theta, delta, alphas):
+    """dh/dtheta of eq 14-15 for one scalar; finite everywhere (the point of eq 12)."""
+    alpha1, alpha2, mu1, mu2 = alphas
+    magnitude = abs(theta)
+    if magnitude < delta:
+        return alpha1 * mu1 * magnitude ** (mu1 - 1.0) + alpha2 * delta**magnitude * (
+            magnitude * math.log(delta) + 1.0
+        )
+    return mu2 * magnitude ** (mu2 - 1.0)  # |theta| >= delta > 0: the negative power is finite

@@ -1,7 +1,8 @@
 """Optional ahead-of-use compilation of the numerical kernels.
 
 numba compiles each kernel once per machine and caches it on disk. Without numba, or with
-``NUMBA_DISABLE_JIT=1``, the very same functions run as plain numpy (about 30 times slower).
+``NUMBA_DISABLE_JIT=1``, the very same functions run as plain numpy (a closed-loop period some
+200 times slower: bench/bench_simulate.py).
 
 numba's cache is keyed by each function's own source file, not by the files of the kernels it
 calls and inlines: after an edit of ``two_link.py`` a cached simulator loop would still run the
@@ -43,18 +44,24 @@ if numba is not None and not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(_cache_directory())
 
 
-def kernel(function=None, *, inline=False):
+def kernel(function=None, *, inline=False, allocation_free=False, nogil=False):
     """Compile ``function`` with numba (no fast-math: IEEE results, identical in every caller).
 
-    ``inline=True`` inlines it into its callers before compilation (numba IR level), which lets
-    numba drop the reference counting of the arrays it passes: for small hot-path kernels.
+    ``inline=True`` inlines it into its callers before compilation (numba IR level): it is then
+    compiled with its caller's options. ``allocation_free=True`` compiles it without numba's
+    runtime (numba's ``_nrt=False``): it may not allocate an array, and the arrays it handles
+    (and those of the kernels inlined into it) are passed without reference counting, whose
+    atomic increments and decrements would otherwise cost more than the arithmetic of a control
+    period. For the loops over periods, which work in arrays their caller allocated.
+    ``nogil=True`` releases Python's GIL while it runs, so that threads run it in parallel.
     """
     if function is None:
-        return lambda f: kernel(f, inline=inline)
+        return lambda f: kernel(f, inline=inline, allocation_free=allocation_free, nogil=nogil)
     if numba is None:
         return function
-    return numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always" if inline else "never")(function)
-
+    options = {"_nrt": False} if allocation_free else {}
+    return numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always" if inline else "never",
+                      nogil=nogil, **options)(function)
 
 
 def entry_point(compiled, *example_args):

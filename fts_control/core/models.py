@@ -21,14 +21,17 @@ CORIOLIS_CHRISTOFFEL = 0  # textbook Christoffel symbols: satisfies Property 2.3
 CORIOLIS_PRINTED = 1  # eq 53 as printed: violates Property 2.3.2
 
 ArmModel = namedtuple(
-    "ArmModel", "model_id params coriolis_form uncertainty nominal_inertia_identity"
+    "ArmModel", "model_id params coriolis_form uncertainty nominal_inertia_identity viscous coulomb nominal_params"
 )
 ArmModel.__doc__ = """A manipulator model and its uncertainty.
 
 model_id: which model kernel; params: float64 array of its physical parameters;
 coriolis_form: CORIOLIS_*; uncertainty: [u_M, u_C, u_G], the fractions dM/M, dC/C, dG/G (eq 17);
 nominal_inertia_identity: if > 0, M0 = this * I (the paper's printed "M0 = 0.65I") instead of
-(1 - u_M) M.
+(1 - u_M) M; viscous, coulomb: per joint, the true arm's friction tau_f = viscous dq +
+coulomb sign(dq) [N m s/rad, N m] (not in the paper), unknown to the nominal model;
+nominal_params: the physical parameters the nominal model of eq 17 is computed from (params, or
+the nominal.* parameters: a nominal arm that differs from the true one link by link).
 """
 
 MODEL_NAMES = {"two_link": TWO_LINK}
@@ -36,13 +39,27 @@ EXTERNAL_MODEL = -1  # model_id of an arm whose terms are computed outside the k
 
 
 @kernel(inline=True)
-def manipulator_terms_into(model, q, dq, inertia, coriolis, gravity):
-    """Write the true M(q), C(q, dq), G(q) of the plant (eq 16) into the given arrays."""
+def arm_terms_into(model_id, params, coriolis_form, q, dq, inertia, coriolis, gravity):
+    """Write M(q), C(q, dq), G(q) (eq 16) of model ``model_id`` with physical ``params`` into the
+    given arrays."""
     # One branch per model file; numba resolves it at run time at no measurable cost.
-    if model.model_id == TWO_LINK:
-        two_link_terms(model.params, q, dq, model.coriolis_form, inertia, coriolis, gravity)
+    if model_id == TWO_LINK:
+        two_link_terms(params, q, dq, coriolis_form, inertia, coriolis, gravity)
     else:
         raise ValueError("unknown model id")
+
+
+@kernel(inline=True)
+def manipulator_terms_into(model, q, dq, inertia, coriolis, gravity):
+    """Write the true M(q), C(q, dq), G(q) of the plant (eq 16) into the given arrays."""
+    arm_terms_into(model.model_id, model.params, model.coriolis_form, q, dq, inertia, coriolis, gravity)
+
+
+@kernel(inline=True)
+def nominal_arm_terms_into(model, q, dq, inertia, coriolis, gravity):
+    """Write M(q), C(q, dq), G(q) of the nominal arm parameters (eq 17 before its (1 - u)) into
+    the given arrays: the true arm's unless nominal.* give others."""
+    arm_terms_into(model.model_id, model.nominal_params, model.coriolis_form, q, dq, inertia, coriolis, gravity)
 
 
 @kernel
@@ -57,21 +74,35 @@ def manipulator_terms(model, q, dq):
 @kernel
 def nominal_terms(model, q, dq):
     """Nominal M0, C0, G0 of eq 17, known to the controller and the observer."""
-    inertia, coriolis, gravity = manipulator_terms(model, q, dq)
-    if model.nominal_inertia_identity > 0.0:
-        nominal_inertia = model.nominal_inertia_identity * np.eye(q.shape[0])
-    else:
-        nominal_inertia = (1.0 - model.uncertainty[0]) * inertia
-    return (
-        nominal_inertia,
-        (1.0 - model.uncertainty[1]) * coriolis,
-        (1.0 - model.uncertainty[2]) * gravity,
-    )
+    n = q.shape[0]
+    inertia, coriolis, gravity = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    nominal_arm_terms_into(model, q, dq, inertia, coriolis, gravity)
+    nominal_inertia, nominal_coriolis, nominal_gravity = np.empty((n, n)), np.empty((n, n)), np.empty(n)
+    nominal_terms_into(model, inertia, coriolis, gravity, nominal_inertia, nominal_coriolis, nominal_gravity)
+    return nominal_inertia, nominal_coriolis, nominal_gravity
+
+
+@kernel(inline=True)
+def nominal_terms_into(model, inertia, coriolis, gravity, nominal_inertia, nominal_coriolis, nominal_gravity):
+    """M0, C0, G0 of eq 17 from M, C, G of the nominal arm parameters at the same state
+    (:func:`nominal_arm_terms_into`), written into the last three: M0 = (1 - u_M) M (or
+    nominal_inertia_identity * I), C0 = (1 - u_C) C, G0 = (1 - u_G) G."""
+    n = gravity.shape[0]
+    identity = model.nominal_inertia_identity
+    for i in range(n):
+        for j in range(n):
+            if identity > 0.0:
+                nominal_inertia[i, j] = identity * (1.0 if i == j else 0.0)
+            else:
+                nominal_inertia[i, j] = (1.0 - model.uncertainty[0]) * inertia[i, j]
+            nominal_coriolis[i, j] = (1.0 - model.uncertainty[1]) * coriolis[i, j]
+        nominal_gravity[i] = (1.0 - model.uncertainty[2]) * gravity[i]
 
 
 @kernel
 def forward_dynamics(model, q, dq, torque):
-    """ddq = M^-1 (tau + tau_d - C dq - G) (eq 16); ``torque`` includes the disturbance."""
+    """ddq = M^-1 (tau + tau_d - C dq - G - tau_f) (eq 16, with the true arm's friction tau_f);
+    ``torque`` includes the disturbance."""
     n = q.shape[0]
     acceleration = np.empty(n)
     forward_dynamics_into(model, q, dq, torque, dynamics_workspace(n), acceleration)
@@ -94,6 +125,8 @@ def forward_dynamics_into(model, q, dq, torque, workspace, acceleration):
         total = torque[i] - gravity[i]
         for j in range(n):
             total -= coriolis[i, j] * dq[j]
+        if model.viscous[i] != 0.0 or model.coulomb[i] != 0.0:  # a frictionless joint subtracts nothing
+            total -= model.viscous[i] * dq[i] + model.coulomb[i] * np.sign(dq[i])
         residual[i] = total
     solve_spd_into(inertia, residual, lower, forward, acceleration)
 

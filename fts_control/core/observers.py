@@ -19,7 +19,7 @@ import numpy as np
 
 from .functions import sig
 from .jit import kernel
-from .linalg import matvec, solve_spd
+from .linalg import matvec, solve_spd, solve_spd_into
 from .models import nominal_terms
 
 ObserverGains = namedtuple("ObserverGains", "epsilon1 epsilon2 a1 a2 epsilon4 boundary_layer")
@@ -53,15 +53,30 @@ def nominal_free_acceleration(model, q, dq, torque):
     return solve_spd(nominal_inertia, torque - matvec(nominal_coriolis, dq) - nominal_gravity)
 
 
-@kernel
+@kernel(inline=True)
+def nominal_free_acceleration_into(nominal_inertia, nominal_coriolis, nominal_gravity, dq, torque, workspace,
+                                   acceleration):
+    """:func:`nominal_free_acceleration` from M0, C0, G0 given, written into ``acceleration``;
+    ``workspace``: (residual, lower, forward) of :func:`~fts_control.core.linalg.solve_spd_into`."""
+    residual, lower, forward = workspace
+    n = dq.shape[0]
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += nominal_coriolis[i, j] * dq[j]
+        residual[i] = torque[i] - total - nominal_gravity[i]
+    solve_spd_into(nominal_inertia, residual, lower, forward, acceleration)
+
+
+@kernel(inline=True)
 def observer_sliding_variable(measured_acceleration, predicted_acceleration):
     """s1 = ddq - dq0/dt = d - d_hat (eq 19, 21)."""
     return measured_acceleration - predicted_acceleration
 
 
-@kernel
+@kernel(inline=True)
 def disturbance_estimate_rate(s1, epsilon3_estimate, gains):
-    """dd_hat/dt = eps1 sig^a1(s1) + eps2 sig^a2(s1) + eps3_hat sign(s1) (eq 22)."""
+    """dd_hat/dt = eps1 sig^a1(s1) + eps2 sig^a2(s1) + eps3_hat sign(s1) (eq 22), one joint."""
     return (
         gains.epsilon1 * sig(s1, gains.a1)
         + gains.epsilon2 * sig(s1, gains.a2)
@@ -69,9 +84,9 @@ def disturbance_estimate_rate(s1, epsilon3_estimate, gains):
     )
 
 
-@kernel
+@kernel(inline=True)
 def epsilon3_rate(s1, gains):
-    """deps3_hat/dt = eps4 |s1| (eq 23), per joint."""
+    """deps3_hat/dt = eps4 |s1| (eq 23), one joint."""
     return gains.epsilon4 * np.abs(s1)
 
 
@@ -92,8 +107,18 @@ def observer_update_with_acceleration(gains, disturbance_estimate, epsilon3_esti
     applied over [t_{k-1}, t_k] (computed by the caller: :func:`nominal_free_acceleration`, or a
     URDF arm's ABA), the velocity at t_{k-1} and the velocity at t_k, return (d_hat_k, eps3_hat_k,
     s1_k). Explicit Euler on eq 22-23."""
-    predicted = free_acceleration + disturbance_estimate  # dq0/dt of eq 20
-    s1 = observer_sliding_variable((dq - previous_dq) / dt, predicted)
-    new_estimate = disturbance_estimate + dt * disturbance_estimate_rate(s1, epsilon3_estimate, gains)
-    new_epsilon3 = epsilon3_estimate + dt * epsilon3_rate(s1, gains)
-    return new_estimate, new_epsilon3, s1
+    estimate, epsilon3, s1 = disturbance_estimate.copy(), epsilon3_estimate.copy(), np.empty_like(dq)
+    observer_update_into(gains, free_acceleration, previous_dq, dq, dt, estimate, epsilon3, s1)
+    return estimate, epsilon3, s1
+
+
+@kernel(inline=True)
+def observer_update_into(gains, free_acceleration, previous_dq, dq, dt, estimate, epsilon3, s1):
+    """:func:`observer_update_with_acceleration` in place: advances ``estimate`` (d_hat) and
+    ``epsilon3`` (eps3_hat) by one period and writes s1."""
+    for j in range(dq.shape[0]):
+        predicted = free_acceleration[j] + estimate[j]  # dq0/dt of eq 20
+        s1[j] = observer_sliding_variable((dq[j] - previous_dq[j]) / dt, predicted)
+        rate = disturbance_estimate_rate(s1[j], epsilon3[j], gains)
+        epsilon3[j] = epsilon3[j] + dt * epsilon3_rate(s1[j], gains)
+        estimate[j] = estimate[j] + dt * rate

@@ -20,7 +20,9 @@ from .compensator import DRIVEN_LAW, PRINTED_LAW, CompensatorGains
 from .controllers import ControllerGains, ReachingGains
 from .models import CORIOLIS_CHRISTOFFEL, CORIOLIS_PRINTED, EXTERNAL_MODEL, MODEL_NAMES, ArmModel
 from .observers import ObserverGains
-from .references import SCENARIOS, SINUSOIDS_PER_JOINT, TWO_JOINT_SCENARIOS, JointSinusoids
+from .references import (
+    PRINTED_DISTURBANCE, SCENARIOS, SINUSOIDS_PER_JOINT, TWO_JOINT_SCENARIOS, DisturbanceShape, JointSinusoids,
+)
 from .surfaces import FIXED_TIME_SURFACE, NFTSM_SURFACE, SurfaceGains
 
 
@@ -52,6 +54,7 @@ class Range:
         return f"{'[' if self.low_inclusive else '('}{low}, {high}{']' if self.high_inclusive else ')'}"
 
 
+NOMINAL_ARM = ("nominal.masses", "nominal.inertias")  # a nominal arm of its own; [] is the true arm's
 URDF_MODEL = "urdf"  # model: any arm from its URDF (core/urdf_model.py), terms computed outside the kernels
 
 POSITIVE = Range(0.0)
@@ -88,6 +91,10 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("arm.inertias", "double_array", [5.0, 5.0], "Rotor inertias J_i [kg m^2] (eq 53).", POSITIVE, per_joint=True, model="two_link"),
     Parameter("arm.gravity", "double", 9.8, "Gravitational acceleration g [m/s^2] of the eq 53 arm (a URDF arm has 9.81 along the world's -z).", NON_NEGATIVE),
     Parameter("arm.coriolis", "string", "christoffel", "C(q, dq): 'christoffel' (satisfies Property 2.3.2) or 'printed' (eq 53 as printed).", ("christoffel", "printed")),
+    Parameter("arm.viscous", "double_array", [0.0, 0.0], "Model 'two_link': the true arm's viscous friction [N m s/rad] (not in the paper), unknown to the controller: tau_f = viscous dq + coulomb sign(dq) opposes the motion.", NON_NEGATIVE, per_joint=True, model="two_link"),
+    Parameter("arm.coulomb", "double_array", [0.0, 0.0], "Model 'two_link': the true arm's Coulomb friction [N m] (not in the paper), unknown to the controller.", NON_NEGATIVE, per_joint=True, model="two_link"),
+    Parameter("nominal.masses", "double_array", [], "Model 'two_link': the link masses [kg] of the controller's nominal model, one per joint (eq 17 takes (1 - u) of its M, C, G); [] (the default): arm.masses, the true arm's (Section 5).", POSITIVE, model="two_link", may_be_empty=True),
+    Parameter("nominal.inertias", "double_array", [], "Model 'two_link': the rotor inertias [kg m^2] of the controller's nominal model, one per joint; [] (the default): arm.inertias.", POSITIVE, model="two_link", may_be_empty=True),
     Parameter("uncertainty.inertia", "double", 0.1, "dM / M of eq 17: M0 = (1 - this) M (model 'two_link').", Range(0.0, 1.0, True, False)),
     Parameter("uncertainty.coriolis", "double", 0.1, "dC / C of eq 17 (model 'two_link').", Range(0.0, 1.0, True, False)),
     Parameter("uncertainty.gravity", "double", 0.1, "dG / G of eq 17 (model 'two_link').", Range(0.0, 1.0, True, False)),
@@ -106,6 +113,11 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("trajectory.amplitude", "double_array", [0.5, 0.5], "Scenario 3: A_i [rad].", FINITE, per_joint=True),
     Parameter("trajectory.frequency", "double_array", [0.2, 0.2], "Scenario 3: f_i [Hz].", NON_NEGATIVE, per_joint=True),
     Parameter("trajectory.phase", "double_array", [0.0, 0.0], "Scenario 3: phi_i [rad].", FINITE, per_joint=True),
+    Parameter("disturbance.amplitude_scale", "double", 1.0, "The plant's tau_d is the scenario's times this (not in the paper; 1: Section 5's), unknown to the controller.", NON_NEGATIVE),
+    Parameter("disturbance.frequency_scale", "double", 1.0, "Every frequency of the scenario's tau_d times this: the plant's tau_d(t) is the scenario's at this * t (not in the paper; 1: Section 5's).", POSITIVE),
+    Parameter("noise.position_std", "double", 0.0, "simulate: standard deviation [rad] of white Gaussian noise on the q that the observer and the controller receive (not in the paper); the plant, the trace and the metrics keep the true q. The node graph adds none.", NON_NEGATIVE),
+    Parameter("noise.velocity_std", "double", 0.0, "simulate: standard deviation [rad/s] of white Gaussian noise on the dq that the observer and the controller receive (not in the paper).", NON_NEGATIVE),
+    Parameter("noise.seed", "integer", 0, "simulate: the measurement noise is drawn from numpy.random.default_rng(this); fts-control montecarlo draws one per run.", Range(0.0, 1e9, True, True)),
     Parameter("initial_position", "double_array", [1.0, 2.0], "q(0) [rad]. Left at the default for an arm of other than 2 joints: q_d(0) of scenario 3.", FINITE, per_joint=True),
     Parameter("initial_velocity", "double_array", [0.0, 0.0], "dq(0) [rad/s].", FINITE, per_joint=True),
     Parameter("control_period", "double", 0.001, "Control period dt [s] (1 kHz).", Range(0.0, 0.1, False, True)),
@@ -295,6 +307,10 @@ def validate(values: Mapping[str, Any]) -> dict[str, Any]:
                     raise ParameterError(f"parameter '{parameter.name}' = {value!r} is outside the allowed range {parameter.check}")
         elif isinstance(parameter.check, tuple) and value not in parameter.check:
             raise ParameterError(f"parameter '{parameter.name}' = {value!r} is not one of {list(parameter.check)}")
+    for name in NOMINAL_ARM:
+        if merged[name] and len(merged[name]) != n:
+            raise ParameterError(f"parameter '{name}' has {len(merged[name])} values, expected {n} (one per joint in "
+                                 "'joint_names') or none (the true arm's)")
     if model == "two_link" and n != 2:
         raise ParameterError(f"parameter 'joint_names' has {n} joints; model 'two_link' has 2")
     if merged["scenario"] in TWO_JOINT_SCENARIOS and n != 2:
@@ -433,7 +449,8 @@ class SystemConfig:
     For model 'urdf', ``arm`` is the nominal arm (the URDF: M0, C0, G0) and ``true_arm`` the
     simulated one (masses times urdf.mass_scale, with friction); both are
     :class:`fts_control.core.urdf_model.UrdfArm` and ``model`` is a placeholder no compiled
-    kernel accepts. ``goal`` is scenario 3's sinusoids (None for scenarios 1 and 2).
+    kernel accepts. ``goal`` is scenario 3's sinusoids (None for scenarios 1 and 2). ``disturbance``
+    shapes the plant's tau_d (disturbance.*).
     """
 
     values: dict[str, Any]
@@ -451,6 +468,7 @@ class SystemConfig:
     arm: Any = None
     true_arm: Any = None
     goal: JointSinusoids | None = None
+    disturbance: DisturbanceShape = PRINTED_DISTURBANCE
 
     @property
     def torque_limit(self) -> np.ndarray:
@@ -464,6 +482,28 @@ class SystemConfig:
 
 def _array(values: Mapping[str, Any], name: str) -> np.ndarray:
     return np.asarray(values[name], dtype=np.float64)
+
+
+def arm_model(values: Mapping[str, Any]) -> ArmModel:
+    """The kernels' ArmModel of validated ``values``; for model 'urdf' a placeholder no compiled
+    kernel accepts."""
+    v = values
+    if v["model"] == URDF_MODEL:
+        return ArmModel(EXTERNAL_MODEL, np.zeros(0), CORIOLIS_CHRISTOFFEL, np.zeros(3), 0.0, np.zeros(0), np.zeros(0),
+                        np.zeros(0))
+
+    def params(masses: list[float], inertias: list[float]) -> np.ndarray:  # the layout of two_link.py
+        return np.array([*masses, *v["arm.lengths"], *inertias, v["arm.gravity"]])
+
+    return ArmModel(
+        MODEL_NAMES[v["model"]],
+        params(v["arm.masses"], v["arm.inertias"]),
+        CORIOLIS_CHRISTOFFEL if v["arm.coriolis"] == "christoffel" else CORIOLIS_PRINTED,
+        np.array([v["uncertainty.inertia"], v["uncertainty.coriolis"], v["uncertainty.gravity"]]),
+        v["nominal.inertia_identity"],
+        _array(v, "arm.viscous"), _array(v, "arm.coulomb"),
+        params(v["nominal.masses"] or v["arm.masses"], v["nominal.inertias"] or v["arm.inertias"]),
+    )
 
 
 def build(values: Mapping[str, Any]) -> SystemConfig:
@@ -482,15 +522,7 @@ def build(values: Mapping[str, Any]) -> SystemConfig:
     if v["model"] == URDF_MODEL:
         arm = _nominal_arm(v).copy()
         true_arm = arm.scaled(v["urdf.mass_scale"], viscous=v["urdf.viscous"], coulomb=v["urdf.coulomb"])
-        model = ArmModel(EXTERNAL_MODEL, np.zeros(0), CORIOLIS_CHRISTOFFEL, np.zeros(3), 0.0)
-    else:
-        model = ArmModel(
-            MODEL_NAMES[v["model"]],
-            np.array([*v["arm.masses"], *v["arm.lengths"], *v["arm.inertias"], v["arm.gravity"]]),
-            CORIOLIS_CHRISTOFFEL if v["arm.coriolis"] == "christoffel" else CORIOLIS_PRINTED,
-            np.array([v["uncertainty.inertia"], v["uncertainty.coriolis"], v["uncertainty.gravity"]]),
-            v["nominal.inertia_identity"],
-        )
+    model = arm_model(v)
     surface = SurfaceGains(
         NFTSM_SURFACE if variant == 4 else FIXED_TIME_SURFACE,
         _array(v, "surface.c1"),
@@ -533,4 +565,5 @@ def build(values: Mapping[str, Any]) -> SystemConfig:
         arm=arm,
         true_arm=true_arm,
         goal=_goal_sinusoids(v) if v["scenario"] == SINUSOIDS_PER_JOINT else None,
+        disturbance=DisturbanceShape(v["disturbance.amplitude_scale"], v["disturbance.frequency_scale"]),
     )

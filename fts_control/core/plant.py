@@ -6,7 +6,7 @@ import numpy as np
 
 from .jit import kernel
 from .models import dynamics_workspace, forward_dynamics, forward_dynamics_into, lumped_disturbance
-from .references import external_disturbance, external_disturbance_into
+from .references import PRINTED_DISTURBANCE, shaped_disturbance, shaped_disturbance_into
 
 # Classical RK4: where each stage is evaluated (fraction of h) and how the stages are weighted.
 _STAGE_OFFSET = (0.0, 0.5, 0.5, 1.0)
@@ -14,32 +14,57 @@ _STAGE_WEIGHT = (1.0, 2.0, 2.0, 1.0)
 
 
 @kernel
-def plant_acceleration(model, scenario, t, q, dq, applied_torque):
-    """ddq of the true plant at time t with the applied torque and the scenario's tau_d(t)."""
-    return forward_dynamics(model, q, dq, applied_torque + external_disturbance(scenario, t))
+def plant_acceleration(model, scenario, disturbance, t, q, dq, applied_torque):
+    """ddq of the true plant at time t with the applied torque and the scenario's tau_d(t),
+    shaped by ``disturbance`` (:class:`~fts_control.core.references.DisturbanceShape`)."""
+    return forward_dynamics(model, q, dq, applied_torque + shaped_disturbance(scenario, disturbance, t, q.shape[0]))
 
 
 @kernel
-def true_disturbance(model, scenario, t, q, dq, applied_torque):
+def true_disturbance(model, scenario, disturbance, t, q, dq, applied_torque):
     """d of eq 18 at time t: the lumped disturbance the observer estimates, from the true
     plant's acceleration under the applied torque (what a run logs beside d_hat)."""
-    return lumped_disturbance(model, q, dq, plant_acceleration(model, scenario, t, q, dq, applied_torque),
+    return lumped_disturbance(model, q, dq, plant_acceleration(model, scenario, disturbance, t, q, dq, applied_torque),
                               applied_torque)
 
 
 @kernel
 def plant_step(model, scenario, t, q, dq, applied_torque, dt, substeps):
     """Advance (q, dq) from t to t + dt with classical RK4 in ``substeps`` equal steps, holding
-    ``applied_torque`` and adding the scenario's tau_d(t) at every stage.
+    ``applied_torque`` and adding the scenario's tau_d(t) as printed at every stage."""
+    return disturbed_plant_step(model, scenario, PRINTED_DISTURBANCE, t, q, dq, applied_torque, dt, substeps)
 
-    Written with preallocated scratch arrays: 16 dynamics evaluations a period are the
-    simulator's hot path.
-    """
+
+@kernel
+def disturbed_plant_step(model, scenario, disturbance, t, q, dq, applied_torque, dt, substeps):
+    """:func:`plant_step` with the scenario's tau_d shaped by ``disturbance``
+    (:class:`~fts_control.core.references.DisturbanceShape`; :func:`plant_step_into`)."""
     n = q.shape[0]
-    workspace = dynamics_workspace(n)
-    q, dq = q.copy(), dq.copy()
-    stage_q, stage_dq, torque, disturbance = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    velocity_slopes, acceleration_slopes = np.empty((4, n)), np.empty((4, n))
+    next_q, next_dq = np.empty(n), np.empty(n)
+    plant_step_into(model, scenario, disturbance, t, q, dq, applied_torque, dt, substeps, plant_workspace(n), next_q,
+                    next_dq, np.empty(n))
+    return next_q, next_dq
+
+
+@kernel
+def plant_workspace(n):
+    """Scratch arrays of :func:`plant_step_into`: those of forward_dynamics_into, the stage state,
+    torque and tau_d, and the stages' slopes (4, n)."""
+    return (dynamics_workspace(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty((4, n)),
+            np.empty((4, n)))
+
+
+@kernel(inline=True)
+def plant_step_into(model, scenario, disturbance, t, q, dq, applied_torque, dt, substeps, workspace, next_q, next_dq,
+                    initial_acceleration):
+    """:func:`plant_step` written into ``next_q``, ``next_dq`` (which may not be ``q``, ``dq``),
+    with the scratch arrays of :func:`plant_workspace` and tau_d shaped by ``disturbance``; also
+    writes the true ddq at (t, q, dq) under the applied torque and tau_d(t), the first RK4 stage,
+    into ``initial_acceleration``."""
+    n = q.shape[0]
+    dynamics, stage_q, stage_dq, torque, stage_disturbance, velocity_slopes, acceleration_slopes = workspace
+    for j in range(n):
+        next_q[j], next_dq[j] = q[j], dq[j]
     h = dt / substeps
     for i in range(substeps):
         ts = t + i * h
@@ -47,21 +72,24 @@ def plant_step(model, scenario, t, q, dq, applied_torque, dt, substeps):
             step = _STAGE_OFFSET[stage] * h
             for j in range(n):
                 if stage == 0:
-                    stage_q[j], stage_dq[j] = q[j], dq[j]
+                    stage_q[j], stage_dq[j] = next_q[j], next_dq[j]
                 else:
-                    stage_q[j] = q[j] + step * velocity_slopes[stage - 1, j]
-                    stage_dq[j] = dq[j] + step * acceleration_slopes[stage - 1, j]
+                    stage_q[j] = next_q[j] + step * velocity_slopes[stage - 1, j]
+                    stage_dq[j] = next_dq[j] + step * acceleration_slopes[stage - 1, j]
                 velocity_slopes[stage, j] = stage_dq[j]
-            external_disturbance_into(scenario, ts + step, disturbance)
+            if stage != 2:  # stage 2 is at stage 1's time: the same tau_d
+                shaped_disturbance_into(scenario, disturbance, ts + step, stage_disturbance)
             for j in range(n):
-                torque[j] = applied_torque[j] + disturbance[j]
-            forward_dynamics_into(model, stage_q, stage_dq, torque, workspace, acceleration_slopes[stage])
+                torque[j] = applied_torque[j] + stage_disturbance[j]
+            forward_dynamics_into(model, stage_q, stage_dq, torque, dynamics, acceleration_slopes[stage])
+        if i == 0:
+            for j in range(n):
+                initial_acceleration[j] = acceleration_slopes[0, j]
         for j in range(n):
             q_rate = 0.0
             dq_rate = 0.0
             for stage in range(4):
                 q_rate += _STAGE_WEIGHT[stage] * velocity_slopes[stage, j]
                 dq_rate += _STAGE_WEIGHT[stage] * acceleration_slopes[stage, j]
-            q[j] += (h / 6.0) * q_rate
-            dq[j] += (h / 6.0) * dq_rate
-    return q, dq
+            next_q[j] += (h / 6.0) * q_rate
+            next_dq[j] += (h / 6.0) * dq_rate

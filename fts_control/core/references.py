@@ -20,6 +20,12 @@ SINUSOIDS_PER_JOINT = 3
 SCENARIOS = (1, 2, SINUSOIDS_PER_JOINT)
 TWO_JOINT_SCENARIOS = (1, 2)  # the paper's: q_d and tau_d of two joints
 
+DisturbanceShape = namedtuple("DisturbanceShape", "amplitude frequency")
+DisturbanceShape.__doc__ = """How the plant's tau_d departs from the scenario's (not in the paper): amplitude a >= 0 and
+frequency f > 0 scale it as a tau_d(f t), every frequency of tau_d times f. a = f = 1 is the
+scenario's tau_d as printed (:data:`PRINTED_DISTURBANCE`)."""
+PRINTED_DISTURBANCE = DisturbanceShape(1.0, 1.0)
+
 JointSinusoids = namedtuple("JointSinusoids", "offset amplitude angular_frequency phase")
 JointSinusoids.__doc__ = """Scenario 3's goal, one entry per joint: q_d = offset + amplitude sin(angular_frequency t + phase)
 [rad, rad, rad/s, rad]."""
@@ -31,6 +37,13 @@ def desired_trajectory(scenario, t):
     position = np.empty(2)
     velocity = np.empty(2)
     acceleration = np.empty(2)
+    desired_trajectory_into(scenario, t, position, velocity, acceleration)
+    return position, velocity, acceleration
+
+
+@kernel(inline=True)
+def desired_trajectory_into(scenario, t, position, velocity, acceleration):
+    """:func:`desired_trajectory` written into the three arrays."""
     if scenario == 1:
         position[0], velocity[0], acceleration[0] = math.sin(3 * t), 3 * math.cos(3 * t), -9 * math.sin(3 * t)
         position[1], velocity[1], acceleration[1] = math.cos(3 * t), -3 * math.sin(3 * t), -9 * math.cos(3 * t)
@@ -42,7 +55,6 @@ def desired_trajectory(scenario, t):
         position[1] = 1.25 + slow - 0.25 * fast
         velocity[1] = -slow + fast
         acceleration[1] = slow - 4.0 * fast
-    return position, velocity, acceleration
 
 
 @kernel
@@ -81,12 +93,28 @@ def joint_disturbance(scenario, t, n):
 @kernel(inline=True)
 def external_disturbance_into(scenario, t, torque):
     """:func:`external_disturbance` written into ``torque`` (the plant's RK4 stages call it)."""
-    if scenario == 1:
-        torque[0] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
-        torque[1] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
-    elif scenario == SINUSOIDS_PER_JOINT:  # scenario 1's tau_d on every joint
+    if scenario == 1 or scenario == SINUSOIDS_PER_JOINT:  # scenario 3: scenario 1's tau_d on every joint
+        value = 1.0 + 0.5 * math.sin(2 * math.pi * t)
         for i in range(torque.shape[0]):
-            torque[i] = 1.0 + 0.5 * math.sin(2 * math.pi * t)
+            torque[i] = value
     else:  # eq 62
-        torque[0] = 2.0 * math.sin(t) + 0.5 * math.sin(200 * math.pi * t)
-        torque[1] = math.cos(2.0 * t) + 0.5 * math.sin(200 * math.pi * t)
+        fast = 0.5 * math.sin(200 * math.pi * t)
+        torque[0] = 2.0 * math.sin(t) + fast
+        torque[1] = math.cos(2.0 * t) + fast
+
+
+@kernel(inline=True)
+def shaped_disturbance_into(scenario, shape, t, torque):
+    """a tau_d(f t) (:class:`DisturbanceShape`) written into ``torque``: the scenario's tau_d at
+    a = f = 1, bit for bit."""
+    external_disturbance_into(scenario, shape.frequency * t, torque)
+    for i in range(torque.shape[0]):
+        torque[i] = shape.amplitude * torque[i]
+
+
+@kernel
+def shaped_disturbance(scenario, shape, t, n):
+    """a tau_d(f t) in N m for n joints (:func:`shaped_disturbance_into`)."""
+    torque = np.empty(n)
+    shaped_disturbance_into(scenario, shape, t, torque)
+    return torque

@@ -6,7 +6,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .functions import nonsingular_h, nonsingular_h_derivative, sig
+from .functions import nonsingular_h_slope, nonsingular_h_value, sig, surface_alphas
 from .jit import kernel
 
 FIXED_TIME_SURFACE = 0  # eq 31 (controllers 1, 2; controller 3 with C2 = 0)
@@ -30,59 +30,77 @@ def tracking_error(q, dq, desired_position, desired_velocity):
     return q - desired_position, dq - desired_velocity
 
 
-@kernel
-def fixed_time_surface_shape(error, gains):
-    """C1 Z(e) + C2 Sig^mu3(e), the position part of eq 31 [rad/s]."""
-    return gains.c1 * nonsingular_h(error, gains.delta) + gains.c2 * sig(error, gains.mu3)
+@kernel(inline=True)
+def fixed_time_surface_shape(error, c1, c2, gains, alphas):
+    """C1 Z(e) + C2 Sig^mu3(e) of one joint (its c1, c2), the position part of eq 31 [rad/s];
+    ``alphas`` = :func:`~fts_control.core.functions.surface_alphas` (delta)."""
+    return c1 * nonsingular_h_value(error, gains.delta, alphas) + c2 * sig(error, gains.mu3)
 
 
-@kernel
-def fixed_time_surface(error, error_rate, gains):
-    """s = de + C1 Z(e) + C2 Sig^mu3(e) (eq 31), or de + sat_v(...) with a finite velocity_limit.
+@kernel(inline=True)
+def fixed_time_surface(error, error_rate, c1, c2, gains, alphas):
+    """s = de + C1 Z(e) + C2 Sig^mu3(e) (eq 31) of one joint, or de + sat_v(...) with a finite
+    velocity_limit.
 
     The saturated far field (not in the paper) makes s = 0 ask for |de| <= v: from far away the
     error closes at the constant rate v, a motion the actuator can follow within tau_max, instead
     of the printed surface's de = -C2 |e|^mu3 (20 000 rad/s at e = 80 rad).
     """
-    shape = fixed_time_surface_shape(error, gains)
+    shape = fixed_time_surface_shape(error, c1, c2, gains, alphas)
     return error_rate + np.minimum(np.maximum(shape, -gains.velocity_limit), gains.velocity_limit)
 
 
-@kernel
-def fixed_time_surface_drift(error, error_rate, gains):
-    """C1 H de + C2 D de, the part of ds/dt that is not ddq - ddq_d (eq 32); 0 where the far
-    field is saturated (|C1 Z(e) + C2 Sig^mu3(e)| >= velocity_limit)."""
-    h_slope = nonsingular_h_derivative(error, gains.delta)
+@kernel(inline=True)
+def fixed_time_surface_drift(error, error_rate, c1, c2, gains, alphas):
+    """C1 H de + C2 D de of one joint, the part of ds/dt that is not ddq - ddq_d (eq 32); 0 where
+    the far field is saturated (|C1 Z(e) + C2 Sig^mu3(e)| >= velocity_limit)."""
+    h_slope = nonsingular_h_slope(error, gains.delta, alphas)
     d_slope = gains.mu3 * np.abs(error) ** (gains.mu3 - 1.0)
-    drift = gains.c1 * h_slope * error_rate + gains.c2 * d_slope * error_rate
+    drift = c1 * h_slope * error_rate + c2 * d_slope * error_rate
     if gains.velocity_limit < np.inf:
-        shape = fixed_time_surface_shape(error, gains)
-        drift = np.where(np.abs(shape) < gains.velocity_limit, drift, 0.0)
+        shape = fixed_time_surface_shape(error, c1, c2, gains, alphas)
+        if not np.abs(shape) < gains.velocity_limit:
+            drift = 0.0
     return drift
 
 
-@kernel
-def nftsm_surface(error, error_rate, gains):
-    """s = e + k1 sig^l1(e) + k2 sig^l2(de): the nonsingular fast terminal surface of controller 4."""
-    return error + gains.k1 * sig(error, gains.l1) + gains.k2 * sig(error_rate, gains.l2)
+@kernel(inline=True)
+def nftsm_surface(error, error_rate, k1, k2, gains):
+    """s = e + k1 sig^l1(e) + k2 sig^l2(de) of one joint: the nonsingular fast terminal surface of
+    controller 4."""
+    return error + k1 * sig(error, gains.l1) + k2 * sig(error_rate, gains.l2)
 
 
-@kernel
-def nftsm_surface_drift(error, error_rate, gains):
-    """(k1 l1 |e|^(l1-1) de + de) / (k2 l2 |de|^(l2-1)) of eq 56, written as
+@kernel(inline=True)
+def nftsm_surface_drift(error, error_rate, k1, k2, gains):
+    """(k1 l1 |e|^(l1-1) de + de) / (k2 l2 |de|^(l2-1)) of eq 56 for one joint, written as
     (1 + k1 l1 |e|^(l1-1)) sig^(2-l2)(de) / (k2 l2): finite at de = 0.
 
     Eq 56 prints |e|^(l2-1) in the denominator, which is singular at e = 0 and does not follow
     from the surface; the NFTSM equivalent control divides by k2 l2 |de|^(l2-1).
     """
-    return (1.0 + gains.k1 * gains.l1 * np.abs(error) ** (gains.l1 - 1.0)) * sig(
+    return (1.0 + k1 * gains.l1 * np.abs(error) ** (gains.l1 - 1.0)) * sig(
         error_rate, 2.0 - gains.l2
-    ) / (gains.k2 * gains.l2)
+    ) / (k2 * gains.l2)
+
+
+@kernel(inline=True)
+def sliding_surface_value(error, error_rate, joint, gains, alphas):
+    """(s, drift) of the configured surface for ``joint``, from its e and de (eq 31-32 or eq 56)."""
+    if gains.kind == NFTSM_SURFACE:
+        k1, k2 = gains.k1[joint], gains.k2[joint]
+        return (nftsm_surface(error, error_rate, k1, k2, gains),
+                nftsm_surface_drift(error, error_rate, k1, k2, gains))
+    c1, c2 = gains.c1[joint], gains.c2[joint]
+    return (fixed_time_surface(error, error_rate, c1, c2, gains, alphas),
+            fixed_time_surface_drift(error, error_rate, c1, c2, gains, alphas))
 
 
 @kernel
 def sliding_surface(error, error_rate, gains):
-    """(s, drift) of the configured surface."""
-    if gains.kind == NFTSM_SURFACE:
-        return nftsm_surface(error, error_rate, gains), nftsm_surface_drift(error, error_rate, gains)
-    return fixed_time_surface(error, error_rate, gains), fixed_time_surface_drift(error, error_rate, gains)
+    """(s, drift) of the configured surface, per joint (:func:`sliding_surface_value`)."""
+    alphas = surface_alphas(gains.delta)
+    surface, drift = np.empty_like(error), np.empty_like(error)
+    for j in range(error.shape[0]):
+        surface[j], drift[j] = sliding_surface_value(error[j], error_rate[j], j, gains, alphas)
+    return surface, drift
