@@ -10,7 +10,9 @@ The model, in the arm's plane (x, y), gravity along -y, both hinges about z:
 * link i carries a point mass m_i at distance r_i from its joint (at the next joint for link 1),
   q_i measured counter-clockwise, q_1 from the horizontal, q_2 relative to link 1;
 * the rotor inertia J_i is the joint's ``armature`` (added to M_ii only, as in eq 53);
-* no joint damping, friction, limits or contacts;
+* the true arm's friction (``arm.viscous``, ``arm.coulomb``; none in the paper) as each joint's
+  ``damping`` and ``frictionloss`` (MuJoCo's frictionloss is a soft constraint, close to but not
+  exactly coulomb * sign(dq)); no joint limits or contacts;
 * the torque limit tau_max is each motor's ``ctrlrange``, so MuJoCo clamps the command itself.
 
 MuJoCo then computes the M(q), C(q, dq) dq and G(q) of eq 53 (C in Christoffel form, the physical
@@ -33,7 +35,7 @@ import numpy as np
 from .core.jit import entry_point
 from .core.models import TWO_LINK
 from .core.parameters import URDF_MODEL, SystemConfig
-from .core.references import external_disturbance_into
+from .core.references import shaped_disturbance_into
 
 POINT_INERTIA = 1e-10  # kg m^2: rotational inertia of each point mass about its centre (see above)
 
@@ -62,6 +64,8 @@ def arm_mjcf(config: SystemConfig, timestep: float) -> str:
     m1, m2, r1, r2, j1, j2, g = (float(p) for p in config.model.params)
     joints = [quoteattr(name) for name in config.joint_names]  # quoted and escaped XML attributes
     inertia = " ".join([_number(POINT_INERTIA)] * 3)
+    friction = [f'damping="{_number(viscous)}" frictionloss="{_number(coulomb)}"'
+                for viscous, coulomb in zip(config.model.viscous, config.model.coulomb)]
     actuators = []
     for name, limit in zip(joints, config.torque_limit):
         limited = 'ctrllimited="false"' if math.isinf(limit) else (
@@ -76,15 +80,15 @@ def arm_mjcf(config: SystemConfig, timestep: float) -> str:
   </option>
   <default>
     <geom type="capsule" size="0.03" contype="0" conaffinity="0"/>
-    <joint type="hinge" axis="0 0 1" damping="0" frictionloss="0" limited="false"/>
+    <joint type="hinge" axis="0 0 1" limited="false"/>
   </default>
   <worldbody>
     <body name="link1">
-      <joint name={joints[0]} armature="{_number(j1)}"/>
+      <joint name={joints[0]} armature="{_number(j1)}" {friction[0]}/>
       <inertial pos="{_number(r1)} 0 0" mass="{_number(m1)}" diaginertia="{inertia}"/>
       <geom fromto="0 0 0 {_number(r1)} 0 0"/>
       <body name="link2" pos="{_number(r1)} 0 0">
-        <joint name={joints[1]} armature="{_number(j2)}"/>
+        <joint name={joints[1]} armature="{_number(j2)}" {friction[1]}/>
         <inertial pos="{_number(r2)} 0 0" mass="{_number(m2)}" diaginertia="{inertia}"/>
         <geom fromto="0 0 0 {_number(r2)} 0 0"/>
       </body>
@@ -122,7 +126,7 @@ class _DrivenArm:
         self.disturbance = bool(config.values["driver.disturbance"])
         self._steps = 0  # timesteps taken: time = steps * h, without accumulated rounding
         n = len(self.joint_names)
-        self._disturbance_into = entry_point(external_disturbance_into, config.scenario, 0.0, np.zeros(n))
+        self._disturbance_into = entry_point(shaped_disturbance_into, config.scenario, config.disturbance, 0.0, np.zeros(n))
         self._disturbance = np.zeros((3, n))  # tau_d at a timestep's start, middle, end
         self.data.qpos[qpos] = config.initial_position
         self.data.qvel[dof] = config.initial_velocity
@@ -199,13 +203,14 @@ class _DrivenArm:
             if count:
                 mujoco.mj_step(model, data, count)
         else:
-            h, scenario, applied, dof = self.timestep, self.config.scenario, data.qfrc_applied, self._dof
+            h, applied, dof = self.timestep, data.qfrc_applied, self._dof
+            scenario, shape = self.config.scenario, self.config.disturbance
             start, middle, end = self._disturbance
-            self._disturbance_into(scenario, self._steps * h, end)
+            self._disturbance_into(scenario, shape, self._steps * h, end)
             for k in range(self._steps, self._steps + count):
                 start[:] = end
-                self._disturbance_into(scenario, (k + 0.5) * h, middle)
-                self._disturbance_into(scenario, (k + 1) * h, end)
+                self._disturbance_into(scenario, shape, (k + 0.5) * h, middle)
+                self._disturbance_into(scenario, shape, (k + 1) * h, end)
                 applied[dof] = (start + 4.0 * middle + end) / 6.0  # Simpson's rule: the mean over the step
                 mujoco.mj_step(model, data)
         self._steps += count

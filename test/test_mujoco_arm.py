@@ -102,6 +102,38 @@ def test_mujoco_agrees_with_the_core_rk4_plant_over_100_ms(scenario, torque):
     assert np.abs(arm.position - config.initial_position).max() > 1e-3  # the arm did move
 
 
+def joint_values(arm, per_dof) -> list[float]:
+    """A per-dof array of the MuJoCo model at the arm's joints, in joint_names order."""
+    return [float(per_dof[arm.model.joint(name).dofadr[0]]) for name in arm.joint_names]
+
+
+def test_viscous_friction_and_a_shaped_disturbance_reach_mujoco_as_the_core_plant_has_them():
+    """arm.viscous as joint damping, disturbance.* scaling tau_d: the same 100 ms as the core's RK4."""
+    from fts_control.core.plant import disturbed_plant_step
+
+    config = build({"scenario": 1, "driver.disturbance": True, "arm.viscous": [3.0, 1.5],
+                    "disturbance.amplitude_scale": 2.0, "disturbance.frequency_scale": 3.0})
+    arm = MujocoArm(config)
+    assert joint_values(arm, arm.model.dof_damping) == [3.0, 1.5]
+    assert joint_values(arm, arm.model.dof_frictionloss) == [0.0, 0.0]
+    q, dq, torque = config.initial_position, config.initial_velocity, np.array([50.0, -30.0])
+    for k in range(round(HORIZON / PERIOD)):
+        arm.step(torque, PERIOD)
+        q, dq = disturbed_plant_step(config.model, 1, config.disturbance, k * PERIOD, q, dq, torque, PERIOD,
+                                     config.substeps)
+    assert np.abs(arm.position - q).max() < STATE_TOL
+    assert np.abs(arm.velocity - dq).max() < STATE_TOL
+    paper = MujocoArm(build({"scenario": 1, "driver.disturbance": True}))
+    for _ in range(round(HORIZON / PERIOD)):
+        paper.step(torque, PERIOD)
+    assert np.abs(paper.position - arm.position).max() > 100 * STATE_TOL  # friction and shaping matter
+
+
+def test_coulomb_friction_is_each_joints_frictionloss():
+    arm = MujocoArm(build({"arm.coulomb": [4.0, 0.5]}))
+    assert joint_values(arm, arm.model.dof_frictionloss) == [4.0, 0.5]
+
+
 def test_without_disturbance_mujoco_agrees_with_rk4_of_eq_16_and_the_disturbance_matters():
     config = build({"driver.disturbance": False})
     arm, disturbed = MujocoArm(config), MujocoArm(build({"driver.disturbance": True}))
