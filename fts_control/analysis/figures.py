@@ -67,9 +67,14 @@ def _group_figure(plt, result: StudyResult, group: str, quantity: str, path: Pat
                 axis.axhline(sign * DEFAULT_TAU_MAX, color="k", linewidth=0.5)
         axis.set_ylabel(f"joint {joint + 1}: {label}")
         axis.grid(True, linewidth=0.3)
+    return _save_time_figure(plt, figure, axes, f"{GROUPS[group]}: {quantity}, tau_max = {DEFAULT_TAU_MAX:g} N m",
+                             diverged, path)
+
+
+def _save_time_figure(plt, figure, axes, title: str, diverged, path: Path) -> Path:
+    """Legend, time axis and title (naming the diverged runs) of a figure of panels over t; saved."""
     axes[0].legend(fontsize=6, loc="best")
-    axes[1].set_xlabel("t [s]")
-    title = f"{GROUPS[group]}: {quantity}, tau_max = {DEFAULT_TAU_MAX:g} N m"
+    axes[-1].set_xlabel("t [s]")
     if diverged:
         title += f" (diverged: {', '.join(diverged)})"
     figure.suptitle(title, fontsize=9)
@@ -211,16 +216,8 @@ def _arm_quantity_figure(plt, result, quantity: str, path: Path) -> Path:
         axis.set_ylabel(name, fontsize=7)
         axis.tick_params(labelsize=6)
         axis.grid(True, linewidth=0.3)
-    axes[0].legend(fontsize=6, loc="best")
-    axes[-1].set_xlabel("t [s]")
-    title = f"{result.arm.params.name}: {label} per joint, tau_max = the arm's limits"
-    if diverged:
-        title += f" (diverged: {', '.join(diverged)})"
-    figure.suptitle(title, fontsize=9)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return _save_time_figure(plt, figure, axes, f"{result.arm.params.name}: {label} per joint, tau_max = the arm's limits",
+                             diverged, path)
 
 
 def _arm_sweep_figure(plt, result, path: Path) -> Path:
