@@ -27,7 +27,8 @@ import yaml
 from .config_files import scenario_file
 from .core.models import manipulator_terms, nominal_terms
 from .core.parameters import (
-    NOMINAL_ARM, PARAMETERS, ParameterError, SystemConfig, arm_model, build, load_parameter_file, validate,
+    NOMINAL_ARM, PARAMETERS, URDF_MODEL, ParameterError, SystemConfig, arm_model, build, load_parameter_file,
+    validate,
 )
 from .metrics import performance_metrics
 from .simulation import simulate, simulate_outcome
@@ -427,6 +428,9 @@ def _scaled_config(values: Mapping[str, Any], scale: float) -> SystemConfig:
 def _check_true_arm_scale(base: dict[str, Any], where: str, scale: float = 1.25) -> None:
     """Refuse true_arm_scale for a model whose M, C, G do not scale with arm.masses, arm.inertias,
     or whose nominal arm is given on its own (nominal.*)."""
+    if base.get("model") == URDF_MODEL:
+        raise SpecError(f"{where}: true_arm_scale acts on model 'two_link' ({' and '.join(TRUE_ARM_PARAMETERS)}); "
+                        "for a URDF arm scale urdf.mass_scale with 'scale:' instead")
     given = [name for name in NOMINAL_ARM if base.get(name)]
     if given:
         raise SpecError(f"{where}: {' and '.join(given)} fix the nominal model already; sample or scale "

@@ -62,6 +62,8 @@ def test_a_spec_parses_into_targets_columns_and_grid_points():
     ("tau_max: {uniform: [250, 150]}\n", ["'tau_max'", "lower bound", "exceeds"]),
     ("arm.masses: {uniform: [-0.1, 0.6]}\n", ["'arm.masses'", "outside the allowed range"]),
     ("nominal.masses: {uniform: [0.4, 0.6]}\n", ["'nominal.masses'", "empty in the base parameters"]),
+    (f"params: {REPO / 'config' / 'ur5.yaml'}\ntrue_arm_scale: {{uniform: [0.8, 1.2]}}\n",
+     ["'true_arm_scale'", "model 'two_link'", "urdf.mass_scale"]),
 ])
 def test_a_malformed_spec_is_refused_with_one_line_and_exit_status_2(tmp_path, capsys, body, words):
     path = tmp_path / "bad.yaml"
