@@ -253,7 +253,7 @@ def test_invalid_parameter_file_makes_the_node_exit_with_one_line(tmp_path, ros_
     assert "tau_max" in lines[0] and "[-1.0, 200.0]" in lines[0] and "(0, inf)" in lines[0]
 
 
-def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_id):
+def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period_and_an_early_one_not_at_all(ros_domain_id):
     import rclpy
     from fts_control.nodes.arguments import NodeOptions
     from fts_control.nodes.plant_node import PlantNode
@@ -265,7 +265,10 @@ def test_a_late_realtime_tick_steps_the_plant_once_per_missed_period(ros_domain_
         node.started_at = 100.0
         node.tick(now=100.0 + 5.5 * node.period)  # the first tick comes 4.5 periods late
         assert node.plant.step_index == 5 and node.counters["caught_up"] == 4
-        node.tick(now=100.0 + 5.9 * node.period)  # again within the same period: one step, as a tick always makes
+        for _ in range(3):  # missed ticks fired back to back, within the same period: no step
+            node.tick(now=100.0 + 5.9 * node.period)
+        assert node.plant.step_index == 5 and node.counters["caught_up"] == 4
+        node.tick(now=100.0 + 6.1 * node.period)  # the next period has ended: one step
         assert node.plant.step_index == 6 and node.counters["caught_up"] == 4
     finally:
         if node is not None:

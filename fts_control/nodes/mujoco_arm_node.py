@@ -88,8 +88,12 @@ class MujocoArmNode(GraphNode):
         self.latency_count += 1
 
     def tick(self) -> None:
-        """Step every period that has ended by now (at least one), then publish the state."""
-        due = max(int((time.monotonic() - self.started_at) * self.rate), self.periods + 1)
+        """Step every period that has ended by now, then publish the state; a tick before the
+        next period has ended (missed ticks fired back to back after a stall) does nothing, so
+        the arm never runs ahead of the wall clock."""
+        due = int((time.monotonic() - self.started_at) * self.rate)
+        if due <= self.periods:
+            return
         if due - self.periods > 1:  # a late tick: the periods stepped beyond one
             self.count("caught_up", due - self.periods - 1)
         if self.counters.get("commands_received") and not self.command_since_state:

@@ -141,12 +141,14 @@ class PlantNode(GraphNode):
 
         Simulation time stays locked to the wall clock: a tick that comes late (a loaded host)
         steps the plant once per period missed, each step counted in ``caught_up``, instead of
-        letting the simulated arm fall behind real time.
+        letting the simulated arm fall behind real time; a tick that comes before the next
+        period has ended (the executor firing missed ticks back to back after a stall) steps
+        nothing, so the plant never runs ahead of it.
         """
         now = time.monotonic() if now is None else now
-        due = max(int((now - self.started_at) / self.period), self.plant.step_index + 1)
+        due = int((now - self.started_at) / self.period)
         missed = due - self.plant.step_index - 1
-        if missed:
+        if missed > 0:
             self.count("caught_up", missed)
         while not self.done and self.plant.step_index < due:
             if not self.command_fresh:
