@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from conftest import write_realtime_recording
@@ -30,7 +31,7 @@ def test_states_before_the_first_answer_are_not_counted_and_an_arm_pause_is_meas
     judged = judge_realtime({}, run)
     assert judged["commands_per_state"] == 1.0
     assert judged["safe_episodes"] == 1
-    assert judged["arm_gaps_over_timeout"] == 1
+    assert judged["arm_gaps_over_timeout"] == 1 and judged["arm_pauses"] == 1
     assert judged["arm_max_state_gap_ms"] == pytest.approx((PAUSE_NS + PERIOD_NS) / 1e6, rel=1e-12)
     assert len(judged["failures"]) == 1
     assert judged["failures"][0].startswith("realtime: 1 safe-command episodes while the arm ran (the arm paused "
@@ -63,3 +64,12 @@ def test_the_lockstep_comparison_pairs_each_recorded_step_with_the_same_simulate
     assert graph_vs_simulate(recorded, trace) == {name: 0.0 for name in COMPARED}
     recorded.trace.position[300 - len(lost), 1] += 1e-6  # the row of step 300
     assert graph_vs_simulate(recorded, trace)["position"] == pytest.approx(1e-6, rel=1e-6)
+
+
+def test_the_peak_check_leaves_out_the_recovery_after_each_arm_pause_and_nothing_else():
+    from fts_control.commands.benchmark import after_pauses
+
+    keys = np.array([0, 100_000, 250_000, 300_000, 500_000, 900_000], dtype=np.int64)  # µs
+    ends_ns = np.array([100_000_000, 890_000_000])  # two pauses ended by the states stamped so
+    assert after_pauses(keys, ends_ns).tolist() == [False, True, True, True, False, True]
+    assert after_pauses(keys, ends_ns[:0]).tolist() == [False] * 6

@@ -11,8 +11,10 @@
 
 Exit status 0 only if both runs completed, no node died, the lockstep graph equals the
 simulation (<= 1e-9 rad), and the realtime controller tracked and stayed safe: a command for
-at least 99.9 % of the arm's states from its first command on, no safe-command episode, |e| <= 0.01 rad on every joint for
-99 % of the states from 1 s on and never above 0.05 rad. Rates, latency and late commands are
+at least 99.9 % of the arm's states from its first command on, no safe-command episode, |e| <=
+0.01 rad on every joint for 99 % of the states from 1 s on and never above 0.05 rad outside the
+0.2 s after a pause of the simulated arm itself (more than 5 of its periods between two states;
+counted and reported, with the peak they leave out). Rates, latency and late commands are
 reported as measurements of the platform, not judged.
 """
 
@@ -27,6 +29,7 @@ import numpy as np
 
 from ..analysis.plots import plot_run
 from ..core.parameters import build
+from ..messages import stamp_key
 from ..bringup import TRACKING_FROM, BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
 from ..metrics import tracking_error_after
 from ..recording.errors import LogError
@@ -41,6 +44,8 @@ COMPARED = ("position", "velocity", "applied_torque", "disturbance_estimate")
 TRACKING_BOUND = 0.01  # rad: |e| for 99 % of the states from TRACKING_FROM on
 TRACKING_PEAK = 0.05  # rad: |e| never above this from TRACKING_FROM on
 MIN_COMMANDS_PER_STATE = 0.999
+ARM_PAUSE_PERIODS = 5  # a gap of more than 5 driver periods between the arm's states is the arm's pause
+RECOVERY = 0.2  # s after an arm pause whose |e| the peak check leaves out (reported apart)
 DEFAULT_REALTIME_DURATION = 10.0  # s
 DEFAULT_DRIVER_RATE = 250.0  # Hz of mujoco_arm_node in the realtime part (docs/topics.md, "Spinning")
 #: mujoco_arm_node's SCHED_FIFO priority in the realtime part: ros2_control's controller manager
@@ -106,20 +111,41 @@ def _figures(value) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
+def after_pauses(keys: np.ndarray, pause_ends_ns: np.ndarray) -> np.ndarray:
+    """Which of the states keyed ``keys`` (messages.stamp_key, µs) lie within RECOVERY seconds
+    from the end of one of the arm's pauses (the stamps of the states that ended them)."""
+    ends = np.array([stamp_key(int(stamp)) for stamp in pause_ends_ns], dtype=np.int64)
+    if not ends.size:
+        return np.zeros(keys.shape, dtype=bool)
+    position = np.searchsorted(ends, keys, side="right") - 1  # the newest pause end at or before each key
+    newest = ends[np.maximum(position, 0)]
+    return (position >= 0) & (keys - newest <= RECOVERY * 1e6)
+
+
 def judge_realtime(graph: dict, recorded) -> dict:
     """Tracking and safety of the realtime run, from its recording (one recorder, so the arm's
     states and the controller's commands are counted alike): ``RecordedRun.commands_per_state``,
-    safe episodes while the arm ran, |e| from TRACKING_FROM on."""
+    safe episodes while the arm ran, |e| from TRACKING_FROM on: its p99 over every state, its
+    peak over the states outside the RECOVERY seconds after an arm pause (a gap of more than
+    ARM_PAUSE_PERIODS between the arm's states: the simulated arm, not the controller, stopped,
+    and held the command over the gap without feedback). The pauses are counted and the peak
+    with them reported."""
     error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
-    p99, peak = error["p99"], error["max"]
+    p99 = error["p99"]
     per_state = recorded.commands_per_state()
-    gaps = np.diff(np.sort(recorded.state_stamps_ns)) / 1e9
+    stamps = np.sort(recorded.state_stamps_ns)
+    gaps = np.diff(stamps) / 1e9
     timeout = recorded.config.values["safety.input_timeout"]
+    pauses = gaps > ARM_PAUSE_PERIODS / recorded.config.values["driver.rate"]
+    recovering = after_pauses(recorded.steps_recorded, stamps[1:][pauses])
+    judged_rows = ~recovering[:recorded.steps]
+    peak = tracking_error_after(recorded.trace.time[judged_rows], recorded.trace.error[judged_rows], TRACKING_FROM)["max"]
     judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,
-              "error_p99_rad": p99, "error_max_rad": peak,
+              "error_p99_rad": p99, "error_max_rad": peak, "error_max_with_recoveries_rad": error["max"],
               # the arm's own pauses, measured: a gap longer than the timeout is a true stale input
               "arm_max_state_gap_ms": float(gaps.max() * 1e3) if gaps.size else None,
-              "arm_gaps_over_timeout": int(np.count_nonzero(gaps > timeout)), "failures": []}
+              "arm_gaps_over_timeout": int(np.count_nonzero(gaps > timeout)),
+              "arm_pauses": int(np.count_nonzero(pauses)), "failures": []}
     failures = judged["failures"]
     if per_state is None or per_state < MIN_COMMANDS_PER_STATE:
         failures.append(f"realtime: commands for {per_state} of the arm's states < {MIN_COMMANDS_PER_STATE}")
@@ -128,7 +154,8 @@ def judge_realtime(graph: dict, recorded) -> dict:
                         f"paused longer than the {timeout:g} s input timeout {judged['arm_gaps_over_timeout']} times, "
                         f"at most {judged['arm_max_state_gap_ms']:.1f} ms)")
     if p99 is None or max(p99) > TRACKING_BOUND or max(peak) > TRACKING_PEAK:
-        failures.append(f"realtime: |e| from {TRACKING_FROM:g} s on: p99 {p99}, max {peak} rad "
+        failures.append(f"realtime: |e| from {TRACKING_FROM:g} s on: p99 {p99}, max {peak} rad outside the "
+                        f"{RECOVERY:g} s after each of the arm's {judged['arm_pauses']} pauses "
                         f"(bounds {TRACKING_BOUND}, {TRACKING_PEAK})")
     return judged
 
