@@ -9,7 +9,7 @@ import pytest
 
 from fts_control.config_files import scenario_file
 from fts_control.core.compensator import PRINTED_LAW
-from fts_control.core.functions import nonsingular_h, nonsingular_h_derivative, saturate, sig, surface_alphas
+from fts_control.core.functions import nonsingular_h_slope, nonsingular_h_value, saturate, sig, surface_alphas
 from fts_control.core.models import manipulator_terms
 from fts_control.core.parameters import ParameterError, build, load_parameter_file
 from fts_control.metrics import settling_time
@@ -40,15 +40,16 @@ def test_sig_of_a_negative_number_is_real_and_odd():
 def test_h_is_continuous_with_continuous_slope_at_delta():
     delta = 0.3
     eps = 1e-9
+    alphas = surface_alphas(delta)
     for edge in (delta, -delta):
-        inside, outside = np.array([edge * (1 - eps)]), np.array([edge * (1 + eps)])
-        assert abs(nonsingular_h(inside, delta)[0] - nonsingular_h(outside, delta)[0]) < 1e-8
-        assert abs(nonsingular_h_derivative(inside, delta)[0] - nonsingular_h_derivative(outside, delta)[0]) < 1e-7
+        inside, outside = edge * (1 - eps), edge * (1 + eps)
+        assert abs(nonsingular_h_value(inside, delta, alphas) - nonsingular_h_value(outside, delta, alphas)) < 1e-8
+        assert abs(nonsingular_h_slope(inside, delta, alphas) - nonsingular_h_slope(outside, delta, alphas)) < 1e-7
 
 
 def test_h_slope_is_finite_at_zero_unlike_sig_mu2():
     # The reason for eq 12: d/de sig^mu2(e) is infinite at 0; H stays bounded.
-    slope = nonsingular_h_derivative(np.array([0.0, 1e-12, -1e-12]), 0.3)
+    slope = np.array([nonsingular_h_slope(theta, 0.3, surface_alphas(0.3)) for theta in (0.0, 1e-12, -1e-12)])
     assert np.all(np.isfinite(slope)) and np.all(slope < 10.0)
 
 

@@ -33,17 +33,9 @@ def saturation_excess(command, saturated_command):
     return command - saturated_command
 
 
-@kernel
-def auxiliary_rate(eta, excess, surface, error_rate, gains, mu2):
-    """d eta / dt of the auxiliary system (eq 34), by the configured law."""
-    rate = np.empty_like(eta)
-    auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate)
-    return rate
-
-
 @kernel(inline=True)
 def auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate):
-    """:func:`auxiliary_rate` written into ``rate``."""
+    """d eta / dt of the auxiliary system (eq 34), by the configured law, written into ``rate``."""
     n = eta.shape[0]
     printed = gains.law != DRIVEN_LAW
     norm_squared = 0.0
@@ -68,15 +60,6 @@ def auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate):
             rate[i] = -normaliser * eta[i] + decay + gains.alpha3 * excess[i]
         else:
             rate[i] = decay + gains.alpha3 * excess[i]
-
-
-@kernel
-def compensation_torque(nominal_inertia, eta, gains):
-    """tau_sc = -K4 M0(q) eta (eq 35); zero when the compensator is disabled."""
-    torque = np.empty_like(eta)
-    for joint in range(eta.shape[0]):
-        torque[joint] = compensation_torque_value(nominal_inertia, eta, gains, joint)
-    return torque
 
 
 @kernel(inline=True)

@@ -50,19 +50,9 @@ def surface_alphas(delta):
     return alpha1, alpha2, mu1, mu2
 
 
-@kernel
-def nonsingular_h(theta, delta):
-    """Z(theta) = [h(theta_i)] (eq 12-13): :func:`nonsingular_h_value` per entry."""
-    alphas = surface_alphas(delta)
-    values = np.empty_like(theta)
-    for i in range(theta.shape[0]):
-        values[i] = nonsingular_h_value(theta[i], delta, alphas)
-    return values
-
-
 @kernel(inline=True)
 def nonsingular_h_value(theta, delta, alphas):
-    """h(theta) of eq 12 for one scalar, with ``alphas`` = :func:`surface_alphas` (delta); the
+    """h(theta) of eq 12-13 for one scalar (Z(theta) = [h(theta_i)]), with ``alphas`` = :func:`surface_alphas` (delta); the
     factor theta of eq 31 in the inner branch.
 
     Eq 12 prints ``alpha_2 delta^|theta|`` without the factor theta; eq 14 (its derivative) and
@@ -75,19 +65,9 @@ def nonsingular_h_value(theta, delta, alphas):
     return sig(theta, mu2)
 
 
-@kernel
-def nonsingular_h_derivative(theta, delta):
-    """The diagonal of H = diag(dh/dtheta_i) (eq 14-15): :func:`nonsingular_h_slope` per entry."""
-    alphas = surface_alphas(delta)
-    slopes = np.empty_like(theta)
-    for i in range(theta.shape[0]):
-        slopes[i] = nonsingular_h_slope(theta[i], delta, alphas)
-    return slopes
-
-
 @kernel(inline=True)
 def nonsingular_h_slope(theta, delta, alphas):
-    """dh/dtheta of eq 14-15 for one scalar; finite everywhere (the point of eq 12)."""
+    """dh/dtheta of eq 14-15 for one scalar (H = diag(dh/dtheta_i)); finite everywhere (the point of eq 12)."""
     alpha1, alpha2, mu1, mu2 = alphas
     magnitude = abs(theta)
     if magnitude < delta:

@@ -41,12 +41,6 @@ def switching(value, boundary_layer):
 
 
 @kernel
-def nominal_acceleration(model, q, dq, torque, disturbance_estimate):
-    """dq0/dt = M0^-1 (tau - C0 dq - G0) + d_hat (eq 20)."""
-    return nominal_free_acceleration(model, q, dq, torque) + disturbance_estimate
-
-
-@kernel
 def nominal_free_acceleration(model, q, dq, torque):
     """M0^-1 (tau - C0 dq - G0): the nominal arm's acceleration under ``torque`` (eq 17, 20)."""
     nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)

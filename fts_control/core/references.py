@@ -82,14 +82,6 @@ def external_disturbance(scenario, t):
     return torque
 
 
-@kernel
-def joint_disturbance(scenario, t, n):
-    """tau_d(t) in N m for n joints (n = 2 for scenarios 1 and 2)."""
-    torque = np.empty(n)
-    external_disturbance_into(scenario, t, torque)
-    return torque
-
-
 @kernel(inline=True)
 def external_disturbance_into(scenario, t, torque):
     """:func:`external_disturbance` written into ``torque`` (the plant's RK4 stages call it)."""

@@ -6,7 +6,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .functions import nonsingular_h_slope, nonsingular_h_value, sig, surface_alphas
+from .functions import nonsingular_h_slope, nonsingular_h_value, sig
 from .jit import kernel
 
 FIXED_TIME_SURFACE = 0  # eq 31 (controllers 1, 2; controller 3 with C2 = 0)
@@ -94,13 +94,3 @@ def sliding_surface_value(error, error_rate, joint, gains, alphas):
     c1, c2 = gains.c1[joint], gains.c2[joint]
     return (fixed_time_surface(error, error_rate, c1, c2, gains, alphas),
             fixed_time_surface_drift(error, error_rate, c1, c2, gains, alphas))
-
-
-@kernel
-def sliding_surface(error, error_rate, gains):
-    """(s, drift) of the configured surface, per joint (:func:`sliding_surface_value`)."""
-    alphas = surface_alphas(gains.delta)
-    surface, drift = np.empty_like(error), np.empty_like(error)
-    for j in range(error.shape[0]):
-        surface[j], drift[j] = sliding_surface_value(error[j], error_rate[j], j, gains, alphas)
-    return surface, drift
