@@ -27,8 +27,6 @@ A URDF arm (model 'urdf', whose M0, C0, G0 and plant are Pinocchio's, in Python)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from .core.components import (
@@ -45,6 +43,7 @@ from .core.observers import nominal_free_acceleration_into, observer_update_into
 from .core.parameters import SystemConfig
 from .core.plant import plant_step_into, plant_workspace
 from .core.references import desired_trajectory_into
+from .summary import Outcome, outcome_of_trace
 from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 
 # Rows of the running outcome (n joints each) that the compiled loop accumulates for
@@ -239,34 +238,13 @@ def simulate(config: SystemConfig) -> Trace:
     return _trace_from(config, traces, diverged)
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """What :func:`fts_control.summary.run_summary` reports of a run, without its trace.
-
-    ``steps``: the periods the run was set to (config.steps); ``diverged_step``: -1, or the step at
-    which the state left the divergence limit (then the rest is None). Per joint: ``settling_time_s`` (None: outside the band at the end), the eq
-    57-61 ``metrics`` by name, ``max_abs_applied_torque`` and ``final_abs_error_rad``.
-    """
-
-    steps: int
-    diverged_step: int
-    settling_time_s: list[float | None] | None
-    metrics: dict[str, list[float]] | None
-    max_abs_applied_torque: list[float] | None
-    final_abs_error_rad: list[float] | None
-
-    @property
-    def diverged(self) -> bool:
-        return self.diverged_step >= 0
-
-
 def simulate_outcome(config: SystemConfig) -> Outcome:
     """The run of :func:`simulate` reduced to its :class:`Outcome`, equal to what
     :func:`fts_control.summary.run_summary` computes from its trace (tested). The compiled loop
     records no trace for it; the URDF arm and scenario 3 run :func:`simulate`."""
-    steps, dt = config.steps, config.control_period
     if not config.compiled:
         return outcome_of_trace(simulate(config), config)
+    steps, dt = config.steps, config.control_period
     diverged, outcome = _compiled_run(config, np.zeros((len(TRACE_NAMES), 0, len(config.joint_names))))
     if diverged >= 0:
         return Outcome(steps, diverged, None, None, None, None)
@@ -282,17 +260,6 @@ def simulate_outcome(config: SystemConfig) -> Outcome:
         "AICE": (rows["torque_change_sum"] / steps).tolist(),
     }
     return Outcome(steps, -1, settling, metrics, rows["torque_peak"].tolist(), rows["final_error"].tolist())
-
-
-def outcome_of_trace(trace: Trace, config: SystemConfig) -> Outcome:
-    """The :class:`Outcome` of a recorded trace (fts_control.metrics on its arrays)."""
-    from .metrics import performance_metrics, settling_time
-
-    if trace.diverged:
-        return Outcome(config.steps, trace.diverged_step, None, None, None, None)
-    return Outcome(config.steps, -1, settling_time(trace.time, trace.error, config.values["metrics.settling_band"]),
-                   performance_metrics(trace.error, trace.applied_torque),
-                   np.max(np.abs(trace.applied_torque), axis=0).tolist(), np.abs(trace.error[-1]).tolist())
 
 
 def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,38 @@ def trace_duration(time: np.ndarray, period: float) -> float:
     return span + span / (time.shape[0] - 1)
 
 
+@dataclass(frozen=True)
+class Outcome:
+    """What :func:`run_summary` reports of a run, without its trace.
+
+    ``steps``: the periods the run was set to (config.steps); ``diverged_step``: -1, or the step at
+    which the state left the divergence limit (then the rest is None). Per joint:
+    ``settling_time_s`` (None: outside the band at the end), the eq 57-61 ``metrics`` by name,
+    ``max_abs_applied_torque`` and ``final_abs_error_rad``. :func:`outcome_of_trace` computes it
+    from a trace, :func:`fts_control.simulation.simulate_outcome` from the compiled loop alone.
+    """
+
+    steps: int
+    diverged_step: int
+    settling_time_s: list[float | None] | None
+    metrics: dict[str, list[float]] | None
+    max_abs_applied_torque: list[float] | None
+    final_abs_error_rad: list[float] | None
+
+    @property
+    def diverged(self) -> bool:
+        return self.diverged_step >= 0
+
+
+def outcome_of_trace(trace, config: SystemConfig) -> Outcome:
+    """The :class:`Outcome` of a trace (fts_control.metrics on its arrays)."""
+    if trace.diverged:
+        return Outcome(config.steps, trace.diverged_step, None, None, None, None)
+    return Outcome(config.steps, -1, settling_time(trace.time, trace.error, config.values["metrics.settling_band"]),
+                   performance_metrics(trace.error, trace.applied_torque),
+                   np.max(np.abs(trace.applied_torque), axis=0).tolist(), np.abs(trace.error[-1]).tolist())
+
+
 def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
     """Settling time, eq 57-61 metrics, torque extremes, divergence and the full parameter set."""
     band = config.values["metrics.settling_band"]
@@ -44,13 +77,14 @@ def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
                        settling_time_s=None, metrics=None, max_abs_applied_torque=None,
                        max_abs_commanded_torque=None)
         return summary
+    outcome = outcome_of_trace(trace, config)
     summary.update(
         diverged=None,
-        settling_time_s=settling_time(trace.time, trace.error, band),
-        metrics=performance_metrics(trace.error, trace.applied_torque),
-        max_abs_applied_torque=np.max(np.abs(trace.applied_torque), axis=0).tolist(),
+        settling_time_s=outcome.settling_time_s,
+        metrics=outcome.metrics,
+        max_abs_applied_torque=outcome.max_abs_applied_torque,
         max_abs_commanded_torque=_finite_or_none(np.max(np.abs(trace.command), axis=0)),
-        final_abs_error_rad=np.abs(trace.error[-1]).tolist(),
+        final_abs_error_rad=outcome.final_abs_error_rad,
     )
     return summary
 
