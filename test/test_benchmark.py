@@ -70,6 +70,6 @@ def test_the_peak_check_leaves_out_the_recovery_after_each_arm_pause_and_nothing
     from fts_control.commands.benchmark import after_pauses
 
     keys = np.array([0, 100_000, 250_000, 300_000, 500_000, 900_000], dtype=np.int64)  # µs
-    ends_ns = np.array([100_000_000, 890_000_000])  # two pauses ended by the states stamped so
-    assert after_pauses(keys, ends_ns).tolist() == [False, True, True, True, False, True]
-    assert after_pauses(keys, ends_ns[:0]).tolist() == [False] * 6
+    ends = np.array([100_000, 890_000], dtype=np.int64)  # two pauses, ended by the states keyed so
+    assert after_pauses(keys, ends).tolist() == [False, True, True, True, False, True]
+    assert after_pauses(keys, ends[:0]).tolist() == [False] * 6

@@ -29,7 +29,6 @@ import numpy as np
 
 from ..analysis.plots import plot_run
 from ..core.parameters import build
-from ..messages import stamp_key
 from ..bringup import TRACKING_FROM, BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
 from ..metrics import tracking_error_after
 from ..recording.errors import LogError
@@ -111,10 +110,10 @@ def _figures(value) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def after_pauses(keys: np.ndarray, pause_ends_ns: np.ndarray) -> np.ndarray:
-    """Which of the states keyed ``keys`` (messages.stamp_key, µs) lie within RECOVERY seconds
-    from the end of one of the arm's pauses (the stamps of the states that ended them)."""
-    ends = np.array([stamp_key(int(stamp)) for stamp in pause_ends_ns], dtype=np.int64)
+def after_pauses(keys: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Which of the states keyed ``keys`` (messages.stamp_key: the stamp in µs) lie within
+    RECOVERY seconds from the end of one of the arm's pauses (``ends``: the keys of the states
+    that ended them, ascending)."""
     if not ends.size:
         return np.zeros(keys.shape, dtype=bool)
     position = np.searchsorted(ends, keys, side="right") - 1  # the newest pause end at or before each key
@@ -133,11 +132,11 @@ def judge_realtime(graph: dict, recorded) -> dict:
     error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
     p99 = error["p99"]
     per_state = recorded.commands_per_state()
-    stamps = np.sort(recorded.state_stamps_ns)
-    gaps = np.diff(stamps) / 1e9
+    keys = np.sort(recorded.state_keys)
+    gaps = np.diff(keys) / 1e6  # s
     timeout = recorded.config.values["safety.input_timeout"]
     pauses = gaps > ARM_PAUSE_PERIODS / recorded.config.values["driver.rate"]
-    recovering = after_pauses(recorded.steps_recorded, stamps[1:][pauses])
+    recovering = after_pauses(recorded.steps_recorded, keys[1:][pauses])
     judged_rows = ~recovering[:recorded.steps]
     peak = tracking_error_after(recorded.trace.time[judged_rows], recorded.trace.error[judged_rows], TRACKING_FROM)["max"]
     judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,

@@ -97,7 +97,7 @@ class RecordedRun:
     steps_recorded: np.ndarray | None = None  # each trace row's key: step k (lockstep), stamp in µs (realtime)
     safe_episodes: int = 0  # runs of safe commands that control followed (not the one after the last state)
     rejected: dict[str, int] = field(default_factory=dict)  # messages per topic the codecs refused
-    state_stamps_ns: np.ndarray | None = None  # every decoded /joint_states stamp, in the file's order
+    state_keys: np.ndarray | None = None  # every decoded /joint_states's key (as steps_recorded), in the file's order
     command_keys: np.ndarray | None = None  # the key of every computed (not safe) command recorded
 
     @property
@@ -109,10 +109,9 @@ class RecordedRun:
         answered on, for which a computed command is recorded (states an arm published before
         the controller's subscription had matched never reached it; what the recorder missed of
         the estimates, internals or desired samples is not the controller's). None without any."""
-        if self.state_stamps_ns is None or not self.command_keys.size:
+        if self.state_keys is None or not self.command_keys.size:
             return None
-        keys = np.array([stamp_key(int(stamp)) for stamp in self.state_stamps_ns], dtype=np.int64)
-        states = keys[keys >= self.command_keys.min()]
+        states = self.state_keys[self.state_keys >= self.command_keys.min()]
         return float(np.isin(states, self.command_keys).mean()) if states.size else None
 
 
@@ -224,7 +223,7 @@ def load_run(path: str | Path) -> RecordedRun:
         duplicates={name: duplicates for name, (_, duplicates) in firsts.items() if duplicates},
         incomplete_steps=len(every) - len(complete), recorder=recorder,
         desired_acceleration=trajectory[: trace.time.shape[0], 2], steps_recorded=steps_array[: trace.time.shape[0]],
-        safe_episodes=safe_episodes, state_stamps_ns=stamps, command_keys=command_steps[not_safe],
+        safe_episodes=safe_episodes, state_keys=state_keys, command_keys=command_steps[not_safe],
         rejected={name: collector.rejected for name, collector in collectors.items() if collector.rejected},
     )
 
