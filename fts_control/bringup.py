@@ -441,13 +441,12 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     arm_priority = priority if arm_priority is None else arm_priority
     arm = [node_command(PLANTS[plant], mode, params_file, listeners, arm_priority, namespace)] if PLANTS[plant] else []
     processes: list[NodeProcess] = []
-    running = processes  # what must still run when the run ends
     started = time.monotonic()
     try:
         if plant == "sim":  # the package's plant waits for its listeners before step 0
-            processes += start_processes(arm + control, env, log_path)
+            processes = start_processes(arm + control, env, log_path)
         else:  # another arm runs from its start: start it once the controller is up
-            processes += start_processes(control, env, log_path)
+            processes = start_processes(control, env, log_path)
             _wait_started(monitor, processes, start_timeout)
             processes += start_processes(arm, env, log_path)
         _wait_started(monitor, processes, start_timeout)
@@ -456,11 +455,10 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
         else:
             _wait_duration(processes, config.values["duration"])
             # the arm first, as a driver that stops: the graph still answers its last states
-            running = processes[:len(control)]
             stop_processes(processes[len(control):])
         time.sleep(DRAIN_TIME)
         _wait_drained(monitor, config.steps, DRAIN_TIMEOUT)
-        _check_alive(running)
+        _check_alive(processes if plant == "sim" else processes[:len(control)])
     except BaseException:
         stop_processes(processes)
         monitor.close()
