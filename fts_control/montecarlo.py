@@ -148,12 +148,21 @@ def load_spec(path: str | Path | None) -> Spec:
     if path is None:
         return parse_spec(DEFAULT_SPEC, "the default spec", Path.cwd())
     path = Path(path)
+    return parse_spec(read_spec_file(path), str(path), path.parent)
+
+
+def read_spec_file(path: Path, source: str | None = None) -> dict[str, Any]:
+    """The mapping the YAML file at ``path`` holds; SpecError, naming ``source`` (default: the
+    path), if it cannot be read or is not a mapping."""
+    source = str(path) if source is None else source
     try:
         document = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as error:
         reason = str(error).replace("\n", " ")
-        raise SpecError(f"cannot read spec {path}: {reason}") from None
-    return parse_spec(document, str(path), path.parent)
+        raise SpecError(f"cannot read spec {source}: {reason}") from None
+    if not isinstance(document, Mapping):
+        raise SpecError(f"spec {source}: expected a mapping of parameter names to distributions, got {document!r}")
+    return dict(document)
 
 
 def parse_spec(document: Any, source: str, directory: Path) -> Spec:

@@ -22,10 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ..config_files import config_directory
-from ..montecarlo import Spec, SpecError, parse_spec, run_montecarlo
+from ..montecarlo import Spec, SpecError, parse_spec, read_spec_file, run_montecarlo
 from .montecarlo_report import FailureRate, wilson_interval
 from .pool import pool_map
 
@@ -60,14 +59,7 @@ def read_spec(path: str | Path | None = None) -> SpecDocument:
     in the report); raises SpecError."""
     source = str(path) if path is not None else f"config/{DEFAULT_SPEC_NAME}"
     path = Path(path) if path is not None else default_spec_path()
-    try:
-        document = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as error:
-        reason = str(error).replace("\n", " ")
-        raise SpecError(f"cannot read spec {source}: {reason}") from None
-    if not isinstance(document, Mapping):
-        raise SpecError(f"spec {source}: expected a mapping of parameter names to distributions, got {document!r}")
-    return SpecDocument(dict(document), source, path.parent)
+    return SpecDocument(read_spec_file(path, source), source, path.parent)
 
 
 def controller_specs(spec: SpecDocument, duration: float | None = None) -> dict[int, Spec]:
