@@ -128,7 +128,6 @@ def run_arm_study(arm: Arm, quick: bool = False, duration: float | None = None, 
     duration = duration if duration is not None else (min(QUICK_DURATION, arm.duration) if quick else arm.duration)
     jobs = [ArmJob(arm, variant, fraction, duration, fraction == 1.0) for fraction in fractions for variant in VARIANTS]
     total = len(jobs) + (robustness.total if robustness else 0)
-    build(values(jobs[0]))  # load the model once here, so that forked workers inherit it
     counted = (lambda done: progress(done, total, started)) if progress else None
     results = pool_map(run_job, jobs, workers, counted)
     runs = {(job.variant, job.fraction): run for job, run in zip(jobs, results)}

@@ -176,8 +176,9 @@ class RobustnessResult:
 def run_robustness(planned: RobustnessPlan, workers: int = 1, progress: Progress | None = None) -> RobustnessResult:
     """Every controller's spec through run_montecarlo (in one process each) with the plan's seed
     and runs: here one after the other if ``workers`` <= 1, else the controllers on ``workers``
-    forked processes (no per-controller pool start-up). ``progress(done, total)`` counts the runs
-    of all controllers (with workers, a controller's runs at once when it is done)."""
+    processes (:func:`~fts_control.analysis.pool.pool_map`; no per-controller pool start-up).
+    ``progress(done, total)`` counts the runs of all controllers (with workers, a controller's
+    runs at once when it is done)."""
     started = wallclock.monotonic()
     variants = list(planned.specs)
     if workers <= 1:

@@ -239,7 +239,8 @@ def run_study(quick: bool = False, workers: int = 2,
     # Longest first, so that the workers finish together.
     order = sorted(range(len(all_jobs)), key=lambda i: -(all_jobs[i][2] or PAPER_DURATION))
     total = len(all_jobs) + (robustness.total if robustness else 0)
-    # Compile (or load the cached kernels) once here, so that forked workers inherit them.
+    # Compile the kernels into numba's disk cache once here, so that the workers load them rather
+    # than each compiling them.
     simulate(build({"duration": 0.002}))
     counted = (lambda done: progress(done, total, started)) if progress else None
     in_order = pool_map(run_case, [all_jobs[i] for i in order], workers, counted)
