@@ -38,8 +38,8 @@ from .core.components import (
 from .core.controllers import controller_step_into, controller_workspace
 from .core.functions import surface_alphas
 from .core.jit import kernel
-from .core.models import nominal_arm_terms_into, nominal_terms_into
-from .core.observers import nominal_free_acceleration_into, observer_update_into
+from .core.models import nominal_arm_terms_into, nominal_free_acceleration_into, nominal_terms_into
+from .core.observers import observer_update_into
 from .core.parameters import SystemConfig
 from .core.plant import plant_step_into, plant_workspace
 from .core.references import desired_trajectory_into

@@ -26,7 +26,8 @@ from fts_control.core.components import (
 )
 from fts_control.core.controllers import controller_step, controller_step_with_terms
 from fts_control.core.models import nominal_terms
-from fts_control.core.observers import nominal_free_acceleration, observer_update, observer_update_with_acceleration
+from fts_control.core.models import nominal_free_acceleration
+from fts_control.core.observers import observer_update, observer_update_with_acceleration
 from fts_control.core.parameters import ParameterError, build, load_parameter_file
 from fts_control.simulation import simulate, simulate_stepwise
 from fts_control.trace import TRACE_NAMES

@@ -4,24 +4,13 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .jit import kernel
-
-
-@kernel
-def solve_spd(matrix, rhs):
-    """x with matrix @ x = rhs, for a symmetric positive-definite matrix (Cholesky, n x n)."""
-    n = rhs.shape[0]
-    solution = np.empty(n)
-    solve_spd_into(matrix, rhs, np.empty((n, n)), np.empty(n), solution)
-    return solution
 
 
 @kernel(inline=True)
 def solve_spd_into(matrix, rhs, lower, forward, solution):
-    """:func:`solve_spd` writing into ``solution``, with scratch arrays ``lower`` (n x n) and
-    ``forward`` (n)."""
+    """x with matrix @ x = rhs, for a symmetric positive-definite matrix (Cholesky, n x n), written
+    into ``solution``, with scratch arrays ``lower`` (n x n) and ``forward`` (n)."""
     n = rhs.shape[0]
     for i in range(n):
         for j in range(i + 1):
@@ -43,15 +32,3 @@ def solve_spd_into(matrix, rhs, lower, forward, solution):
             total -= lower[k, i] * solution[k]
         solution[i] = total / lower[i, i]
 
-
-@kernel(inline=True)
-def matvec(matrix, vector):
-    """matrix @ vector as an explicit loop: the same summation order in every caller."""
-    n = matrix.shape[0]
-    result = np.zeros(n)
-    for i in range(n):
-        total = 0.0
-        for j in range(vector.shape[0]):
-            total += matrix[i, j] * vector[j]
-        result[i] = total
-    return result

@@ -13,7 +13,7 @@ from collections import namedtuple
 import numpy as np
 
 from .jit import kernel
-from .linalg import matvec, solve_spd, solve_spd_into
+from .linalg import solve_spd_into
 from .two_link import TWO_LINK, two_link_terms
 
 # coriolis_form: which C(q, dq) a model returns.
@@ -132,9 +132,32 @@ def forward_dynamics_into(model, q, dq, torque, workspace, acceleration):
 
 
 @kernel
+def nominal_free_acceleration(model, q, dq, torque):
+    """M0^-1 (tau - C0 dq - G0): the nominal arm's acceleration under ``torque`` (eq 17, 20)."""
+    nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
+    n = dq.shape[0]
+    acceleration = np.empty(n)
+    nominal_free_acceleration_into(nominal_inertia, nominal_coriolis, nominal_gravity, dq, torque,
+                                   (np.empty(n), np.empty((n, n)), np.empty(n)), acceleration)
+    return acceleration
+
+
+@kernel(inline=True)
+def nominal_free_acceleration_into(nominal_inertia, nominal_coriolis, nominal_gravity, dq, torque, workspace,
+                                   acceleration):
+    """:func:`nominal_free_acceleration` from M0, C0, G0 given, written into ``acceleration``;
+    ``workspace``: (residual, lower, forward) of :func:`~fts_control.core.linalg.solve_spd_into`."""
+    residual, lower, forward = workspace
+    n = dq.shape[0]
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += nominal_coriolis[i, j] * dq[j]
+        residual[i] = torque[i] - total - nominal_gravity[i]
+    solve_spd_into(nominal_inertia, residual, lower, forward, acceleration)
+
+
+@kernel
 def lumped_disturbance(model, q, dq, ddq, applied_torque):
     """d of eq 18, from the true acceleration: d = ddq - M0^-1 (tau - C0 dq - G0)."""
-    nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
-    return ddq - solve_spd(
-        nominal_inertia, applied_torque - matvec(nominal_coriolis, dq) - nominal_gravity
-    )
+    return ddq - nominal_free_acceleration(model, q, dq, applied_torque)

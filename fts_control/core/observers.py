@@ -19,8 +19,7 @@ import numpy as np
 
 from .functions import sig
 from .jit import kernel
-from .linalg import matvec, solve_spd, solve_spd_into
-from .models import nominal_terms
+from .models import nominal_free_acceleration
 
 ObserverGains = namedtuple("ObserverGains", "epsilon1 epsilon2 a1 a2 epsilon4 boundary_layer")
 ObserverGains.__doc__ = """Gains of eq 22-23: epsilon1, epsilon2 > 0, a1 > 1, 0 < a2 < 1, epsilon4 >= 0.
@@ -38,28 +37,6 @@ def switching(value, boundary_layer):
     if boundary_layer > 0.0:
         return np.minimum(np.maximum(value / boundary_layer, -1.0), 1.0)
     return np.sign(value)
-
-
-@kernel
-def nominal_free_acceleration(model, q, dq, torque):
-    """M0^-1 (tau - C0 dq - G0): the nominal arm's acceleration under ``torque`` (eq 17, 20)."""
-    nominal_inertia, nominal_coriolis, nominal_gravity = nominal_terms(model, q, dq)
-    return solve_spd(nominal_inertia, torque - matvec(nominal_coriolis, dq) - nominal_gravity)
-
-
-@kernel(inline=True)
-def nominal_free_acceleration_into(nominal_inertia, nominal_coriolis, nominal_gravity, dq, torque, workspace,
-                                   acceleration):
-    """:func:`nominal_free_acceleration` from M0, C0, G0 given, written into ``acceleration``;
-    ``workspace``: (residual, lower, forward) of :func:`~fts_control.core.linalg.solve_spd_into`."""
-    residual, lower, forward = workspace
-    n = dq.shape[0]
-    for i in range(n):
-        total = 0.0
-        for j in range(n):
-            total += nominal_coriolis[i, j] * dq[j]
-        residual[i] = torque[i] - total - nominal_gravity[i]
-    solve_spd_into(nominal_inertia, residual, lower, forward, acceleration)
 
 
 @kernel(inline=True)
