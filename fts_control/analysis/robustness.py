@@ -98,7 +98,7 @@ def torque_limits(columns: Mapping[str, np.ndarray], spec: Spec) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Outcome:
+class ControllerOutcome:
     """What one controller's table says. Each rate is a count of ``runs`` with its 95 % Wilson
     interval (``FailureRate.failures`` holds the count, whatever it counts)."""
 
@@ -114,7 +114,7 @@ class Outcome:
 
 
 def outcome(variant: int, columns: Mapping[str, np.ndarray], spec: Spec,
-            reference: Mapping[str, np.ndarray] | None = None) -> Outcome:
+            reference: Mapping[str, np.ndarray] | None = None) -> ControllerOutcome:
     """The outcome of ``variant`` from its table; ``reference``: controller 1's table on the same draws."""
     failed = np.asarray(columns["failed"], dtype=bool)
     diverged = np.asarray(columns["diverged"], dtype=bool)
@@ -127,7 +127,7 @@ def outcome(variant: int, columns: Mapping[str, np.ndarray], spec: Spec,
     times = times[np.isfinite(times)]
     settling = None if times.size == 0 else (float(np.median(times)), float(np.percentile(times, 95)), float(times.max()))
     reference_failed = failed if reference is None else np.asarray(reference["failed"], dtype=bool)
-    return Outcome(variant, runs, wilson_interval(int(np.sum(~failed)), runs), wilson_interval(int(np.sum(within)), runs),
+    return ControllerOutcome(variant, runs, wilson_interval(int(np.sum(~failed)), runs), wilson_interval(int(np.sum(within)), runs),
                    wilson_interval(int(np.sum(~failed & within)), runs), int(np.sum(diverged)), settling,
                    int(np.sum(failed & ~reference_failed)), int(np.sum(~failed & reference_failed)))
 
@@ -168,7 +168,7 @@ class RobustnessResult:
     def reference(self) -> Spec:
         return self.specs[VARIANTS[0]]
 
-    def outcomes(self) -> list[Outcome]:
+    def outcomes(self) -> list[ControllerOutcome]:
         first = self.tables[VARIANTS[0]]
         return [outcome(variant, self.tables[variant], self.specs[variant], first) for variant in self.specs]
 
@@ -224,7 +224,7 @@ def _seconds(values: tuple[float, float, float] | None) -> str:
     return "none settled by the end" if values is None else " / ".join(f"{value:.3f}" for value in values)
 
 
-def answer(item: Outcome, settle_within: float) -> str:
+def answer(item: ControllerOutcome, settle_within: float) -> str:
     """One sentence: how often the controller settled within ``settle_within``."""
     rate = item.settled
     return (f"Controller {item.variant} settled within {settle_within:g} s in {rate.failures} of {rate.runs} runs: "
