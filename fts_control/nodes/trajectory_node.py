@@ -68,8 +68,8 @@ class TrajectoryNode(GraphNode):
         """A goal sent now reaches the controller. In realtime: the publisher has a subscription
         (whoever takes the goals: they are refreshed anyway). In lockstep, where a lost block
         stalls the graph, the package's controller_node must be among the goal subscriptions the
-        graph shows, and the publisher must have matched every one of them: the recorder's
-        alone was once matched first."""
+        graph shows, and the publisher must have matched every one of them (a recorder's may be
+        matched before the controller's)."""
         matched = self.publisher.get_subscription_count()
         if self.options.mode != "lockstep" or self.controller_seen:
             return matched >= 1
