@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import os
 import re
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -521,6 +522,14 @@ def chunks(runs: int, chunk_size: int) -> list[tuple[int, ...]]:
 def default_chunk_size(runs: int, workers: int) -> int:
     """About eight chunks per worker (progress and load balance), at most 25 runs each."""
     return max(1, min(25, math.ceil(runs / (8 * max(workers, 1)))))
+
+
+def available_cores() -> int:
+    """The cores this process may run on: its CPU affinity where the system has one (Linux), else
+    the machine's CPU count."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def warm_up() -> None:

@@ -3,6 +3,7 @@ backend, the report counts what the table holds, and zero spread is a plain `sim
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from fts_control.cli import main
 from fts_control.core.models import manipulator_terms, nominal_terms
 from fts_control.core.parameters import build
 from fts_control.montecarlo import (
-    Sample, check_runs, load_spec, parse_spec, read_table, run_chunk, run_config, run_local, run_montecarlo, sample_run,
+    Sample, available_cores, check_runs, load_spec, parse_spec, read_table, run_chunk, run_config, run_local, run_montecarlo, sample_run,
     table, tables_equal,
 )
 from fts_control.simulation import simulate
@@ -84,6 +85,34 @@ def test_run_i_is_reproducible_from_seed_and_index_whatever_the_chunking_and_wor
     alone = run_chunk(spec, 11, [4])[0]
     assert all(np.array_equal(one_by_one[name][4], value, equal_nan=True) for name, value in alone.items())
     assert run_chunk(spec, 12, [4])[0]["tau_max"] != alone["tau_max"]
+
+
+def test_the_command_runs_on_the_cores_available_by_default_and_writes_the_one_worker_table(tmp_path, monkeypatch):
+    path = tmp_path / "spec.yaml"
+    path.write_text("true_arm_scale: {uniform: [0.8, 1.2]}\n")
+    arguments = ["montecarlo", "--spec", str(path), "--runs", "6", "--seed", "5", "--duration", "0.3", "--format", "csv"]
+    assert main([*arguments, "--out", str(tmp_path / "one"), "--workers", "1"]) == 0
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 3}, raising=False)  # three cores allowed
+    assert main([*arguments, "--out", str(tmp_path / "default")]) == 0
+    assert tables_equal(read_table(tmp_path / "one" / "runs.csv"), read_table(tmp_path / "default" / "runs.csv"))
+    assert "on 1 local worker(s)" in (tmp_path / "one" / "report.md").read_text()
+    assert "on 3 local worker(s)" in (tmp_path / "default" / "report.md").read_text()
+
+
+def test_the_cores_available_are_the_affinity_where_there_is_one_else_the_cpu_count(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {1, 5}, raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: 8)
+    assert available_cores() == 2
+    monkeypatch.delattr(os, "sched_getaffinity", raising=False)
+    assert available_cores() == 8
+
+
+def test_workers_are_refused_with_a_scheduler(tmp_path, capsys):
+    status = main(["montecarlo", "--runs", "2", "--seed", "0", "--out", str(tmp_path / "out"), "--workers", "2",
+                   "--scheduler", "tcp://127.0.0.1:8786"])
+    assert status == 2
+    assert "--workers is for local runs" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_dask_local_cluster_gives_exactly_the_local_table():

@@ -14,7 +14,7 @@ import yaml
 
 from ..analysis.montecarlo_report import failure_rate, write_report
 from ..exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_PARAMETER_ERROR
-from ..montecarlo import DEFAULT_SPEC, Spec, SpecError, load_spec, run_montecarlo, write_table
+from ..montecarlo import DEFAULT_SPEC, Spec, SpecError, available_cores, load_spec, run_montecarlo, write_table
 
 OUTPUTS = ("runs.parquet", "runs.csv", "report.md", "spec.yaml")
 
@@ -55,10 +55,12 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--seed", type=int, required=True, metavar="S", help="run i draws from numpy.random.default_rng([S, i])")
     parser.add_argument("--duration", type=float, metavar="S", help="run length [s] (default: the spec's, else 10 s)")
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    parser.add_argument("--workers", type=int, default=1, metavar="N",
-                        help="local workers (default 1: this process): threads of this process when every run is a "
-                             "compiled loop, else processes")
-    parser.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run the chunks on this Dask distributed scheduler")
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help=f"local workers (default: the cores this process may run on, {available_cores()} here; "
+                             "1: this process alone): threads of this process when every run is a compiled loop, "
+                             "else processes; not with --scheduler")
+    parser.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                        help="run the chunks on this Dask distributed scheduler (on the cluster's workers)")
     parser.add_argument("--chunk-size", type=int, metavar="N", help="runs per task (default: about 8 tasks per worker, at most 25 runs)")
     parser.add_argument("--format", choices=("parquet", "csv"), default="parquet", help="table format (default parquet)")
     parser.add_argument("--settle-within", type=float, metavar="S",
@@ -72,11 +74,11 @@ def _refusal(args: argparse.Namespace) -> str | None:
         return f"--runs {args.runs} must be >= 1"
     if args.seed < 0:
         return f"--seed {args.seed} must be >= 0"
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         return f"--workers {args.workers} must be >= 1"
     if args.chunk_size is not None and args.chunk_size < 1:
         return f"--chunk-size {args.chunk_size} must be >= 1"
-    if args.scheduler and args.workers != 1:
+    if args.scheduler and args.workers is not None:
         return "--workers is for local runs; with --scheduler the cluster's workers run the chunks"
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -87,8 +89,8 @@ def _refusal(args: argparse.Namespace) -> str | None:
     return None
 
 
-def _details(spec: Spec, args: argparse.Namespace, elapsed: float) -> list[str]:
-    backend = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+def _details(spec: Spec, args: argparse.Namespace, workers: int, elapsed: float) -> list[str]:
+    backend = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{workers} local worker(s)"
     command = ["fts-control", "montecarlo", "--spec", "spec.yaml", "--runs", str(args.runs), "--seed", str(args.seed),
                "--duration", f"{spec.base['duration']:g}", "--out", "DIR"]
     sampled = ", ".join(f"`{'scale: ' if t.mode == 'scale' else ''}{t.key}` {t.distribution.kind}" for t in spec.targets) or "nothing"
@@ -123,10 +125,11 @@ def _run(args: argparse.Namespace) -> int:
         print(f"fts-control: note: --runs {args.runs} is not a multiple of the {spec.grid_points} grid points; "
               "the first points get one run more", file=sys.stderr)
     out = Path(args.out)
+    workers = available_cores() if args.workers is None else args.workers
     progress = ProgressBar(sys.stderr)
     started = time.perf_counter()
     try:
-        columns = run_montecarlo(spec, args.seed, args.runs, workers=args.workers, scheduler=args.scheduler,
+        columns = run_montecarlo(spec, args.seed, args.runs, workers=workers, scheduler=args.scheduler,
                                  chunk_size=args.chunk_size, progress=progress)
     except SpecError as error:
         print(f"fts-control: {error}", file=sys.stderr)
@@ -151,7 +154,7 @@ def _run(args: argparse.Namespace) -> int:
         columns, out, joint_names=spec.joint_names, parameter_columns=spec.parameter_columns,
         grid_columns=[c for t in spec.grids for c in t.columns], settle_within=spec.settle_within,
         settling_band=spec.base["metrics.settling_band"], duration=spec.base["duration"],
-        title=f"Monte Carlo: {args.runs} runs", details=_details(spec, args, elapsed),
+        title=f"Monte Carlo: {args.runs} runs", details=_details(spec, args, workers, elapsed),
     )
     rate = failure_rate(columns)
     print(f"{args.runs} runs in {elapsed:.1f} s ({elapsed / args.runs * 1e3:.0f} ms per run); "
