@@ -35,6 +35,7 @@ from .messages import (
 )
 from .simulation import TRACE_NAMES, Trace
 from .metrics import tracking_error_after
+from .process_cpu import CpuSample, CpuSampler
 from .summary import format_bounds, run_summary
 
 #: The graph's nodes besides the arm, and the arms bring-up can start (``--plant``): the
@@ -347,6 +348,7 @@ class GraphRun:
     recording: Path | None = None
     forced_teardowns: list[str] = field(default_factory=list)  # nodes whose rclpy teardown hung
     failures: list[str] = field(default_factory=list)
+    cpu_samples: list[CpuSample] = field(default_factory=list)  # with sample_cpu: every process's CPU
 
     @property
     def ok(self) -> bool:
@@ -406,7 +408,8 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
               record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim",
-              namespace: str = "", foxglove_port: int | None = None, arm_priority: int | None = None) -> GraphRun:
+              namespace: str = "", foxglove_port: int | None = None, arm_priority: int | None = None,
+              sample_cpu: bool = False) -> GraphRun:
     """Start the graph (and, with ``record``, the recorder) on ``config`` with the arm ``plant``
     (:data:`PLANTS`), run ``config.steps`` steps of the package's plant or ``duration`` seconds
     of any other arm, stop it; ``namespace`` (e.g. ``/arm1``) puts every node and topic in it.
@@ -414,8 +417,10 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     arm's, if it differs (default: ``priority``).
     ``trace`` (default: in lockstep only): the monitor takes every
     sample; in realtime it would load the loop it measures, so it listens to the statuses and
-    the recording holds the run. Raises BringupError on failure (processes are stopped either
-    way, also on KeyboardInterrupt)."""
+    the recording holds the run. ``sample_cpu`` (with an arm): every process's CPU time from
+    the moment all have reported to the end of the run, at each status of the arm
+    (:class:`~fts_control.process_cpu.CpuSampler`; ``GraphRun.cpu_samples``). Raises
+    BringupError on failure (processes are stopped either way, also on KeyboardInterrupt)."""
     if mode not in MODES:
         raise ValueError(f"mode {mode!r} is not one of {MODES}")
     if plant not in PLANTS:
@@ -441,6 +446,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     arm_priority = priority if arm_priority is None else arm_priority
     arm = [node_command(PLANTS[plant], mode, params_file, listeners, arm_priority, namespace)] if PLANTS[plant] else []
     processes: list[NodeProcess] = []
+    sampler: CpuSampler | None = None
     started = time.monotonic()
     try:
         if plant == "sim":  # the package's plant waits for its listeners before step 0
@@ -450,16 +456,24 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
             _wait_started(monitor, processes, start_timeout)
             processes += start_processes(arm, env, log_path)
         _wait_started(monitor, processes, start_timeout)
+        if sample_cpu and PLANTS[plant]:
+            sampler = CpuSampler({process.name: process.process.pid for process in processes},
+                                 lambda: (monitor.status(PLANTS[plant]) or {}).get("outputs")).start()
         if plant == "sim":
             _wait_done(monitor, processes, mode, config)
         else:
             _wait_duration(processes, config.values["duration"])
+        if sampler is not None:
+            sampler.stop()
+        if plant != "sim":
             # the arm first, as a driver that stops: the graph still answers its last states
             stop_processes(processes[len(control):])
         time.sleep(DRAIN_TIME)
         _wait_drained(monitor, config.steps, DRAIN_TIMEOUT)
         _check_alive(processes if plant == "sim" else processes[:len(control)])
     except BaseException:
+        if sampler is not None:
+            sampler.stop()
         stop_processes(processes)
         monitor.close()
         raise
@@ -469,6 +483,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     run = GraphRun(config, mode, plant, monitor, statuses, exit_codes, time.monotonic() - started, log_path,
                    None if record is None else Path(record), [name for name, code in exit_codes.items() if code == TEARDOWN_CUT_SHORT])
     run.failures = _failures(run)
+    run.cpu_samples = sampler.samples if sampler is not None else []
     return run
 
 

@@ -1,0 +1,141 @@
+"""CPU time of a run's processes from /proc, per state the arm published, without ROS.
+
+A :class:`CpuSampler` reads each process's utime + stime (``/proc/<pid>/stat``, in clock ticks)
+whenever the arm's count of published states moves (its status, every 0.5 s), and keeps the
+samples. :func:`cpu_per_state` takes the middle of the sampled span (start-up and shutdown left
+out), and gives per process the CPU µs per state the arm published in that window and the share
+of one core. Linux only (``/proc``).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Mapping, Sequence
+
+CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")  # the unit of utime and stime in /proc/<pid>/stat
+MID_RUN_SKIP = 0.25  # share of the sampled span left out at each end: the window is its middle half
+POLL_INTERVAL = 0.01  # s between two looks at the arm's count (a sample lags its status by at most this)
+
+
+def stat_cpu_ticks(stat: str) -> int:
+    """utime + stime (fields 14 and 15) of a ``/proc/<pid>/stat`` line, in clock ticks: all the
+    process's threads, user and kernel. The fields are counted after the command name's closing
+    parenthesis, since the name may hold spaces and parentheses."""
+    fields = stat.rpartition(")")[2].split()  # fields 3, 4, ... of the line
+    return int(fields[11]) + int(fields[12])
+
+
+def cpu_ticks(pid: int) -> int:
+    """utime + stime of process ``pid`` in clock ticks; OSError once it is gone."""
+    return stat_cpu_ticks(Path(f"/proc/{pid}/stat").read_text())
+
+
+@dataclass(frozen=True)
+class CpuSample:
+    """At ``time`` [s, monotonic] the arm had published ``states`` states, and each process
+    (by name) had used ``ticks`` clock ticks of CPU (a process that is gone is absent)."""
+
+    time: float
+    states: int
+    ticks: Mapping[str, int]
+
+
+@dataclass(frozen=True)
+class ProcessCpu:
+    """One process over the window: CPU µs per state the arm published, and CPU seconds per
+    second of wall time (1.0: one core busy throughout)."""
+
+    cpu_us_per_state: float
+    core_share: float
+
+
+@dataclass(frozen=True)
+class CpuPerState:
+    """The window (in s from the first sample), the states the arm published in it, and each
+    process's figures."""
+
+    window_s: tuple[float, float]
+    states: int
+    processes: dict[str, ProcessCpu]
+
+
+def mid_run_window(samples: Sequence[CpuSample], skip: float = MID_RUN_SKIP) -> tuple[CpuSample, CpuSample] | None:
+    """The first sample at or after ``skip`` of the sampled span and the last at or before
+    ``1 - skip`` of it; None if that leaves no time or no state between them."""
+    if not samples:
+        return None
+    first, last = samples[0].time, samples[-1].time
+    opens, closes = first + skip * (last - first), last - skip * (last - first)
+    inside = [sample for sample in samples if opens <= sample.time <= closes]
+    if len(inside) < 2 or inside[-1].states <= inside[0].states or inside[-1].time <= inside[0].time:
+        return None
+    return inside[0], inside[-1]
+
+
+def cpu_per_state(samples: Sequence[CpuSample], ticks_per_s: float = CLOCK_TICKS_PER_S,
+                  skip: float = MID_RUN_SKIP) -> CpuPerState | None:
+    """Per process sampled at both ends of :func:`mid_run_window`: its CPU over the window
+    divided by the states the arm published in it [µs per state], and by the window's wall
+    time [share of a core]. None without such a window."""
+    window = mid_run_window(samples, skip)
+    if window is None:
+        return None
+    start, end = window
+    states, seconds = end.states - start.states, end.time - start.time
+    processes = {}
+    for name in start.ticks.keys() & end.ticks.keys():
+        cpu_s = (end.ticks[name] - start.ticks[name]) / ticks_per_s
+        processes[name] = ProcessCpu(cpu_s / states * 1e6, cpu_s / seconds)
+    return CpuPerState((start.time - samples[0].time, end.time - samples[0].time), states,
+                       dict(sorted(processes.items())))
+
+
+class CpuSampler:
+    """Samples the CPU ticks of ``pids`` (by process name) each time ``states()`` (the arm's
+    count of published states, None before it reports) moves; in a thread between ``start()``
+    and ``stop()`` (or as a context manager), or by calls of :meth:`poll`."""
+
+    def __init__(self, pids: Mapping[str, int], states: Callable[[], int | None],
+                 read_ticks: Callable[[int], int] = cpu_ticks, clock: Callable[[], float] = time.monotonic):
+        self.pids = dict(pids)
+        self.samples: list[CpuSample] = []
+        self._states, self._read_ticks, self._clock = states, read_ticks, clock
+        self._stopped = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def poll(self) -> None:
+        """One sample if the count moved since the last one."""
+        states = self._states()
+        if states is None or (self.samples and self.samples[-1].states == states):
+            return
+        ticks = {}
+        for name, pid in self.pids.items():
+            try:
+                ticks[name] = self._read_ticks(pid)
+            except OSError:  # the process has exited
+                pass
+        self.samples.append(CpuSample(self._clock(), states, ticks))
+
+    def start(self, interval: float = POLL_INTERVAL) -> "CpuSampler":
+        def sample() -> None:
+            while not self._stopped.wait(interval):
+                self.poll()
+
+        self._thread = threading.Thread(target=sample, name="cpu-sampler", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stopped.set()
+        if self._thread is not None:
+            self._thread.join()
+
+    def __enter__(self) -> "CpuSampler":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
