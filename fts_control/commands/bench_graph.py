@@ -1,6 +1,7 @@
 """`fts-control bench-graph`: the node graph's speed and the realtime controller's figures.
 
-Runs, each ``--repeats`` times, medians printed:
+Runs, each ``--repeats`` times (with ``--priority N`` each also under SCHED_FIFO N, right after
+it under the default scheduler), medians printed:
 
 * lockstep: the package's plant in simulation time, steps/s;
 * realtime, the package's own graph (plant_node as the driver at 1 / control_period);
@@ -9,12 +10,15 @@ Runs, each ``--repeats`` times, medians printed:
 For the realtime runs: the arm's rate, state->command latency (p50, p99: state published to the
 next command's arrival at the arm), late commands (periods in which no new command came), the
 controller's commands per state, safe-command episodes and |e| from 1 s on (from the recording).
+For every run, per process of the bring-up: CPU time (utime + stime from /proc) over the
+middle half of the run, per state the arm published in it [µs] and per second [share of a core].
 Measurements, not verdicts: timing depends on the machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 from pathlib import Path
@@ -23,6 +27,7 @@ from ..bringup import PLANTS, BringupError, default_domain_id, run_graph, summar
 from ..core.parameters import SystemConfig, build
 from ..executables import ARM_NODES
 from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
+from ..process_cpu import cpu_per_state
 from .common import add_parameter_options, add_priority_option, configured
 
 
@@ -39,7 +44,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="mujoco_arm_node rates [Hz] to run the controller against, comma-separated (empty: none)")
     parser.add_argument("--repeats", type=int, default=1, help="runs of each kind; medians are printed")
     parser.add_argument("--json", type=Path, help="write every run and the medians as JSON")
-    add_priority_option(parser)
+    add_priority_option(parser, help="also run every kind with the nodes under SCHED_FIFO with this priority, each "
+                                     "run right after the same run under the default scheduler (needs CAP_SYS_NICE "
+                                     "or an rtprio limit; 0, the default: the default scheduler only)")
     parser.set_defaults(handler=run)
 
 
@@ -59,7 +66,7 @@ def _kinds(config: SystemConfig, lockstep_duration: float, realtime_duration: fl
 
 def measure(mode: str, plant: str, config: SystemConfig, priority: int) -> dict:
     """One run's figures."""
-    result = run_graph(config, mode, default_domain_id(), trace=False, priority=priority, plant=plant)
+    result = run_graph(config, mode, default_domain_id(), trace=False, priority=priority, plant=plant, sample_cpu=True)
     try:
         summary = summarize(result)
     finally:
@@ -67,7 +74,10 @@ def measure(mode: str, plant: str, config: SystemConfig, priority: int) -> dict:
     arm = result.statuses.get(PLANTS[plant], {})
     states = arm.get("states_published", arm.get("step", 0))
     late = arm.get("counters", {}).get("late_commands", 0)
+    cpu = cpu_per_state(result.cpu_samples)
     return {
+        "mode": mode,
+        "priority": priority,
         "steps_per_s": arm.get("steps_per_s"),
         "rate_hz": summary["rate_hz"],
         "latency_ms": arm.get("latency_ms", {}),
@@ -76,17 +86,27 @@ def measure(mode: str, plant: str, config: SystemConfig, priority: int) -> dict:
         "commands_per_state": summary["commands_per_state"],
         "safe_episodes": summary["safe_episodes"],
         "error_after_1s_rad": summary["error_after_1s_rad"],
-        "fifo_priority": {name: status.get("fifo_priority", 0) for name, status in result.statuses.items()},
+        "cpu": None if cpu is None else dataclasses.asdict(cpu),  # per process over the middle half
+        "fifo_priority": summary["fifo_priority"],  # of the arm and the nodes beside it (those --priority sets)
         "failures": result.failures,
     }
 
 
+def _scheduler_label(priority: int) -> str:
+    return f"SCHED_FIFO {priority}" if priority else "default scheduler"
+
+
 def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: float, repeats: int,
           priority: int = 0, driver_rates: list[float] = (1000.0, 250.0)) -> dict:
-    """Every run of every kind, and their medians."""
+    """Every run of every kind, under the default scheduler and, with ``priority``, under
+    SCHED_FIFO ``priority`` right after it (a repeat runs every kind in turn, so the host's load
+    falls on all alike); and their medians, by "kind, scheduler"."""
     runs: dict[str, list[dict]] = {}
-    for label, mode, plant, kind_config in _kinds(config, lockstep_duration, realtime_duration, list(driver_rates)):
-        runs[label] = [measure(mode, plant, kind_config, priority) for _ in range(repeats)]
+    kinds = _kinds(config, lockstep_duration, realtime_duration, list(driver_rates))
+    for _ in range(repeats):
+        for label, mode, plant, kind_config in kinds:
+            for fifo in (0, priority) if priority else (0,):
+                runs.setdefault(f"{label}, {_scheduler_label(fifo)}", []).append(measure(mode, plant, kind_config, fifo))
     return {"runs": runs, "median": {label: _median(samples) for label, samples in runs.items()}}
 
 
@@ -95,9 +115,18 @@ def _median_of(values) -> float | None:
     return statistics.median(values) if values else None
 
 
+def _median_cpu(samples: list[dict]) -> dict[str, dict[str, float]]:
+    """Per process, the medians of its CPU figures over the runs that have them."""
+    figures = [s["cpu"]["processes"] for s in samples if s["cpu"]]
+    names = sorted({name for processes in figures for name in processes})
+    return {name: {key: _median_of(processes.get(name, {}).get(key) for processes in figures)
+                   for key in ("cpu_us_per_state", "core_share")} for name in names}
+
+
 def _median(samples: list[dict]) -> dict:
     errors = [s["error_after_1s_rad"] for s in samples if s["error_after_1s_rad"] and s["error_after_1s_rad"]["max"]]
     return {
+        "mode": samples[0]["mode"],
         "steps_per_s": _median_of(s["steps_per_s"] for s in samples),
         "slowest_rate_hz": _median_of(min((rate for name, rate in s["rate_hz"].items() if name in PER_STATE_NODES),
                                           default=None) for s in samples),
@@ -108,6 +137,7 @@ def _median(samples: list[dict]) -> dict:
         "safe_episodes": _median_of(s["safe_episodes"] for s in samples),
         "error_p99_rad": _median_of(max(e["p99"]) for e in errors),
         "error_max_rad": _median_of(max(e["max"]) for e in errors),
+        "cpu": _median_cpu(samples),
     }
 
 
@@ -115,19 +145,32 @@ def _figure(value, form: str) -> str:
     return "n/a" if value is None else format(value, form)
 
 
+def _format_cpu(cpu: dict[str, dict[str, float]]) -> str:
+    if not cpu:
+        return "  CPU: n/a (no two statuses of the arm in the middle half of the run)"
+    ranked = sorted(cpu.items(), key=lambda item: -(item[1]["cpu_us_per_state"] or 0.0))
+    return "  CPU per state, middle half of the run: " + ", ".join(
+        f"{name} {_figure(figures['cpu_us_per_state'], '.0f')} µs "
+        f"({_figure(figures['core_share'] and 100 * figures['core_share'], '.1f')} % of a core)"
+        for name, figures in ranked)
+
+
 def format_bench(result: dict) -> str:
-    applied = {priority for runs in result["runs"].values() for run in runs for priority in run["fifo_priority"].values()}
-    lines = [f"nodes under SCHED_FIFO priority {sorted(applied)}" if applied - {0} else "nodes under the default scheduler"]
+    refused = sorted({name for runs in result["runs"].values() for run in runs if run["priority"]
+                      for name, got in run["fifo_priority"].items() if got != run["priority"]})
+    lines = [f"SCHED_FIFO was refused to {', '.join(refused)} in some runs (no CAP_SYS_NICE or rtprio limit): "
+             "they ran under the default scheduler there"] if refused else []
     for label, m in result["median"].items():
-        if label == "lockstep":
-            lines.append(f"lockstep: {_figure(m['steps_per_s'], '.0f')} steps/s")
-            continue
-        lines.append(
-            f"{label}: slowest per-state node {_figure(m['slowest_rate_hz'], '.1f')} Hz; state->command p50 "
-            f"{_figure(m['latency_p50_ms'], '.3f')} ms, p99 {_figure(m['latency_p99_ms'], '.3f')} ms; late commands "
-            f"{_figure(m['late_share'] and 100 * m['late_share'], '.2f')} %; commands per state "
-            f"{_figure(m['commands_per_state'], '.4f')}; safe episodes {_figure(m['safe_episodes'], '.0f')}; "
-            f"|e| from 1 s p99 {_figure(m['error_p99_rad'], '.4f')} rad, max {_figure(m['error_max_rad'], '.4f')} rad")
+        if m["mode"] == "lockstep":
+            figures = f"{_figure(m['steps_per_s'], '.0f')} steps/s"
+        else:
+            figures = (
+                f"slowest per-state node {_figure(m['slowest_rate_hz'], '.1f')} Hz; state->command p50 "
+                f"{_figure(m['latency_p50_ms'], '.3f')} ms, p99 {_figure(m['latency_p99_ms'], '.3f')} ms; late commands "
+                f"{_figure(m['late_share'] and 100 * m['late_share'], '.2f')} %; commands per state "
+                f"{_figure(m['commands_per_state'], '.4f')}; safe episodes {_figure(m['safe_episodes'], '.0f')}; "
+                f"|e| from 1 s p99 {_figure(m['error_p99_rad'], '.4f')} rad, max {_figure(m['error_max_rad'], '.4f')} rad")
+        lines += [f"{label}: {figures}", _format_cpu(m["cpu"])]
     return "\n".join(lines)
 
 

@@ -25,11 +25,12 @@ def add_parameter_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="any schema parameter, VALUE in YAML (e.g. --set reaching.boundary_layer=0.05)")
 
 
-def add_priority_option(parser: argparse.ArgumentParser) -> None:
-    """--priority: the node processes' SCHED_FIFO priority (the nodes' own --priority)."""
-    parser.add_argument("--priority", type=int, default=0, choices=range(0, 100), metavar="0-99",
-                        help="run the four nodes under SCHED_FIFO with this priority, as realtime control "
-                             "loops (needs CAP_SYS_NICE or an rtprio limit; 0, the default: normal scheduling)")
+def add_priority_option(parser: argparse.ArgumentParser,
+                        help: str = "run the four nodes under SCHED_FIFO with this priority, as realtime control loops "
+                                    "(needs CAP_SYS_NICE or an rtprio limit; 0, the default: normal scheduling)") -> None:
+    """--priority: the node processes' SCHED_FIFO priority (the nodes' own --priority); ``help``
+    for a command that uses it otherwise."""
+    parser.add_argument("--priority", type=int, default=0, choices=range(0, 100), metavar="0-99", help=help)
 
 
 def parameter_values(args: argparse.Namespace) -> dict[str, Any]:
