@@ -107,6 +107,11 @@ def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: flo
         for label, mode, plant, kind_config in kinds:
             for fifo in (0, priority) if priority else (0,):
                 runs.setdefault(f"{label}, {_scheduler_label(fifo)}", []).append(measure(mode, plant, kind_config, fifo))
+    return with_medians(runs)
+
+
+def with_medians(runs: dict[str, list[dict]]) -> dict:
+    """The runs (each :func:`measure`'s figures) by label, and per label their medians."""
     return {"runs": runs, "median": {label: _median(samples) for label, samples in runs.items()}}
 
 
