@@ -107,11 +107,15 @@ class Float64MultiArrayTemplate:
         writer.u32(data_offset)
         start = writer.doubles(size)
         self._buffer = writer.buffer  # never resized: the view below stays valid
-        self._data = np.frombuffer(self._buffer, "<f8", size, start)
+        self.data = np.frombuffer(self._buffer, "<f8", size, start)  # the message's data, writable in place
         self.size = size
 
+    def message(self) -> bytes:
+        """The message holding ``data`` as it is now."""
+        return bytes(self._buffer)
+
     def encode(self, *pieces) -> bytes:
-        data, at = self._data, 0
+        data, at = self.data, 0
         for piece in pieces:
             count = len(piece)
             if at + count > self.size:

@@ -107,6 +107,7 @@ class Topic:
     description: str
     fields: tuple[str, ...] = ()
     qos: QoSProfile = dataclass_field(default_factory=lambda: GRAPH_QOS)
+    modes: tuple[str, ...] = MODES  # the modes in which the graph publishes it
 
     @property
     def type_name(self) -> str:
@@ -153,7 +154,7 @@ GOAL_TOPIC = "controller_node/joint_trajectory"
 DESIRED_TRAJECTORY = Topic(
     "/desired_trajectory", Float64MultiArray, "controller_node",
     "q_d(t) [rad], dq_d(t) [rad/s], ddq_d(t) [rad/s^2] the controller sampled from its goal at the state's time t.",
-    ("q_d", "dq_d", "ddq_d"),
+    ("q_d", "dq_d", "ddq_d"), modes=("lockstep",),
 )
 DISTURBANCE_ESTIMATE = Topic(
     "/disturbance_estimate", Float64MultiArray, "observer_node",
@@ -167,13 +168,25 @@ EFFORT_COMMAND = Topic(
 COMMAND_STAMPED = Topic(
     "/controller/command_stamped", Float64MultiArray, "controller_node",
     "The command published on /effort_controller/commands, with its step; safe = 1 for the safe command.",
-    ("command", "safe"),
+    ("command", "safe"), modes=("lockstep",),
 )
 CONTROLLER_INTERNALS = Topic(
     "/controller/internals", Float64MultiArray, "controller_node",
     "tau_k unsaturated (eq 41) [N m], surface s_k (eq 31), eta_k used at step k (eq 34), dtau_k = tau_k - sat(tau_k) [N m].",
-    ("tau", "s", "eta", "dtau"),
+    ("tau", "s", "eta", "dtau"), modes=("lockstep",),
 )
+STATE_KEY_FIELDS = ("key", "time")  # the first two fields of every /controller/state row
+#: realtime: the controller's diagnostics of every output, a block of them per message (see
+#: ControllerStateCodec), so that only the plain command is published per state.
+CONTROLLER_STATE = Topic(
+    "/controller/state", Float64MultiArray, "controller_node",
+    "Blocks of controller.state_block rows, one per output: the state's key and time, then the fields of "
+    "/controller/command_stamped, /controller/internals and /desired_trajectory.",
+    (*STATE_KEY_FIELDS, *COMMAND_STAMPED.fields, *CONTROLLER_INTERNALS.fields, *DESIRED_TRAJECTORY.fields),
+    modes=("realtime",),
+)
+#: The per-output topics whose fields a /controller/state row holds, in its order.
+CONTROLLER_STATE_PARTS = (COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY)
 STATUS = Topic(
     "/fts_control/status", String, "every node",
     "JSON: node, mode, step, rate_hz, counters, latency_ms (plant), done; about 2 Hz.",
@@ -206,7 +219,7 @@ def listener_qos(topic: Topic) -> QoSProfile:
 TOPICS: dict[str, Topic] = {
     topic.name: topic
     for topic in (JOINT_STATES, CLOCK, JOINT_TRAJECTORY, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
-                  COMMAND_STAMPED, CONTROLLER_INTERNALS, STATUS)
+                  COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, STATUS)
 }
 
 
@@ -519,6 +532,115 @@ class CommandCodec:
         if data.size != self.size:
             raise MessageError(f"{EFFORT_COMMAND.name} has {data.size} values, expected {self.size}")
         return _finite(data, EFFORT_COMMAND.name).copy()
+
+
+# --------------------------------------------------------------------------------------------
+# The controller's diagnostics in blocks (realtime)
+# --------------------------------------------------------------------------------------------
+
+STATE_LABEL = "state"  # dim[0].label of a /controller/state block
+
+
+class ControllerStateCodec:
+    """/controller/state: blocks of the controller's per-output rows, ``layout.dim = [state,
+    field, joint]`` (labels as the step-stamped arrays', ``data_offset`` 0, no header). A row
+    holds the fields of :data:`CONTROLLER_STATE`; ``key`` and ``time`` (and ``safe``) hold the
+    same value in every joint's column.
+
+    The controller ``add``\ s one row per output straight into the message buffer of a full
+    block (no allocation) and publishes ``block()`` once ``add`` says the block is full, or a
+    shorter block when it must not wait (the input went stale, the node stops). ``decode``
+    reads any publisher's block, fields and joints by label, whatever its ``block_states``.
+    """
+
+    def __init__(self, joint_names: Sequence[str], block_states: int = 1):
+        if block_states < 1:
+            raise ValueError(f"a /controller/state block holds at least one row, got {block_states}")
+        self.joints = JointIndex(joint_names)
+        self.block_states = block_states
+        self._templates: dict[int, Float64MultiArrayTemplate] = {}
+        self._full = self._template(block_states)
+        fields, n = len(CONTROLLER_STATE.fields), len(joint_names)
+        self._rows = self._full.data.reshape(block_states, fields, n)
+        self.count = 0  # rows added since the last block
+        self._internals_at = CONTROLLER_STATE.fields.index(CONTROLLER_INTERNALS.fields[0])
+        self._desired_at = CONTROLLER_STATE.fields.index(DESIRED_TRAJECTORY.fields[0])
+        self._reader = Float64MultiArrayReader()
+        self._layouts: dict[tuple, tuple[np.ndarray, int, int]] = {}
+
+    def _template(self, rows: int) -> Float64MultiArrayTemplate:
+        template = self._templates.get(rows)
+        if template is None:
+            names = self.joints.joint_names
+            fields, n = len(CONTROLLER_STATE.fields), len(names)
+            dims = ((STATE_LABEL, rows, rows * fields * n), (",".join(CONTROLLER_STATE.fields), fields, fields * n),
+                    (",".join(names), n, n))
+            template = self._templates[rows] = Float64MultiArrayTemplate(dims, 0, rows * fields * n)
+        return template
+
+    def add(self, key: int, time: float, command: np.ndarray, safe: bool, internals: Sequence[np.ndarray],
+            desired: Sequence[np.ndarray]) -> bool:
+        """One output's row: its state's ``key`` and ``time`` [s], the published ``command`` and
+        whether it is the ``safe`` one, ``internals`` (tau, s, eta, dtau) and ``desired`` (q_d,
+        dq_d, ddq_d); True once the block is full."""
+        row = self._rows[self.count]
+        row[0], row[1], row[2], row[3] = key, time, command, safe
+        for at, values in enumerate(internals, self._internals_at):
+            row[at] = values
+        for at, values in enumerate(desired, self._desired_at):
+            row[at] = values
+        self.count += 1
+        return self.count == self.block_states
+
+    def block(self) -> bytes | None:
+        """The message of the rows added since the previous block (None: there are none)."""
+        count, self.count = self.count, 0
+        if count == self.block_states:
+            return self._full.message()
+        if not count:
+            return None
+        template = self._template(count)
+        template.data[:] = self._full.data[:template.size]
+        return template.message()
+
+    def _layout(self, dims: tuple, data_offset: int) -> tuple[np.ndarray, int, int]:
+        """The index of each field and configured joint within a row, the row's width and the
+        number of rows of a message layout."""
+        name = CONTROLLER_STATE.name
+        if data_offset != 0 or len(dims) != 3 or dims[0][0] != STATE_LABEL:
+            raise MessageError(f"{name}: layout must have data_offset 0 and dims [{STATE_LABEL}, field, joint], got "
+                               f"data_offset {data_offset} and dims {[dim[0] for dim in dims]}")
+        fields, names = dims[1][0].split(","), dims[2][0].split(",")
+        missing = [field for field in CONTROLLER_STATE.fields if field not in fields]
+        if missing:
+            raise MessageError(f"{name}: fields {fields} lack {missing}")
+        rows = np.array([fields.index(field) for field in CONTROLLER_STATE.fields], dtype=np.intp)
+        index = rows[:, None] * len(names) + self.joints.index(names)[None, :]
+        return index, len(fields) * len(names), dims[0][1]
+
+    def decode(self, raw: bytes) -> tuple[np.ndarray, np.ndarray]:
+        """The keys (rows,) and the rows (rows, fields, n), fields in :data:`CONTROLLER_STATE`'s
+        order and joints in the configured one; MessageError on a fault of the layout, the size
+        or a key. The other values are as published: an output whose internals were not finite
+        (its command was then the safe one) holds them as they were, as the lockstep topics'
+        messages would, which their readers refuse one by one."""
+        try:
+            array = self._reader.read(raw)
+        except CdrError as error:
+            raise MessageError(str(error)) from None
+        key = (array.dims, array.data_offset)
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layouts[key] = self._layout(*key)
+        index, width, count = layout
+        data = array.data
+        if data.size != count * width:
+            raise MessageError(f"{CONTROLLER_STATE.name} data has {data.size} values, expected {count * width}")
+        rows = data.reshape(count, width)[:, index]
+        keys = rows[:, 0, 0]
+        if not np.isfinite(rows[:, :len(STATE_KEY_FIELDS)]).all() or np.any(keys < 0) or np.any(keys != np.floor(keys)):
+            raise MessageError(f"{CONTROLLER_STATE.name}: keys {keys.tolist()} are not non-negative integers")
+        return keys.astype(np.int64), rows
 
 
 # --------------------------------------------------------------------------------------------

@@ -79,7 +79,14 @@ class Freshness(enum.Enum):
 
 class Watchdog:
     """Staleness of an input on the node's clock: stale once ``timeout`` [s] has passed since
-    the newest arrival (never before the first one)."""
+    the newest arrival (never before the first one).
+
+    Each arrival only ``feed``\ s it; a timer calls ``check`` every ``check_period`` (a
+    CHECKS_PER_TIMEOUT-th of the timeout, not every control period), so staleness is seen
+    within 1 + 1 / CHECKS_PER_TIMEOUT timeouts of the newest arrival, plus the timer's lateness.
+    """
+
+    CHECKS_PER_TIMEOUT = 5
 
     def __init__(self, timeout: float):
         self.timeout_ns = int(timeout * NANOSECONDS)
@@ -88,6 +95,11 @@ class Watchdog:
 
     def set_timeout(self, timeout: float) -> None:
         self.timeout_ns = int(timeout * NANOSECONDS)
+
+    @property
+    def check_period(self) -> float:
+        """Seconds between two checks."""
+        return self.timeout_ns / NANOSECONDS / self.CHECKS_PER_TIMEOUT
 
     def feed(self, now_ns: int) -> Freshness:
         """An input arrived at ``now_ns``."""

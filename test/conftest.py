@@ -52,21 +52,23 @@ def wait_for(condition: Callable[[], bool], timeout: float, step: Callable[[], N
     return condition()
 
 
-def write_realtime_recording(path: Path, config, stamps, *, unanswered=(), safe=(), nan_estimate=()):
+def write_realtime_recording(path: Path, config, stamps, *, unanswered=(), safe=(), nan_estimate=(), block_states=20):
     """Record ``simulate(config)`` as a realtime run whose k-th state is stamped ``stamps[k]`` [ns],
-    each array keyed by messages.stamp_key of its state's stamp.
+    as the realtime graph publishes it: the estimate of each state keyed by messages.stamp_key
+    of its stamp, the controller's rows in /controller/state blocks of ``block_states``.
 
-    ``unanswered``: states with no controller output (nor desired sample); ``safe``: states after
-    whose command the watchdog's safe command (zero torque, keyed to the same state) follows, as
-    when the next state is late; ``nan_estimate``: states whose estimate holds NaN (the codecs refuse
-    it). Returns the simulated trace.
+    ``unanswered``: states with no controller output; ``safe``: states after whose command the
+    watchdog's safe command (zero torque, keyed to the same state) follows, as when the next
+    state is late (the block goes out with it, as the controller's watchdog sends it);
+    ``nan_estimate``: states whose estimate holds NaN (the codecs refuse it). Returns the
+    simulated trace.
     """
     import numpy as np
 
     from fts_control.core.components import TrajectoryGenerator
     from fts_control.messages import (
-        COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES,
-        JointStateCodec, StampedArrayCodec, stamp_key,
+        CONTROLLER_STATE, DISTURBANCE_ESTIMATE, JOINT_STATES, ControllerStateCodec, JointStateCodec, StampedArrayCodec,
+        stamp_key,
     )
     from fts_control.recording.run_recorder import RunRecorder
     from fts_control.simulation import simulate
@@ -74,20 +76,29 @@ def write_realtime_recording(path: Path, config, stamps, *, unanswered=(), safe=
     trace, names, dt = simulate(config), config.joint_names, config.control_period
     trajectory = TrajectoryGenerator(config)
     state_codec = JointStateCodec(names, dt)
-    codecs = {topic.name: StampedArrayCodec(topic, names, dt)
-              for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
-    zeros, ones = np.zeros(len(names)), np.ones(len(names))
+    estimates = StampedArrayCodec(DISTURBANCE_ESTIMATE, names, dt)
+    blocks = ControllerStateCodec(names, block_states)
+    zeros = np.zeros(len(names))
     with RunRecorder(path, config.values, "realtime") as recorder:
+        def publish_block():
+            block = blocks.block()
+            if block is not None:
+                recorder.record(CONTROLLER_STATE.name, block, stamp)
+
         for k, stamp in enumerate(stamps):
             recorder.record(JOINT_STATES.name, state_codec.encode_at(stamp, trace.position[k], trace.velocity[k], zeros),
                             stamp)
             estimate = np.full(len(names), np.nan) if k in nan_estimate else trace.disturbance_estimate[k]
-            arrays = [(DISTURBANCE_ESTIMATE, (estimate, trace.epsilon3_estimate[k], zeros))]
-            if k not in unanswered:
-                arrays += [(DESIRED_TRAJECTORY, trajectory.sample(k)),
-                           (COMMAND_STAMPED, (trace.applied_torque[k], zeros)),
-                           (CONTROLLER_INTERNALS, (trace.command[k], trace.surface[k], trace.eta[k], zeros))]
-                arrays += [(COMMAND_STAMPED, (zeros, ones))] if k in safe else []
-            for topic, rows in arrays:
-                recorder.record(topic.name, codecs[topic.name].encode(stamp_key(stamp), rows, time=stamp * 1e-9), stamp)
+            key, time = stamp_key(stamp), stamp * 1e-9
+            recorder.record(DISTURBANCE_ESTIMATE.name, estimates.encode(key, (estimate, trace.epsilon3_estimate[k], zeros),
+                                                                        time=time), stamp)
+            if k in unanswered:
+                continue
+            internals = (trace.command[k], trace.surface[k], trace.eta[k], zeros)
+            if blocks.add(key, time, trace.applied_torque[k], False, internals, trajectory.sample(k)):
+                publish_block()
+            if k in safe:
+                blocks.add(key, time, zeros, True, (zeros,) * 4, (zeros,) * 3)
+                publish_block()
+        publish_block()
     return trace

@@ -251,6 +251,35 @@ def test_a_step_stamped_estimate_arrives_by_field_and_joint_name(client, ros):
     assert divmod(log_time, 1_000_000_000) == (message["header"]["stamp"]["sec"], message["header"]["stamp"]["nsec"])
 
 
+def test_realtime_the_newest_row_of_each_controller_state_block_arrives_on_its_three_channels(node_launcher, ros):
+    from fts_control.messages import CONTROLLER_STATE, CONTROLLER_STATE_PARTS, ControllerStateCodec
+
+    client = FoxgloveClient(*start_node(node_launcher, "foxglove_node_realtime", "realtime"))
+    try:
+        block_publisher = publisher(ros, CONTROLLER_STATE)
+        codec = ControllerStateCodec(("joint2", "joint1"), 3)  # joint order of the sender
+        subscriptions = [client.subscribe(topic.name) for topic in CONTROLLER_STATE_PARTS]
+        joint = np.array([0.25, 0.5])  # joint2, joint1
+
+        def publish(i: int) -> None:
+            for j in range(3):  # the third row is the newest
+                key = 1_800_000_000_000_000 + 3000 * i + 1000 * j
+                codec.add(key, key * 1e-6, joint + j, False, [joint + v for v in (1, 2, 3, 4)],
+                          [joint + v for v in (5, 6, 7)])
+            block_publisher.publish(codec.block())
+
+        _, command = publish_until(client, subscriptions[0], publish)
+        internals, desired = (publish_until(client, subscription, publish)[1] for subscription in subscriptions[1:])
+        for message in (command, internals, desired):
+            assert message["key"] % 3000 == 2000 and message["joint_names"] == ["joint1", "joint2"]
+            assert message["time"] == message["key"] * 1e-6
+        assert command["command"] == [2.5, 2.25] and command["safe"] == [0.0, 0.0]
+        assert internals["tau"] == [1.5, 1.25] and internals["dtau"] == [4.5, 4.25]
+        assert desired["q_d"] == [5.5, 5.25] and desired["ddq_d"] == [7.5, 7.25]
+    finally:
+        client.close()
+
+
 def test_the_status_arrives_as_published_with_nan_as_null(client, ros):
     from std_msgs.msg import String
 

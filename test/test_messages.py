@@ -169,8 +169,69 @@ def test_topic_table_names_every_topic_once():
     assert set(m.TOPICS) == {"/joint_states", "/clock", "/controller_node/joint_trajectory", "/desired_trajectory",
                              "/disturbance_estimate",
                              "/effort_controller/commands", "/controller/command_stamped",
-                             "/controller/internals", "/fts_control/status"}
+                             "/controller/internals", "/controller/state", "/fts_control/status"}
     assert m.TOPICS["/joint_states"].type_name == "sensor_msgs/msg/JointState"
+
+
+def test_a_controller_state_row_holds_the_fields_of_the_three_per_output_topics_in_order():
+    assert m.CONTROLLER_STATE.fields == ("key", "time", *(f for topic in m.CONTROLLER_STATE_PARTS for f in topic.fields))
+    assert [topic.modes for topic in m.CONTROLLER_STATE_PARTS] == [("lockstep",)] * 3
+    assert m.CONTROLLER_STATE.modes == ("realtime",)
+
+
+def controller_rows(codec, keys):
+    """One row per key: command = key + joint, internals 1..4, desired 5..7 (+ joint / 10)."""
+    joint = np.array([0.0, 0.1])
+    full = [codec.add(key, key * 1e-6, key + joint, False, [joint + v for v in (1, 2, 3, 4)],
+                      [joint + v for v in (5, 6, 7)]) for key in keys]
+    return full
+
+
+def test_controller_state_blocks_are_float64_multi_arrays_with_every_row_by_field_and_joint_name():
+    codec = m.ControllerStateCodec(JOINTS, 3)
+    assert controller_rows(codec, [1_000_000, 1_001_000, 1_002_500]) == [False, False, True]
+    raw = codec.block()
+    message = deserialize_message(raw, Float64MultiArray)
+    assert message.layout.data_offset == 0 and len(message.data) == 3 * 11 * 2
+    assert [(d.label, d.size, d.stride) for d in message.layout.dim] == [
+        ("state", 3, 66), (",".join(m.CONTROLLER_STATE.fields), 11, 22), ("joint1,joint2", 2, 2)]
+    keys, rows = m.ControllerStateCodec(("joint2", "joint1")).decode(raw)  # a reader of another joint order
+    assert keys.tolist() == [1_000_000, 1_001_000, 1_002_500]
+    fields = m.CONTROLLER_STATE.fields
+    assert rows[2, fields.index("command")].tolist() == [1_002_500.1, 1_002_500.0]
+    assert rows[2, fields.index("time")].tolist() == [1.0025, 1.0025]
+    assert rows[0, fields.index("dtau")].tolist() == [4.1, 4.0] and rows[0, fields.index("ddq_d")].tolist() == [7.1, 7.0]
+    assert codec.block() is None  # every row went out
+
+
+def test_a_controller_state_block_that_cannot_wait_holds_just_the_rows_added_since_the_last():
+    codec = m.ControllerStateCodec(JOINTS, 4)
+    controller_rows(codec, [5, 6, 7, 8])
+    codec.block()
+    controller_rows(codec, [9, 10])
+    keys, rows = m.ControllerStateCodec(JOINTS).decode(codec.block())
+    assert keys.tolist() == [9, 10] and rows.shape == (2, 11, 2)
+    assert controller_rows(codec, [11, 12, 13, 14])[-1]  # the full block's buffer is reused as it was
+    assert m.ControllerStateCodec(JOINTS).decode(codec.block())[0].tolist() == [11, 12, 13, 14]
+
+
+def test_controller_state_faults_are_rejected():
+    codec = m.ControllerStateCodec(JOINTS, 1)
+    controller_rows(codec, [3])
+    good = codec.block()
+    data = deserialize_message(good, Float64MultiArray)
+    faults = {
+        "a step-stamped array": m.StampedArrayCodec(m.COMMAND_STAMPED, JOINTS, DT).encode(3, [np.zeros(2)] * 2),
+        "NaN key": array([(d.label, d.size, d.stride) for d in data.layout.dim], [math.nan, *data.data[1:]], data_offset=0),
+        "fractional key": array([(d.label, d.size, d.stride) for d in data.layout.dim], [0.5, *data.data[1:]],
+                                data_offset=0),
+        "short": array([(d.label, d.size, d.stride) for d in data.layout.dim], list(data.data[:-1]), data_offset=0),
+        "truncated bytes": good[:-5],
+    }
+    for what, raw in faults.items():
+        with pytest.raises(m.MessageError):
+            m.ControllerStateCodec(JOINTS).decode(raw)
+            pytest.fail(f"{what} was accepted")
 
 
 def test_float64_multi_array_template_takes_exactly_its_size():

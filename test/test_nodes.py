@@ -27,11 +27,12 @@ FEED_PERIOD = 0.004  # s between two states of the harness (250 Hz)
 ANSWER_TIMEOUT = 5.0  # s for the command that answers a state
 
 
-def typed_state(names, stamp_ns, position, velocity=None) -> JointState:
-    """A JointState as a foreign driver publishes it: a message object, serialized by rclpy."""
+def typed_state(names, stamp_ns, position, velocity=None, effort=True) -> JointState:
+    """A JointState as a foreign driver publishes it: a message object, serialized by rclpy
+    (``effort``: zeros, else none)."""
     n = len(names)
     message = JointState(name=list(names), position=list(position),
-                         velocity=list(velocity if velocity is not None else [0.0] * n), effort=[0.0] * n)
+                         velocity=list(velocity if velocity is not None else [0.0] * n), effort=[0.0] * n if effort else [])
     message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, m.NANOSECONDS)
     return message
 
@@ -52,38 +53,49 @@ def hold_goal(position) -> m.JointTrajectory:
 
 class Harness:
     """An in-process rclpy node that drives the controller as a foreign driver, observer and
-    goal sender would (message objects, wall-clock stamps) and records what it publishes."""
+    goal sender would (message objects, wall-clock stamps) and records what it publishes: the
+    plain commands, and each output's row of the /controller/state blocks (command, safe)."""
 
-    def __init__(self, domain_id: int):
+    def __init__(self, domain_id: int, namespace: str = ""):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("test_harness", context=self.context)
-        self.publishers = {topic.name: self.node.create_publisher(topic.type, topic.name, topic.qos)
+        self.node = rclpy.create_node("test_harness", namespace=namespace or None, context=self.context)
+        self.publishers = {topic.name: self.node.create_publisher(topic.type, topic.local, topic.qos)
                            for topic in (m.JOINT_STATES, m.DISTURBANCE_ESTIMATE, m.JOINT_TRAJECTORY)}
         self.commands: list[m.StampedArray] = []
         self.plain: list[list[float]] = []
-        self.status: dict = {}
+        self.status: dict = {}  # the controller's newest
+        self.statuses: dict[str, dict] = {}  # every node's newest, by name
+        self.estimates: list[int] = []  # the keys of the estimates heard on /disturbance_estimate
         self.lock = threading.Lock()
-        self.command_codec = m.StampedArrayCodec(m.COMMAND_STAMPED, JOINTS, 0.001)
-        self.node.create_subscription(m.COMMAND_STAMPED.type, m.COMMAND_STAMPED.name, self._on_command, m.MONITOR_QOS,
-                                      raw=True)
-        self.node.create_subscription(m.EFFORT_COMMAND.type, m.EFFORT_COMMAND.name,
+        self.state_codec = m.ControllerStateCodec(JOINTS)
+        self.estimate_codec = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, JOINTS, 0.001)
+        self.node.create_subscription(m.CONTROLLER_STATE.type, m.CONTROLLER_STATE.local, self._on_block,
+                                      m.listener_qos(m.CONTROLLER_STATE), raw=True)
+        self.node.create_subscription(m.DISTURBANCE_ESTIMATE.type, m.DISTURBANCE_ESTIMATE.local,
+                                      lambda raw: self.estimates.append(self.estimate_codec.decode(raw).step),
+                                      m.listener_qos(m.DISTURBANCE_ESTIMATE), raw=True)
+        self.node.create_subscription(m.EFFORT_COMMAND.type, m.EFFORT_COMMAND.local,
                                       lambda msg: self.plain.append(list(msg.data)), m.MONITOR_QOS)
-        self.node.create_subscription(m.STATUS.type, m.STATUS.name, self._on_status, m.STATUS.qos)
+        self.node.create_subscription(m.STATUS.type, m.STATUS.local, self._on_status, m.STATUS.qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.newest_stamp_ns = 0
 
-    def _on_command(self, raw: bytes) -> None:
+    def _on_block(self, raw: bytes) -> None:
+        keys, rows = self.state_codec.decode(raw)
+        fields = m.CONTROLLER_STATE.fields
         with self.lock:
-            self.commands.append(self.command_codec.decode(raw))
+            self.commands += [m.StampedArray(int(key), float(row[1, 0]), dict(zip(fields, row)))
+                              for key, row in zip(keys, rows)]
 
     def _on_status(self, message) -> None:
         status = json.loads(message.data)
+        self.statuses[status["node"]] = status
         if status["node"] == "controller_node":
             self.status = status
 
@@ -101,13 +113,15 @@ class Harness:
         self.newest_stamp_ns = max(time.time_ns(), self.newest_stamp_ns + 1000)
         return self.newest_stamp_ns
 
-    def publish_state(self, position=(0.5, 0.5), names=JOINTS, d_hat=(0.0, 0.0)) -> int:
-        """A disturbance estimate for a state stamped now, then the state; the stamp [ns]."""
+    def publish_state(self, position=(0.5, 0.5), names=JOINTS, d_hat=(0.0, 0.0), effort=True) -> int:
+        """A disturbance estimate for a state stamped now (none if ``d_hat`` is None), then the
+        state (with zero efforts, or with none); the stamp [ns]."""
         stamp_ns = self.stamp()
         z = np.zeros(2)
-        self.publish_raw(m.DISTURBANCE_ESTIMATE, typed_stamped(m.DISTURBANCE_ESTIMATE, stamp_ns,
-                                                               [np.array(d_hat, float), z, z]))
-        self.publish_raw(m.JOINT_STATES, typed_state(names, stamp_ns, position))
+        if d_hat is not None:
+            self.publish_raw(m.DISTURBANCE_ESTIMATE, typed_stamped(m.DISTURBANCE_ESTIMATE, stamp_ns,
+                                                                   [np.array(d_hat, float), z, z]))
+        self.publish_raw(m.JOINT_STATES, typed_state(names, stamp_ns, position, effort=effort))
         return stamp_ns
 
     def feed(self, seconds: float, **state) -> list[int]:
@@ -439,3 +453,4 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
     finally:
         executor.shutdown()
         context.try_shutdown()
+

@@ -35,6 +35,7 @@ from fts_control.core.functions import saturate
 from fts_control.core.models import nominal_terms
 from fts_control.core.parameters import build
 from fts_control.core.references import desired_trajectory
+from fts_control.realtime import Watchdog
 
 from conftest import wait_for
 
@@ -42,7 +43,7 @@ CONFIG = build({})  # the nodes run on the defaults
 JOINTS = CONFIG.joint_names
 TAU_MAX = CONFIG.torque_limit
 INPUT_TIMEOUT = CONFIG.values["safety.input_timeout"]  # s
-PERIOD = CONFIG.control_period  # s: the controller's watchdog period
+CHECK_PERIOD = Watchdog(INPUT_TIMEOUT).check_period  # s: the controller's watchdog checks
 START_TIMEOUT = 60.0  # s for a node to start and match (a first start may compile the kernels)
 STATUS_TIMEOUT = 10.0  # s for a status that reports a change (one every 0.5 s; seconds late under load)
 ANSWER_TIMEOUT = 2.0  # s for the command that answers a state
@@ -77,12 +78,11 @@ ISSUE_TARGET = {1000.0: 0.01, 500.0: 0.01, 250.0: 0.05}
 #: a core a stall of 10 ms (the controller's reader keeps the newest 10 states) loses states.
 #: Asserted: what held in every run.
 ANSWERED = {1000.0: 0.70, 500.0: 0.97, 250.0: 0.99}
-#: The first safe command comes at most input_timeout + 2 periods after the last state on an
-#: idle machine (the check runs one period after the newest command and every period while
-#: stale; delivery takes well under a period). On a loaded 2-core machine the controller's and
+#: The first safe command comes at most input_timeout + 2 check periods after the last state on
+#: an idle machine (the watchdog checks every check period; delivery takes well under one). On a loaded 2-core machine the controller's and
 #: this process's callbacks run late: measured 53-58 ms at a load average of 2-4 and once 90 ms
 #: at 5-6 (other test sessions beside this one). The allowance for that is 50 ms.
-SAFE_LATENESS = INPUT_TIMEOUT + 2 * PERIOD + 0.050  # s
+SAFE_LATENESS = INPUT_TIMEOUT + 2 * CHECK_PERIOD + 0.050  # s
 
 
 # ---- the goal sender and the driver ----------------------------------------------------------
@@ -108,7 +108,7 @@ def stamp_of(message: JointState) -> int:
 
 @dataclass
 class Command:
-    """One /controller/command_stamped sample and time.time() at its callback."""
+    """One output's row of /controller/state and time.time() at the block's callback."""
 
     received: float
     key: int
@@ -185,10 +185,10 @@ class Driver:
         self.node.create_subscription(Float64MultiArray, m.EFFORT_COMMAND.name, self._on_command, m.EFFORT_COMMAND.qos,
                                       raw=True)
         self.node.create_subscription(m.STATUS.type, m.STATUS.name, self._on_status, m.STATUS.qos)
-        # /controller/command_stamped as a passive listener (a monitor, a recorder) hears it
-        self.stamped_codec = m.StampedArrayCodec(m.COMMAND_STAMPED, JOINTS, PERIOD)
-        self.node.create_subscription(m.COMMAND_STAMPED.type, m.COMMAND_STAMPED.name, self._on_stamped,
-                                      m.listener_qos(m.COMMAND_STAMPED), raw=True)
+        # each output's row of /controller/state, as a passive listener (a monitor, a recorder) hears it
+        self.state_codec = m.ControllerStateCodec(JOINTS)
+        self.node.create_subscription(m.CONTROLLER_STATE.type, m.CONTROLLER_STATE.name, self._on_block,
+                                      m.listener_qos(m.CONTROLLER_STATE), raw=True)
         self.held = np.zeros(len(JOINTS))  # what the arm applies: the newest valid command
         self.stamped: list[Command] = []
         self.answered: set[int] = set()  # keys of the computed (safe = 0) commands
@@ -221,13 +221,15 @@ class Driver:
         with self.lock:
             self.plain.append((time.time(), command))
 
-    def _on_stamped(self, raw: bytes) -> None:
-        sample = self.stamped_codec.decode(raw)
-        safe = bool(sample["safe"][0] == 1.0)
+    def _on_block(self, raw: bytes) -> None:
+        keys, rows = self.state_codec.decode(raw)
+        received = time.time()
+        command, safe = m.CONTROLLER_STATE.fields.index("command"), m.CONTROLLER_STATE.fields.index("safe")
         with self.lock:
-            self.stamped.append(Command(time.time(), sample.step, sample["command"], safe))
-            if not safe:
-                self.answered.add(sample.step)
+            for key, row in zip(keys.tolist(), rows):
+                self.stamped.append(Command(received, key, row[command], bool(row[safe, 0] == 1.0)))
+                if row[safe, 0] == 0.0:
+                    self.answered.add(key)
 
     def _on_status(self, message) -> None:
         status = json.loads(message.data)
@@ -448,9 +450,9 @@ def test_a_stalled_driver_gets_the_gravity_hold_in_time_and_control_resumes_afte
     _, _, gravity = nominal_terms(CONFIG.model, q, np.zeros(len(JOINTS)))
     expected = saturate(gravity, TAU_MAX)
     assert all(np.abs(c.torque - expected).max() <= 1e-12 for c in safe), (safe[0].torque, expected)
-    # one per period from the first on (a late timer skips the periods it missed, never repeats one);
-    # a loaded machine makes the controller miss some (measured: 101-169 in gaps of 210-240 ms)
-    stale_periods = (gaps[last] - INPUT_TIMEOUT) / PERIOD
+    # one per watchdog check from the first on (a late timer skips the checks it missed, never
+    # repeats one); a loaded machine makes the controller miss some
+    stale_periods = (gaps[last] - INPUT_TIMEOUT) / CHECK_PERIOD
     assert 0.5 * stale_periods <= len(safe) <= stale_periods + 2
     after = set(run.keys[last + 1:])
     resumed = {c.key for c in commands if not c.safe and c.key in after}

@@ -1,8 +1,10 @@
 """controller_node: NFSMC + FTSC + saturation (eq 31-35, 41, 11) with the safety rules of docs/topics.md.
 
 realtime (the default, for hardware): computes on the arrival of each fresh state, with the
-newest disturbance estimate it holds and the goal sampled at the state's stamp.
-lockstep: computes step k once state k, estimate k and a goal covering t_k are all in.
+newest disturbance estimate it holds and the goal sampled at the state's stamp, and publishes
+only the effort command per state; its diagnostics go out in blocks on /controller/state.
+lockstep: computes step k once state k, estimate k and a goal covering t_k are all in, and
+publishes every output per step (the stamped command the plant waits for, internals, desired).
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ from ..core.components import SaturatedController
 from ..joint_trajectory import GoalError, JointTrajectoryGoal, TrajectoryFollower
 from ..lockstep import StepJoiner
 from ..messages import (
-    COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
-    GOAL_SUBSCRIPTION, JOINT_TRAJECTORY, NANOSECONDS, CommandCodec, JointSample, StampedArray, all_finite,
-    stamp_key, stamp_ns_from_key, step_time_ns,
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
+    EFFORT_COMMAND, GOAL_SUBSCRIPTION, JOINT_TRAJECTORY, NANOSECONDS, CommandCodec, ControllerStateCodec, JointSample,
+    StampedArray, all_finite, stamp_key, stamp_ns_from_key, step_time_ns,
 )
 from ..realtime import Arrival, EstimateHolder, Freshness, StateClock, Watchdog
 from .arguments import NodeOptions
@@ -43,14 +45,17 @@ class ControllerNode(GraphNode):
             self.follower.hold(self.config.initial_position, 0)
             self.early_goals = None
         self.command_codec = CommandCodec(self.config.joint_names)
-        plain = self.create_graph_publisher(EFFORT_COMMAND)
-        stamped = self.create_graph_publisher(COMMAND_STAMPED)
-        # the first publisher is the one the loop waits for: the driver's plain command in
-        # realtime, the plant simulator's stamped one in lockstep
-        self.command_publishers = ((plain, stamped) if self.realtime else (stamped, plain))
-        self.plain_publisher = plain
-        self.internals_publisher = self.create_graph_publisher(CONTROLLER_INTERNALS)
-        self.desired_publisher = self.create_graph_publisher(DESIRED_TRAJECTORY)
+        self.plain_publisher = self.create_graph_publisher(EFFORT_COMMAND)
+        if self.realtime:  # per state the command only; every output's diagnostics in blocks
+            self.diagnostics = ControllerStateCodec(self.config.joint_names, self.config.values["controller.state_block"])
+            self.state_publisher = self.create_graph_publisher(CONTROLLER_STATE)
+            self._no_internals = (self._zeros,) * len(CONTROLLER_INTERNALS.fields)  # a safe command's row
+            self._no_desired = (self._zeros,) * len(DESIRED_TRAJECTORY.fields)
+        else:  # lockstep: the plant waits for the stamped command; every output per step
+            self.stamped_publisher = self.create_graph_publisher(COMMAND_STAMPED)
+            self.internals_publisher = self.create_graph_publisher(CONTROLLER_INTERNALS)
+            self.desired_publisher = self.create_graph_publisher(DESIRED_TRAJECTORY)
+        self.clock = self.get_clock()
         self.last_command = self._zeros.copy()
         self.newest_state: JointSample | None = None
         self.state_clock = StateClock(self.live["safety.input_timeout"])
@@ -60,8 +65,9 @@ class ControllerNode(GraphNode):
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
         self.create_subscription(JOINT_TRAJECTORY.type, GOAL_SUBSCRIPTION, self.on_goal, JOINT_TRAJECTORY.qos)
-        if self.realtime:  # every period; a reset per state would upset the executor's other timers
-            self.create_timer(self.period, self.check_state)
+        self.watchdog_timer = None
+        if self.realtime:
+            self.arm_watchdog()
         self.get_logger().info(
             f"{options.mode} mode, joints {list(self.config.joint_names)}, controller {self.config.values['controller.variant']}, "
             f"tau_max {self.config.torque_limit.tolist()} N m, goals on {self.resolve_topic_name(GOAL_SUBSCRIPTION)}, "
@@ -74,15 +80,25 @@ class ControllerNode(GraphNode):
         SaturatedController(self.config).step(self.config.initial_position, self.config.initial_velocity,
                                               *(np.zeros(n) for _ in range(4)))
 
+    def arm_watchdog(self) -> None:
+        """The watchdog's timer at its check period (a fraction of the input timeout, not every
+        period: each state only feeds the watchdog, nothing is reset per state)."""
+        if self.watchdog_timer is not None:
+            self.destroy_timer(self.watchdog_timer)
+        self.watchdog_timer = self.create_timer(self.watchdog.check_period, self.check_state)
+
     def on_parameters_changed(self) -> None:
+        period = self.watchdog.check_period
         self.watchdog.set_timeout(self.live["safety.input_timeout"])
         self.estimates.set_max_age(self.live["safety.estimate_max_age"])
+        if self.realtime and self.watchdog.check_period != period:
+            self.arm_watchdog()
 
     # ---- inputs ----------------------------------------------------------------------------
     def now_ns(self) -> int:
         """The node's time: its clock in realtime, the newest state's simulation time in lockstep."""
         if self.realtime:
-            return self.get_clock().now().nanoseconds
+            return self.clock.now().nanoseconds
         return 0 if self.newest_state is None else self.newest_state.stamp_ns
 
     def on_goal(self, message) -> None:
@@ -127,7 +143,7 @@ class ControllerNode(GraphNode):
             self.count(interval.arrival.value)
             return
         self.count("states")
-        if self.watchdog.feed(self.get_clock().now().nanoseconds) is Freshness.FRESH_AGAIN:
+        if self.watchdog.feed(self.clock.now().nanoseconds) is Freshness.FRESH_AGAIN:
             self.get_logger().info("states again: control resumed")
         if self.early_goals is not None:  # the first state: hold where the arm is until a goal starts
             self.follower.hold(state.position, state.stamp_ns)
@@ -167,16 +183,18 @@ class ControllerNode(GraphNode):
             self.compute(step, inputs["state"], inputs["estimate"]["d_hat"], None)
 
     def check_state(self) -> None:
-        """Realtime watchdog, every period: the safe command while the state is stale."""
+        """Realtime watchdog, every check period: the safe command while the state is stale,
+        and the diagnostics held so far go out with it."""
         if not self.context.ok():
             return  # stopping: nothing more to publish
-        if self.watchdog.check(self.get_clock().now().nanoseconds) is Freshness.WENT_STALE:
+        if self.watchdog.check(self.clock.now().nanoseconds) is Freshness.WENT_STALE:
             self.get_logger().warning(
                 f"no state for safety.input_timeout = {self.live['safety.input_timeout']} s: "
                 f"publishing the safe command ({self.live['safety.stale_action']}) until states return")
         if self.watchdog.stale:
             self.count("safe_commands")
             self.publish_safe_command()
+            self.publish_diagnostics()
 
     # ---- outputs ---------------------------------------------------------------------------
     def compute(self, key: int, state: JointSample, estimate: np.ndarray, interval: float | None) -> None:
@@ -188,23 +206,31 @@ class ControllerNode(GraphNode):
             self.count("compensator_resets")  # an absurd input made eta non-finite: start afresh
             self.controller.eta = self._zeros.copy()
         time = state.stamp_ns / NANOSECONDS
-        if not self.publish_command(key, out.saturated, safe=False, time=time):
+        command = self.publish_command(key, out.saturated, safe=False, time=time)
+        if command is None:
             return
         self.count("controlled")
-        self.publish_stamped(self.internals_publisher, CONTROLLER_INTERNALS, key,
-                             (out.command, out.surface, out.eta, out.excess), time)
-        self.publish_stamped(self.desired_publisher, DESIRED_TRAJECTORY, key, desired, time)
+        internals = (out.command, out.surface, out.eta, out.excess)
+        if self.realtime:
+            self.add_diagnostics(key, time, command, False, internals, desired)
+        else:
+            self.publish_stamped(self.internals_publisher, CONTROLLER_INTERNALS, key, internals, time)
+            self.publish_stamped(self.desired_publisher, DESIRED_TRAJECTORY, key, desired, time)
 
     def publish_safe_command(self) -> None:
         state = self.newest_state
         command = self.controller.safe_command(None if state is None else state.position, self.live["safety.stale_action"])
         key = 0 if state is None else (stamp_key(state.stamp_ns) if self.realtime else state.step)
-        self.publish_command(key, command, safe=True, time=None if state is None else state.stamp_ns / NANOSECONDS)
+        time = None if state is None else state.stamp_ns / NANOSECONDS
+        command = self.publish_command(key, command, safe=True, time=time)
+        if self.realtime:
+            self.add_diagnostics(key, 0.0 if time is None else time, command, True, self._no_internals, self._no_desired)
 
-    def publish_command(self, key: int, command: np.ndarray, safe: bool, time: float | None = None) -> bool:
-        """Publish sat(command) on both command topics; a non-finite command becomes the safe one.
+    def publish_command(self, key: int, command: np.ndarray, safe: bool, time: float | None = None) -> np.ndarray | None:
+        """Publish sat(command) (realtime: on the effort command topic; lockstep: first the
+        stamped copy the plant waits for); a non-finite command becomes the safe one.
 
-        Returns False when the safe command was published instead.
+        Returns the torque published, or None when the safe command was published instead.
         """
         command = self.controller.limit(command)
         if not all_finite(command, self._zeros):
@@ -213,14 +239,26 @@ class ControllerNode(GraphNode):
                 command = self._zeros.copy()
             else:
                 self.publish_safe_command()
-                return False
+                return None
         if not safe:
             self.last_command = command
-        stamped = self.codec(COMMAND_STAMPED).encode(key, (command, self._ones if safe else self._zeros), time)
-        for publisher in self.command_publishers:
-            publisher.publish(self.command_codec.encode(command) if publisher is self.plain_publisher else stamped)
+        if not self.realtime:
+            self.stamped_publisher.publish(
+                self.codec(COMMAND_STAMPED).encode(key, (command, self._ones if safe else self._zeros), time))
+        self.plain_publisher.publish(self.command_codec.encode(command))
         self.output_rate.tick()
-        return True
+        return command
+
+    def add_diagnostics(self, key: int, time: float, command: np.ndarray, safe: bool, internals, desired) -> None:
+        """Realtime: one output's row of /controller/state, published once its block is full."""
+        if self.diagnostics.add(key, time, command, safe, internals, desired):
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        """Realtime: the rows added since the previous /controller/state message, if any."""
+        block = self.diagnostics.block()
+        if block is not None:
+            self.state_publisher.publish(block)
 
     def status(self) -> dict:
         status = super().status()

@@ -6,7 +6,9 @@ A passive listener like recorder_node, in its own process: serialized subscripti
 ``messages.listener_qos`` to /joint_states, the four step-stamped topics and the status. Each is
 decoded by joint and field name with messages.py's codecs and logged as JSON, with a JSON schema,
 on a Foxglove channel of the same name, served on ws://127.0.0.1:PORT (foxglove-sdk's subprotocol
-``foxglove.sdk.v1``, the Foxglove WebSocket protocol v1 under its current name).
+``foxglove.sdk.v1``, the Foxglove WebSocket protocol v1 under its current name). A realtime
+controller publishes three of those topics' samples in /controller/state blocks instead: the
+newest row of each block goes to their channels, so one layout serves both modes.
 
 * Time: every stamped message carries its step's time in ``header.stamp`` ({sec, nsec}) and as
   its log time, so Foxglove plots q_k and q_d,k of one step at the same x. The client's clock is
@@ -37,8 +39,9 @@ from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError, SystemConfig
 from ..messages import (
-    COMMAND_STAMPED, CONTROLLER_INTERNALS, DEFAULT_MODE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES,
-    NANOSECONDS, STATUS, JointStateCodec, MessageError, StampedArrayCodec, Topic, listener_qos,
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DEFAULT_MODE, DESIRED_TRAJECTORY,
+    DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, NANOSECONDS, STATUS, ControllerStateCodec, JointStateCodec, MessageError,
+    StampedArrayCodec, Topic, listener_qos,
 )
 from .graph_node import WARNING_THROTTLE, load_config
 from .process import run_process
@@ -113,6 +116,15 @@ def joint_state_bridge(config: SystemConfig) -> JsonBridge:
     return JsonBridge(JOINT_STATES, schema, encode)
 
 
+def stamped_message(topic: Topic, key: int, time: float, joint_names: list[str], rows) -> tuple[Message, int]:
+    """The JSON message of one step of ``topic`` (``rows``: its fields' values in their order)
+    and its stamp [ns]."""
+    stamp_ns = round(time * NANOSECONDS)
+    message = {"header": _header(stamp_ns), "key": key, "time": time, "joint_names": joint_names}
+    message.update((field, row.tolist()) for field, row in zip(topic.fields, rows))
+    return message, stamp_ns
+
+
 def stamped_bridge(topic: Topic, config: SystemConfig) -> JsonBridge:
     """A step-stamped topic as {header, key, time, joint_names, <field>: [per joint]} in
     configured joint order; of a block of steps, its first step."""
@@ -128,12 +140,25 @@ def stamped_bridge(topic: Topic, config: SystemConfig) -> JsonBridge:
 
     def encode(raw: bytes) -> tuple[Message, int]:
         sample = codec.decode_steps(raw)[0]
-        stamp_ns = round(sample.time * NANOSECONDS)
-        message = {"header": _header(stamp_ns), "key": sample.step, "time": sample.time, "joint_names": names}
-        message.update((field, sample[field].tolist()) for field in topic.fields)
-        return message, stamp_ns
+        return stamped_message(topic, sample.step, sample.time, names, [sample[field] for field in topic.fields])
 
     return JsonBridge(topic, schema, encode)
+
+
+def controller_state_messages(config: SystemConfig) -> Callable[[bytes], list[tuple[Topic, Message, int]]]:
+    """A /controller/state block (realtime) as the messages of CONTROLLER_STATE_PARTS' channels
+    for its newest row; MessageError if it cannot be decoded."""
+    codec = ControllerStateCodec(config.joint_names)
+    names = list(config.joint_names)
+    starts = [CONTROLLER_STATE.fields.index(topic.fields[0]) for topic in CONTROLLER_STATE_PARTS]
+
+    def encode(raw: bytes) -> list[tuple[Topic, Message, int]]:
+        keys, rows = codec.decode(raw)
+        row, key = rows[-1], int(keys[-1])
+        return [(topic, *stamped_message(topic, key, float(row[1, 0]), names, row[at:at + len(topic.fields)]))
+                for topic, at in zip(CONTROLLER_STATE_PARTS, starts)]
+
+    return encode
 
 
 def status_bridge() -> JsonBridge:
@@ -196,12 +221,13 @@ class FoxgloveNode(Node):
             raise ServerError(f"{NAME}: cannot serve on {HOST}:{port} ({error}); choose another --port") from None
         self.dropped = 0
         self._last_warning = -math.inf
-        for bridge in bridges(config):
-            self._forward(bridge)
+        self.channels = {bridge.topic.name: self._forward(bridge) for bridge in bridges(config)}
+        if not self.lockstep:
+            self._forward_controller_state(controller_state_messages(config))
         self.get_logger().info(
             f"serving {len(config.joint_names)} joints' topics ({mode}) on ws://{HOST}:{self.server.port}")
 
-    def _forward(self, bridge: JsonBridge) -> None:
+    def _forward(self, bridge: JsonBridge) -> foxglove.Channel:
         channel = foxglove.Channel(bridge.topic.name, schema=bridge.schema, context=self.context_foxglove)
         throttle = Throttle(FORWARD_PERIOD if bridge.throttled else 0.0)
         clock = self.lockstep and bridge.topic is JOINT_STATES  # the server's time follows the plant's stamps
@@ -220,6 +246,25 @@ class FoxgloveNode(Node):
             channel.log(message, log_time=stamp_ns)
 
         self.create_subscription(bridge.topic.type, bridge.topic.name, receive, listener_qos(bridge.topic), raw=True)
+        return channel
+
+    def _forward_controller_state(self, encode: Callable[[bytes], list[tuple[Topic, Message, int]]]) -> None:
+        """Each /controller/state block's newest row onto the channels of its three topics."""
+        channels = [self.channels[topic.name] for topic in CONTROLLER_STATE_PARTS]
+
+        def receive(raw: bytes) -> None:
+            if not any(channel.has_sinks() for channel in channels):
+                return
+            try:
+                messages = encode(raw)
+            except MessageError as error:
+                self.drop_input(CONTROLLER_STATE.name, error)
+                return
+            for channel, (_, message, stamp_ns) in zip(channels, messages):
+                channel.log(message, log_time=stamp_ns)
+
+        self.create_subscription(CONTROLLER_STATE.type, CONTROLLER_STATE.name, receive, listener_qos(CONTROLLER_STATE),
+                                 raw=True)
 
     def drop_input(self, topic: str, error: Exception) -> None:
         """Count a message that cannot be decoded and warn, at most once per WARNING_THROTTLE seconds."""

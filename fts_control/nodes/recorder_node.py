@@ -42,8 +42,8 @@ class RecorderNode(Node):
         # matches each topic on its own; a late match would lose the run's first samples).
         others = [topic for topic in TOPICS.values() if topic is not JOINT_STATES]
         subscriptions = {topic.name: self._subscribe(topic) for topic in others}
-        # the step-stamped topics, which fts_control's nodes publish in either mode (/clock and goals need not)
-        self.matching = [subscriptions[topic.name] for topic in others if topic.stamped]
+        # the step-stamped topics fts_control's nodes publish in this mode (/clock and goals need not)
+        self.matching = [subscriptions[topic.name] for topic in others if topic.stamped and mode in topic.modes]
         self.match_timer = self.create_timer(MATCH_CHECK_PERIOD, self._subscribe_states_when_matched)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
 

@@ -13,6 +13,9 @@ per-message cost (docs/recording.md, "analyze"):
   values the codec's checks would refuse (NaN or inf, a step key that is not a non-negative
   integer) is handed to the codec itself, and counted as rejected with the codec's reason.
 
+/controller/state blocks (:class:`ControllerStateColumns`) are few (one per block of the
+controller's outputs) and decoded one by one.
+
 Collect with ``add``, then call ``columns`` once; ``rejected`` and ``first_error`` say what the
 codec refused.
 """
@@ -24,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..cdr import CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate
-from ..messages import JointStateCodec, MessageError, StampedArrayCodec, all_finite
+from ..messages import CONTROLLER_STATE, ControllerStateCodec, JointStateCodec, MessageError, StampedArrayCodec, all_finite
 
 
 class _Rejections:
@@ -256,3 +259,30 @@ class JointStateColumns(_Rejections):
             rows = np.argsort(np.concatenate(order), kind="stable")
             self._columns = np.concatenate(stamps)[rows], np.concatenate(values)[rows]
         return self._columns
+
+
+class ControllerStateColumns(_Rejections):
+    """The rows of the /controller/state blocks of a recording, decoded by ``codec``."""
+
+    def __init__(self, codec: ControllerStateCodec):
+        super().__init__()
+        self.codec = codec
+        self._keys: list[np.ndarray] = []
+        self._rows: list[np.ndarray] = []
+
+    def add(self, raw: bytes) -> None:
+        """Collect one block (a block the codec rejects is counted, not collected)."""
+        try:
+            keys, rows = self.codec.decode(raw)
+        except MessageError as error:
+            self._reject(error)
+            return
+        self._keys.append(keys)
+        self._rows.append(rows)
+
+    def columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Keys (count,) and rows (count, fields, n) of every block in stream order, fields in
+        CONTROLLER_STATE's order, joints in the configured one."""
+        if not self._keys:
+            return np.zeros(0, dtype=np.int64), np.zeros((0, len(CONTROLLER_STATE.fields), len(self.codec.joints)))
+        return np.concatenate(self._keys), np.concatenate(self._rows)

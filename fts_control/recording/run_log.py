@@ -16,6 +16,9 @@ applied_torque         /controller/command_stamped  command = sat(tau_k), non-sa
 true_disturbance       (not published)           eq 18 recomputed from q, dq, sat(tau)
 =====================  ========================  =====================================
 
+A realtime controller publishes the rows of the last three topics in blocks on
+/controller/state instead (docs/topics.md); they are read as the rows of those topics.
+
 Messages are decoded by the codecs of :mod:`fts_control.messages` (fields and joints by name),
 in bulk (:mod:`fts_control.recording.columns`); a message the codecs reject is counted and left
 out. States are keyed by their step k in lockstep and by their stamp in whole µs in realtime
@@ -43,12 +46,12 @@ from ..core.components import DisturbanceObserver, TrajectoryGenerator
 from ..core.parameters import ParameterError, SystemConfig, build
 from ..core.components import ManipulatorPlant
 from ..messages import (
-    CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
-    JOINT_STATES, TOPICS, CommandCodec, JointStateCodec, StampedArrayCodec, Topic, stamp_key, step_from_stamp_ns,
-    step_time_ns,
+    CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DESIRED_TRAJECTORY,
+    DISTURBANCE_ESTIMATE, EFFORT_COMMAND, JOINT_STATES, TOPICS, CommandCodec, ControllerStateCodec, JointStateCodec,
+    StampedArrayCodec, Topic, stamp_key, step_from_stamp_ns, step_time_ns,
 )
 from ..trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
-from .columns import JointStateColumns, StampedColumns
+from .columns import ControllerStateColumns, JointStateColumns, StampedColumns
 from .errors import LogError
 from .reader import McapLog
 from .rosbag2_metadata import OfferedQos, offered_qos_yaml
@@ -96,7 +99,7 @@ class RecordedRun:
     desired_acceleration: np.ndarray | None = None  # ddq_d of each trace step (not in Trace)
     steps_recorded: np.ndarray | None = None  # each trace row's key: step k (lockstep), stamp in µs (realtime)
     safe_episodes: int = 0  # runs of safe commands that control followed (not the one after the last state)
-    rejected: dict[str, int] = field(default_factory=dict)  # messages per topic the codecs refused
+    rejected: dict[str, int] = field(default_factory=dict)  # messages per topic the codecs refused; rows for /controller/state
     state_keys: np.ndarray | None = None  # every decoded /joint_states's key (as steps_recorded), in the file's order
     command_keys: np.ndarray | None = None  # the key of every computed (not safe) command recorded
 
@@ -162,11 +165,13 @@ def load_run(path: str | Path) -> RecordedRun:
     states = JointStateColumns(JointStateCodec(names, period), require_effort=False)  # the trace needs q, dq
     stamped = {topic.name: StampedColumns(StampedArrayCodec(topic, names, period))
                for topic in (DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, COMMAND_STAMPED, CONTROLLER_INTERNALS)}
-    collectors: dict[str, JointStateColumns | StampedColumns] = {JOINT_STATES.name: states, **stamped}
+    blocks = ControllerStateColumns(ControllerStateCodec(names))
+    collectors: dict[str, JointStateColumns | StampedColumns | ControllerStateColumns] = {
+        JOINT_STATES.name: states, **stamped, CONTROLLER_STATE.name: blocks}
     realtime = record.get("mode") == "realtime"
     try:
         with path.open("rb") as file:
-            for _, channel, message in make_reader(file).iter_messages(topics=list(TRACE_TOPICS), log_time_order=False):
+            for _, channel, message in make_reader(file).iter_messages(topics=list(collectors), log_time_order=False):
                 collectors[channel.topic].add(message.data)
     except McapError as error:
         raise LogError(f"{path} is damaged and cannot be read on: {error}.") from None
@@ -176,8 +181,19 @@ def load_run(path: str | Path) -> RecordedRun:
                           [step_from_stamp_ns(stamp, period) for stamp in stamps.tolist()], dtype=np.int64)
     columns = {JOINT_STATES.name: (state_keys, state_values)}
     columns |= {name: collector.columns() for name, collector in stamped.items()}
+    block_keys, block_rows = blocks.columns()
+    computed = block_rows[:, CONTROLLER_STATE.fields.index("safe"), 0] == 0.0
+    rows_left_out = 0
+    for topic in CONTROLLER_STATE_PARTS:  # a block's rows follow the topic's own messages
+        at = CONTROLLER_STATE.fields.index(topic.fields[0])
+        part = block_rows[:, at:at + len(topic.fields)]
+        finite = np.isfinite(part).all(axis=(1, 2))  # what the topic's codec would refuse, row by row
+        rows_left_out += int(np.count_nonzero(~finite))
+        taken = finite if topic is COMMAND_STAMPED else finite & computed  # a safe command's row has no internals
+        keys, values = columns[topic.name]
+        columns[topic.name] = (np.concatenate((keys, block_keys[taken])), np.concatenate((values, part[taken])))
     for name, collector in collectors.items():
-        if collector.rejected and not columns[name][0].size:
+        if collector.rejected and not (block_keys if collector is blocks else columns[name][0]).size:
             raise LogContentError(f"{path}: none of the {collector.rejected} {name} messages can be decoded; "
                                   f"the first: {collector.first_error}")
     command_steps, command_values = columns[COMMAND_STAMPED.name]
@@ -196,6 +212,10 @@ def load_run(path: str | Path) -> RecordedRun:
     every = set().union(*(set(rows) for rows, _ in firsts.values()))
     if not complete:
         raise LogContentError(f"{path} holds no step for which all of {sorted(TRACE_TOPICS)} were recorded.")
+
+    rejected = {name: collector.rejected for name, collector in collectors.items() if collector.rejected}
+    if rows_left_out:
+        rejected[CONTROLLER_STATE.name] = rejected.get(CONTROLLER_STATE.name, 0) + rows_left_out
 
     def take(name: str) -> np.ndarray:
         rows, _ = firsts[name]
@@ -224,7 +244,7 @@ def load_run(path: str | Path) -> RecordedRun:
         incomplete_steps=len(every) - len(complete), recorder=recorder,
         desired_acceleration=trajectory[: trace.time.shape[0], 2], steps_recorded=steps_array[: trace.time.shape[0]],
         safe_episodes=safe_episodes, state_keys=state_keys, command_keys=command_steps[not_safe],
-        rejected={name: collector.rejected for name, collector in collectors.items() if collector.rejected},
+        rejected=rejected,
     )
 
 

@@ -53,7 +53,7 @@ class RunRecorder:
         joints = values["joint_names"]
         self._state_codec = JointStateCodec(joints, self.period)
         self._stamped = {name: StampedColumns(StampedArrayCodec(topic, joints, self.period))
-                         for name, topic in self.topics.items() if topic.stamped}
+                         for name, topic in self.topics.items() if topic.stamped and "lockstep" in topic.modes}
         self._newest_time_ns = 0
         self._closed = False
 
