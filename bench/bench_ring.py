@@ -59,7 +59,7 @@ if role == "head":
             publisher.publish(Float64MultiArray(data=[0.0] * 8))
     timer = node.create_timer(0.1, kick)
 try:
-    spin(node)
+    spin([node])
 except Exception:
     pass
 """
@@ -107,7 +107,7 @@ else:
     subscribe(JOINT_STATES, lambda raw: hold("state"))
     subscribe(DISTURBANCE_ESTIMATE, lambda raw: hold("estimate"))
 try:
-    spin(node)
+    spin([node])
 except Exception:
     pass
 """

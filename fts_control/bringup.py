@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 
 from .core.parameters import SystemConfig
-from .executables import ARM_NODES, CONTROL_NODES
+from .executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
 from .messages import (
     COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS, listener_qos,
     JointStateCodec, MessageError, StampedArrayCodec,
@@ -59,12 +59,23 @@ class BringupError(RuntimeError):
 
 @dataclass(frozen=True)
 class NodeCommand:
-    """One process to start: a name for the logs, its argv, and whether it subscribes to
-    /joint_states (then the plant waits for it before step 0)."""
+    """One process to start: a name for the logs, its argv, whether it subscribes to
+    /joint_states beside the graph (then the plant waits for it before step 0), and the graph
+    nodes whose status bring-up waits for."""
 
     name: str
     argv: tuple[str, ...]
     listens: bool = False
+    reports: tuple[str, ...] = ()
+
+
+def control_executables(combined: bool = False) -> tuple[str, ...]:
+    """The executables that run CONTROL_NODES: one each, or with ``combined`` observer and
+    controller in one process (observer_controller_node)."""
+    if not combined:
+        return CONTROL_NODES
+    (executable, together), = COMBINED_NODES.items()
+    return (*(name for name in CONTROL_NODES if name not in together), executable)
 
 
 def state_listeners(mode: str, listeners: int = 0) -> int:
@@ -88,7 +99,8 @@ def node_command(name: str, mode: str, params_file: str | Path, listeners: int =
         argv += ["--priority", str(priority)]
     if name == "plant_node":
         argv += ["--subscribers", str(state_listeners(mode, listeners))]
-    return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace)))
+    return NodeCommand(name, (*argv, "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace)),
+                       reports=COMBINED_NODES.get(name, (name,)))
 
 
 def namespace_arguments(namespace: str) -> tuple[str, ...]:
@@ -365,7 +377,7 @@ def _check_alive(processes: Sequence[NodeProcess]) -> None:
 
 def _wait_started(monitor: GraphMonitor, processes: Sequence[NodeProcess], timeout: float) -> None:
     deadline = time.monotonic() + timeout
-    names = [process.name for process in processes if process.name not in ("recorder_node", "foxglove_node")]
+    names = [name for process in processes for name in process.command.reports]
     while not monitor.all_reported(names):
         _check_alive(processes)
         if time.monotonic() > deadline:
@@ -409,12 +421,13 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
               record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim",
               namespace: str = "", foxglove_port: int | None = None, arm_priority: int | None = None,
-              sample_cpu: bool = False) -> GraphRun:
+              sample_cpu: bool = False, combined_control: bool = False) -> GraphRun:
     """Start the graph (and, with ``record``, the recorder) on ``config`` with the arm ``plant``
     (:data:`PLANTS`), run ``config.steps`` steps of the package's plant or ``duration`` seconds
     of any other arm, stop it; ``namespace`` (e.g. ``/arm1``) puts every node and topic in it.
     ``priority``: the nodes' SCHED_FIFO priority (0: normal scheduling); ``arm_priority``, the
-    arm's, if it differs (default: ``priority``).
+    arm's, if it differs (default: ``priority``). ``combined_control``: the observer and the
+    controller as two nodes of one process (:func:`control_executables`).
     ``trace`` (default: in lockstep only): the monitor takes every
     sample; in realtime it would load the loop it measures, so it listens to the statuses and
     the recording holds the run. ``sample_cpu`` (with an arm): every process's CPU time from
@@ -442,7 +455,8 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     if foxglove_port is not None:
         extra.append(foxglove_command(foxglove_port, mode, params_file, namespace))
     listeners = monitor.listeners + sum(command.listens for command in extra)
-    control = [node_command(name, mode, params_file, listeners, priority, namespace) for name in CONTROL_NODES] + extra
+    control = [node_command(name, mode, params_file, listeners, priority, namespace)
+               for name in control_executables(combined_control)] + extra
     arm_priority = priority if arm_priority is None else arm_priority
     arm = [node_command(PLANTS[plant], mode, params_file, listeners, arm_priority, namespace)] if PLANTS[plant] else []
     processes: list[NodeProcess] = []

@@ -5,6 +5,8 @@
     ros2 launch fts_control fts_control.launch.py mode:=realtime plant:=none params:=/path/to/arm.yaml
         # a real arm: its ros2_control driver publishes /joint_states and takes /effort_controller/commands
     ros2 launch fts_control fts_control.launch.py record:=run.mcap priority:=50
+    ros2 launch fts_control fts_control.launch.py mode:=realtime plant:=mujoco combined_control:=true
+        # observer and controller as two nodes of one process (observer_controller_node)
 
 With the package's plant (plant:=sim) the launch ends when the plant's run is done; the recorder
 closes its file on that shutdown. Any other arm runs until Ctrl-C.
@@ -12,19 +14,20 @@ closes its file on that shutdown. Any other arm runs until Ctrl-C.
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
-from launch.conditions import IfCondition
+from launch.conditions import IfCondition, UnlessCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from fts_control.executables import ARM_NODES, CONTROL_NODES
+from fts_control.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
 
 
 def generate_launch_description() -> LaunchDescription:
     params, mode, plant = LaunchConfiguration("params"), LaunchConfiguration("mode"), LaunchConfiguration("plant")
     record, priority = LaunchConfiguration("record"), LaunchConfiguration("priority")
+    combined = LaunchConfiguration("combined_control")
     arguments = [
         DeclareLaunchArgument(
             "params",
@@ -38,15 +41,22 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("record", default_value="", description="MCAP file to record the run to (empty: no recording)"),
         DeclareLaunchArgument("priority", default_value="0",
                               description="SCHED_FIFO priority of the nodes, 1-99 (0: the default scheduler)"),
+        DeclareLaunchArgument("combined_control", default_value="false", choices=["false", "true"],
+                              description="true: the observer and the controller as two nodes of one process"),
     ]
     recording = IfCondition(PythonExpression(["'", record, "' != ''"]))
     # bringup.state_listeners: the plant starts once observer and controller (and, in realtime,
     # the trajectory node; and the recorder) subscribe to /joint_states.
     subscribers = PythonExpression(["str(2 + ('", mode, "' == 'realtime') + ('", record, "' != ''))"])
+    (executable, together), = COMBINED_NODES.items()
     control = [
         Node(package="fts_control", executable=name, name=name, output="screen", parameters=[params],
-             arguments=["--mode", mode, "--priority", priority])
+             arguments=["--mode", mode, "--priority", priority],
+             condition=UnlessCondition(combined) if name in together else None)
         for name in CONTROL_NODES
+    ] + [  # no name: a node-name remapping would rename both of its nodes
+        Node(package="fts_control", executable=executable, output="screen", parameters=[params],
+             arguments=["--mode", mode, "--priority", priority], condition=IfCondition(combined))
     ]
     arms = {
         key: Node(package="fts_control", executable=executable, name=executable, output="screen", parameters=[params],

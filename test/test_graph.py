@@ -141,3 +141,18 @@ def test_two_graphs_in_namespaces_run_side_by_side_without_crosstalk(ros_domain_
         assert trace.time.shape[0] == config.steps, namespace
         assert np.array_equal(trace.position, reference.position), namespace
         assert np.array_equal(trace.applied_torque, reference.applied_torque), namespace
+
+
+def test_the_observer_and_the_controller_in_one_process_still_equal_simulate(ros_domain_id, tmp_path):
+    """observer_controller_node (bring-up's --combined-control): the two nodes exchange the
+    estimate on its topic within the process, and the graph still equals its simulation."""
+    config = build({"duration": 0.3, "scenario": 2})
+    result = run_graph(config, "lockstep", ros_domain_id, log_dir=tmp_path, combined_control=True)
+    trace, reference = monitored_trace(result), simulate(config)
+    result.monitor.close()
+    assert result.ok, result.failures
+    assert set(result.exit_codes) == {"plant_node", "trajectory_node", "observer_controller_node"}
+    assert {"observer_node", "controller_node"} <= set(result.statuses)
+    assert trace.time.shape[0] == config.steps
+    for name in ("position", "velocity", "applied_torque", "disturbance_estimate"):
+        assert np.array_equal(getattr(trace, name), getattr(reference, name)), name

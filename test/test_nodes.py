@@ -300,7 +300,7 @@ class HangingNode:
         ctypes.PyDLL(None).sleep(60)  # a C call that never returns and holds the GIL
 
 rclpy.init()
-tear_down(HangingNode(), timeout=1.0)
+tear_down([HangingNode()], timeout=1.0)
 sys.exit(7)  # not reached: the alarm ends the process
 """
 
@@ -454,3 +454,57 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
         executor.shutdown()
         context.try_shutdown()
 
+
+# ---- observer and controller in one process ----------------------------------------------------
+
+def combined_control(node_launcher, ros_domain_id, tmp_path, namespace: str, parameters: str = "",
+                     effort: bool = True) -> Harness:
+    """observer_controller_node in realtime in ``namespace`` (away from the module's
+    controller_node), and a harness there, once the controller answers states (``effort``:
+    with zero efforts, else none) fed without estimates."""
+    params = tmp_path / "combined.yaml"  # an estimate stays usable over a pause of this loaded machine
+    params.write_text(f"/**:\n  ros__parameters:\n    safety.input_timeout: {INPUT_TIMEOUT}\n"
+                      f"    safety.estimate_max_age: 1.0\n{parameters}")
+    process = node_launcher(node_command("observer_controller_node", "realtime", params, namespace=namespace))
+    harness = Harness(ros_domain_id, namespace)
+    assert wait_for(lambda: len(harness.commands) > 0, TIMEOUT, lambda: harness.feed(0.05, d_hat=None, effort=effort)), \
+        process.log_tail()
+    return harness
+
+
+def test_the_combined_executable_runs_both_nodes_and_the_estimate_travels_on_its_topic(node_launcher, ros_domain_id,
+                                                                                       tmp_path):
+    harness = combined_control(node_launcher, ros_domain_id, tmp_path, "/combined")
+    try:
+        assert wait_for(lambda: {"observer_node", "controller_node"} <= set(harness.statuses), TIMEOUT, harness.spin)
+        names = {name for name, namespace in harness.node.get_node_names_and_namespaces() if namespace == "/combined"}
+        assert {"observer_node", "controller_node"} <= names  # two nodes, from the one process launched
+        harness.feed(1.2, d_hat=None)  # two status periods: the counters below include the start
+        before = dict(harness.status["counters"])
+        stamps = harness.feed(1.2, d_hat=None)
+        after = harness.status["counters"]  # a status of the states fed just now
+        assert after["states"] > before["states"]
+        assert after.get("without_estimate", 0) == before.get("without_estimate", 0)  # every state compensated
+        assert wait_for(lambda: all(m.stamp_key(stamp) in harness.estimates for stamp in stamps), ANSWER_TIMEOUT,
+                        harness.spin)  # the observer's estimate of every state, on /disturbance_estimate
+        assert harness.status["estimate_available"] is True
+    finally:
+        harness.close()
+
+
+def test_the_combined_executable_takes_estimates_from_another_node(node_launcher, ros_domain_id, tmp_path):
+    """Its observer needs efforts, which these states lack: it estimates nothing, and the
+    controller uses the estimates of another node."""
+    harness = combined_control(node_launcher, ros_domain_id, tmp_path, "/combined_external",
+                               "    observer.torque_source: effort\n", effort=False)
+    try:
+        harness.feed(1.2, effort=False)  # two status periods: the counters below include the start
+        before = dict(harness.status["counters"])
+        harness.feed(1.2, effort=False)
+        after = harness.status["counters"]  # a status of the states fed just now
+        assert after["states"] > before["states"]
+        assert after.get("without_estimate", 0) == before.get("without_estimate", 0)
+        assert harness.statuses["observer_node"]["counters"]["invalid"] > 0  # it refused every state
+        assert harness.statuses["observer_node"]["outputs"] == 0
+    finally:
+        harness.close()

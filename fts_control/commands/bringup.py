@@ -27,6 +27,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
                         help="serve the running graph to Foxglove on ws://127.0.0.1:PORT (default 8765; "
                              "layout: config/foxglove_layout.json)")
+    parser.add_argument("--combined-control", action="store_true",
+                        help="run the observer and the controller as two nodes of one process "
+                             "(observer_controller_node) instead of one process each")
     parser.add_argument("--namespace", default="", help="run every node (and so every topic) in this namespace, e.g. /arm1")
     parser.add_argument("--json", type=Path, help="write the summary as JSON here")
     parser.add_argument("--record", type=Path, help="also run recorder_node writing this MCAP file")
@@ -49,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = run_graph(config, args.mode, domain_id, record=args.record, log_dir=args.log_dir,
                            priority=args.priority, plant=args.plant, namespace=args.namespace,
-                           foxglove_port=args.foxglove)
+                           foxglove_port=args.foxglove, combined_control=args.combined_control)
     except BringupError as error:
         print(f"fts-control bringup: {error}", file=sys.stderr)
         return EXIT_FAILED

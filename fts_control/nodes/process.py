@@ -1,4 +1,6 @@
-"""A node's process: rclpy init (with SCHED_FIFO when asked), spin, a bounded teardown, exit status."""
+"""A node's process: rclpy init (with SCHED_FIFO when asked), spin, a bounded teardown, exit status.
+
+A process runs one node, or several on one executor (observer_controller_node)."""
 
 from __future__ import annotations
 
@@ -21,31 +23,32 @@ from .arguments import NodeOptions, parse_node_arguments
 TEARDOWN_TIMEOUT = 2.0  # s for rclpy's teardown once a node's work is out (bring-up's grace is 5 s)
 
 
-def run_node(factory: Callable[[NodeOptions], Node], name: str, argv: Sequence[str] | None = None) -> int:
+def run_node(factory: Callable[[NodeOptions], Node | Sequence[Node]], name: str, argv: Sequence[str] | None = None) -> int:
     """``main()`` of every graph node: its options, then :func:`run_process`."""
     argv = list(sys.argv if argv is None else argv)
     options = parse_node_arguments(argv)
     return run_process(lambda: factory(options), name, argv, options.priority)
 
 
-def run_process(build: Callable[[], Node], name: str, argv: Sequence[str], priority: int = 0,
+def run_process(build: Callable[[], Node | Sequence[Node]], name: str, argv: Sequence[str], priority: int = 0,
                 refused: tuple[type[Exception], ...] = (ParameterError,), refused_status: int = EXIT_PARAMETER_ERROR) -> int:
-    """init, build the node, spin it (:func:`spin`), call its ``close()`` if it has one (the
-    recorder's file is complete from there on), tear down.
+    """init, build the node (or nodes), spin (:func:`spin`), call each node's ``close()`` if it
+    has one (the recorder's file is complete from there on), tear down.
 
     Exits ``refused_status`` with the one-line message when building raises one of ``refused``;
     0 on SIGINT/SIGTERM.
     """
     init(argv, priority)
-    node = None
+    nodes: list[Node] = []
     try:
         try:
-            node = build()
+            built = build()
+            nodes = [built] if isinstance(built, Node) else list(built)
         except refused as error:
             rclpy.logging.get_logger(name).fatal(str(error))
             return refused_status
         gc.freeze()  # what start-up built is never collected: later collections scan only the run's objects
-        spin(node)
+        spin(nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
@@ -53,10 +56,11 @@ def run_process(build: Callable[[], Node], name: str, argv: Sequence[str], prior
             raise
         # SIGTERM while the node was still being built invalidated the context: a normal stop
     finally:
-        close = getattr(node, "close", None)
-        if close is not None:
-            close()
-        tear_down(node)
+        for node in nodes:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+        tear_down(nodes)
     return 0
 
 
@@ -88,30 +92,33 @@ def fifo_priority() -> int:
     return os.sched_getparam(0).sched_priority if os.sched_getscheduler(0) == os.SCHED_FIFO else 0
 
 
-def spin(node: Node, timeout_sec: float = 0.1) -> None:
-    """Run ``node`` on rclpy's EventsExecutor until SIGINT/SIGTERM shuts the context down.
+def spin(nodes: Sequence[Node], timeout_sec: float = 0.1) -> None:
+    """Run ``nodes`` (of one context) on one rclpy EventsExecutor until SIGINT/SIGTERM shuts the
+    context down.
 
     Of rclpy's public executors, the EventsExecutor (callbacks queued as the middleware signals
     them, no wait set rebuilt per wake-up) is the fastest on the graph (docs/topics.md,
     "Spinning"). It is driven by ``spin_once``: its ``spin()`` in rclpy 7.1.6 runs no callback.
     """
-    executor = EventsExecutor(context=node.context)
-    executor.add_node(node)
+    context = nodes[0].context
+    executor = EventsExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
     try:
-        while node.context.ok():
+        while context.ok():
             executor.spin_once(timeout_sec=timeout_sec)
     except ExternalShutdownException:
         pass
     except Exception:
-        if node.context.ok():
+        if context.ok():
             raise
         # a callback published while SIGTERM was shutting the context down: a normal stop
     finally:
         executor.shutdown()
 
 
-def tear_down(node: Node | None, timeout: float = TEARDOWN_TIMEOUT) -> None:
-    """destroy_node + rclpy shutdown, bounded by the kernel.
+def tear_down(nodes: Sequence[Node], timeout: float = TEARDOWN_TIMEOUT) -> None:
+    """destroy_node of each of ``nodes`` + rclpy shutdown, bounded by the kernel.
 
     rclpy's teardown can hang after SIGTERM in rcl's node destruction while holding the GIL,
     where no Python-level timeout can end it (docs/topics.md, "Stopping"). Everything the node had to deliver is out by now (published, or the recorder's file closed),
@@ -122,7 +129,7 @@ def tear_down(node: Node | None, timeout: float = TEARDOWN_TIMEOUT) -> None:
     faulthandler.dump_traceback_later(0.9 * timeout)  # where it hangs, just before the alarm
     signal.signal(signal.SIGALRM, signal.SIG_DFL)
     signal.setitimer(signal.ITIMER_REAL, timeout)
-    if node is not None:
+    for node in nodes:
         node.destroy_node()
     rclpy.try_shutdown()
     signal.setitimer(signal.ITIMER_REAL, 0)

@@ -111,7 +111,7 @@ def replay_main(log: str, rate: float = 1.0, start: float = 0.0, topics: Sequenc
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        tear_down(node)
+        tear_down([] if node is None else [node])
     return 0
 
 
