@@ -39,6 +39,13 @@ class StateInterval:
         """A new state (the node updates from it)."""
         return self.arrival in (Arrival.FIRST, Arrival.NEXT, Arrival.RESUMED)
 
+    @property
+    def integration_interval(self) -> float | None:
+        """The interval [s] the observer and the compensator integrate over, None when there is
+        nothing to integrate over (the first state, one after a gap): the observer then restarts
+        its difference from this state, the compensator advances by ``control_period``."""
+        return self.interval if self.arrival is Arrival.NEXT else None
+
 
 class StateClock:
     """Classifies the stamps of one state stream (nanoseconds on the node's clock).

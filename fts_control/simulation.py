@@ -39,17 +39,20 @@ from .core.controllers import controller_step_into, controller_workspace
 from .core.functions import surface_alphas
 from .core.jit import kernel
 from .core.models import nominal_arm_terms_into, nominal_free_acceleration_into, nominal_terms_into
-from .core.observers import observer_update_into
+from .core.observers import implausible_estimate_joint, observer_update_into, restart_observer_into
 from .core.parameters import SystemConfig
 from .core.plant import plant_step_into, plant_workspace
 from .core.references import desired_trajectory_into
 from .summary import Outcome, outcome_of_trace
+from .driver_sampling import simulate_sampled
 from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 
 # Rows of the running outcome (n joints each) that the compiled loop accumulates for
 # :func:`simulate_outcome`: sum |e| (eq 57), sum |sat(tau)| (eq 59), sum |sat(tau_k) - sat(tau_{k-1})|
-# (eq 61), max |sat(tau)|, the last step with |e| > settling band (-1: none) and |e| at the last step.
-OUTCOME_ROWS = ("error_sum", "torque_sum", "torque_change_sum", "torque_peak", "last_outside_band", "final_error")
+# (eq 61), max |sat(tau)|, the last step with |e| > settling band (-1: none), |e| at the last step and the
+# observer's restarts on an implausible estimate of that joint.
+OUTCOME_ROWS = ("error_sum", "torque_sum", "torque_change_sum", "torque_peak", "last_outside_band", "final_error",
+                "observer_restarts")
 
 
 @kernel(inline=True)
@@ -96,13 +99,14 @@ def _run_closed_loop(model, scenario, disturbance, controller, observer, initial
     terms = (np.empty(square), np.empty(square), np.empty(n), np.empty(square), np.empty(square), np.empty(n))
     workspaces = ((np.empty(n), np.empty(square), np.empty(n)), controller_workspace(n), plant_workspace(n),
                   surface_alphas(controller.surface.delta))
-    return _closed_loop_periods(model, scenario, disturbance, controller, observer, dt, substeps, steps, limit,
-                                estimate_delay, band, noise, state, signals, terms, workspaces, traces, outcome)
+    return _closed_loop_periods(model, scenario, disturbance, controller, observer, epsilon3_initial, dt, substeps,
+                                steps, limit, estimate_delay, band, noise, state, signals, terms, workspaces, traces,
+                                outcome)
 
 
 @kernel(allocation_free=True)
-def _closed_loop_periods(model, scenario, disturbance, controller, observer, dt, substeps, steps, limit, estimate_delay,
-                         band, noise, state, signals, terms, workspaces, traces, outcome):
+def _closed_loop_periods(model, scenario, disturbance, controller, observer, epsilon3_initial, dt, substeps, steps, limit,
+                         estimate_delay, band, noise, state, signals, terms, workspaces, traces, outcome):
     """The periods of :func:`_run_closed_loop`, in the arrays it allocated: a period allocates
     nothing and counts no references.
 
@@ -133,12 +137,17 @@ def _closed_loop_periods(model, scenario, disturbance, controller, observer, dt,
         seen_dq = measured_dq if noisy else dq
         for j in range(n):
             previous_estimate[j] = estimate[j]  # d_hat_{k-1}; 0 before k = 0
-        if k > 0:  # free_acceleration is M0^-1 (sat(tau_{k-1}) - C0 dq_{k-1} - G0) at (q_{k-1}, dq_{k-1}) seen
-            observer_update_into(observer, free_acceleration, previous_dq, seen_dq, dt, estimate, epsilon3, s1)
-        used_estimate = previous_estimate if estimate_delay == 1 else estimate
-        desired_trajectory_into(scenario, t, desired_q, desired_dq, desired_ddq)
         nominal_arm_terms_into(model, seen_q, seen_dq, inertia, coriolis, gravity)
         nominal_terms_into(model, inertia, coriolis, gravity, nominal_inertia, nominal_coriolis, nominal_gravity)
+        if k > 0:  # free_acceleration is M0^-1 (sat(tau_{k-1}) - C0 dq_{k-1} - G0) at (q_{k-1}, dq_{k-1}) seen
+            observer_update_into(observer, free_acceleration, previous_dq, seen_dq, dt, estimate, epsilon3, s1)
+            faulty = implausible_estimate_joint(nominal_inertia, estimate, controller.torque_limit,
+                                                observer.estimate_limit)
+            if faulty >= 0:
+                restart_observer_into(estimate, epsilon3, s1, epsilon3_initial)
+                outcome[6, faulty] += 1.0
+        used_estimate = previous_estimate if estimate_delay == 1 else estimate
+        desired_trajectory_into(scenario, t, desired_q, desired_dq, desired_ddq)
         controller_step_into(controller, alphas, nominal_inertia, nominal_coriolis, nominal_gravity, seen_q, seen_dq,
                              desired_q, desired_dq, desired_ddq, used_estimate, eta, dt, control_workspace,
                              command, applied, surface, next_eta)
@@ -191,21 +200,9 @@ def measurement_noise(config: SystemConfig, steps: int | None = None) -> np.ndar
     return noise
 
 
-def _trace_from(config: SystemConfig, traces: np.ndarray, diverged_step: int) -> Trace:
-    steps = traces.shape[1]
-    trace = Trace(np.arange(steps) * config.control_period, *traces)
-    if diverged_step < 0:
-        return trace
-    last = max(diverged_step - 1, 0)
-    trace = trace.truncated(diverged_step)
-    trace.diverged_step = diverged_step
-    trace.diverged_state = {
-        "time_s": diverged_step * config.control_period,
-        "last_finite_position": traces[0, last].tolist(),
-        "last_finite_velocity": traces[1, last].tolist(),
-        "last_command": traces[4, last].tolist(),
-    }
-    return trace
+def _trace_from(config: SystemConfig, traces: np.ndarray, diverged_step: int, observer_restarts: int) -> Trace:
+    return Trace.from_rows(np.arange(traces.shape[1]) * config.control_period, traces, diverged_step,
+                           observer_restarts=observer_restarts)
 
 
 def estimate_delay(config: SystemConfig) -> int:
@@ -228,14 +225,22 @@ def _compiled_run(config: SystemConfig, traces: np.ndarray) -> tuple[int, np.nda
     return int(diverged), outcome
 
 
+def _restarts(outcome: np.ndarray) -> int:
+    """The observer's restarts in the outcome rows of a compiled run."""
+    return int(outcome[OUTCOME_ROWS.index("observer_restarts")].sum())
+
+
 def simulate(config: SystemConfig) -> Trace:
     """Run the closed loop of ``config`` for ``config.steps`` periods: compiled for the eq 53 arm
-    in scenario 1 or 2, else :func:`simulate_stepwise`."""
+    in scenario 1 or 2, else :func:`simulate_stepwise`; with sampling.* a driver's sampling
+    (:func:`fts_control.driver_sampling.simulate_sampled`)."""
+    if config.sampled:
+        return simulate_sampled(config)
     if not config.compiled:
         return simulate_stepwise(config)
     traces = np.zeros((len(TRACE_NAMES), config.steps, len(config.joint_names)))
-    diverged, _ = _compiled_run(config, traces)
-    return _trace_from(config, traces, diverged)
+    diverged, outcome = _compiled_run(config, traces)
+    return _trace_from(config, traces, diverged, _restarts(outcome))
 
 
 def simulate_outcome(config: SystemConfig) -> Outcome:
@@ -247,7 +252,7 @@ def simulate_outcome(config: SystemConfig) -> Outcome:
     steps, dt = config.steps, config.control_period
     diverged, outcome = _compiled_run(config, np.zeros((len(TRACE_NAMES), 0, len(config.joint_names))))
     if diverged >= 0:
-        return Outcome(steps, diverged, None, None, None, None)
+        return Outcome(steps, diverged, None, None, None, None, _restarts(outcome))
     rows = dict(zip(OUTCOME_ROWS, outcome))
     # The time after the last step outside the band, as fts_control.metrics.settling_time reads it
     settling = [0.0 if last < 0 else None if last == steps - 1 else (int(last) + 1) * dt
@@ -259,7 +264,8 @@ def simulate_outcome(config: SystemConfig) -> Outcome:
         "AECI": (rows["torque_sum"] / steps).tolist(),
         "AICE": (rows["torque_change_sum"] / steps).tolist(),
     }
-    return Outcome(steps, -1, settling, metrics, rows["torque_peak"].tolist(), rows["final_error"].tolist())
+    return Outcome(steps, -1, settling, metrics, rows["torque_peak"].tolist(), rows["final_error"].tolist(),
+                   _restarts(outcome))
 
 
 def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:
@@ -274,7 +280,7 @@ def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:
     for k in range(steps):
         q, dq = plant.position, plant.velocity
         if _state_diverged(q, dq, DIVERGENCE_LIMIT):
-            return _trace_from(config, traces, k)
+            return _trace_from(config, traces, k, observer.restarts)
         seen_q, seen_dq = (q, dq) if noise is None else (q + noise[k, 0], dq + noise[k, 1])
         estimate = observer.update(seen_q, seen_dq, plant.applied_torque).copy()
         used_estimate = previous_estimate if delayed else estimate
@@ -285,4 +291,4 @@ def simulate_stepwise(config: SystemConfig, steps: int | None = None) -> Trace:
                         observer.epsilon3, out.eta, out.surface)
         previous_estimate = estimate
         plant.apply(out.saturated)
-    return _trace_from(config, traces, -1)
+    return _trace_from(config, traces, -1, observer.restarts)

@@ -35,8 +35,9 @@ class Outcome:
     ``steps``: the periods the run was set to (config.steps); ``diverged_step``: -1, or the step at
     which the state left the divergence limit (then the rest is None). Per joint:
     ``settling_time_s`` (None: outside the band at the end), the eq 57-61 ``metrics`` by name,
-    ``max_abs_applied_torque`` and ``final_abs_error_rad``. :func:`outcome_of_trace` computes it
-    from a trace, :func:`fts_control.simulation.simulate_outcome` from the compiled loop alone.
+    ``max_abs_applied_torque`` and ``final_abs_error_rad``; ``observer_restarts`` on an implausible
+    estimate. :func:`outcome_of_trace` computes it from a trace,
+    :func:`fts_control.simulation.simulate_outcome` from the compiled loop alone.
     """
 
     steps: int
@@ -45,6 +46,7 @@ class Outcome:
     metrics: dict[str, list[float]] | None
     max_abs_applied_torque: list[float] | None
     final_abs_error_rad: list[float] | None
+    observer_restarts: int = 0
 
     @property
     def diverged(self) -> bool:
@@ -54,10 +56,11 @@ class Outcome:
 def outcome_of_trace(trace, config: SystemConfig) -> Outcome:
     """The :class:`Outcome` of a trace (fts_control.metrics on its arrays)."""
     if trace.diverged:
-        return Outcome(config.steps, trace.diverged_step, None, None, None, None)
+        return Outcome(config.steps, trace.diverged_step, None, None, None, None, trace.observer_restarts)
     return Outcome(config.steps, -1, settling_time(trace.time, trace.error, config.values["metrics.settling_band"]),
                    performance_metrics(trace.error, trace.applied_torque),
-                   np.max(np.abs(trace.applied_torque), axis=0).tolist(), np.abs(trace.error[-1]).tolist())
+                   np.max(np.abs(trace.applied_torque), axis=0).tolist(), np.abs(trace.error[-1]).tolist(),
+                   trace.observer_restarts)
 
 
 def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
@@ -71,7 +74,10 @@ def run_summary(trace, config: SystemConfig) -> dict[str, Any]:
         "tau_max": _finite_or_none(config.torque_limit),
         "parameters": config.values,
         "theory_bounds_s": {k: (v if math.isfinite(v) else None) for k, v in fixed_time_bounds(config).as_dict().items()},
+        "observer_restarts": trace.observer_restarts,
     }
+    if trace.events:
+        summary["sampling_events"] = trace.events
     if trace.diverged:
         summary.update(diverged=trace.diverged_state | {"step": trace.diverged_step},
                        settling_time_s=None, metrics=None, max_abs_applied_torque=None,

@@ -21,7 +21,8 @@ class Trace:
 
     ``disturbance_estimate[k]`` is the d_hat the controller used at step k: d_hat_k with
     ``controller.estimate_delay`` = 0, d_hat_{k-1} with 1. ``epsilon3_estimate[k]`` is the
-    observer's eps3_hat_k in both cases.
+    observer's eps3_hat_k in both cases. ``observer_restarts`` counts the updates whose estimate
+    was implausible (:class:`fts_control.core.components.DisturbanceObserver`).
     """
 
     time: np.ndarray
@@ -38,6 +39,27 @@ class Trace:
     surface: np.ndarray
     diverged_step: int = -1
     diverged_state: dict = field(default_factory=dict)
+    observer_restarts: int = 0  # restarts of the observer on an implausible estimate
+    events: dict = field(default_factory=dict)  # a sampled run's rule events (driver_sampling.py)
+
+    @classmethod
+    def from_rows(cls, time: np.ndarray, rows: np.ndarray, diverged_step: int = -1, **counts) -> Trace:
+        """The trace of ``rows`` (:data:`TRACE_NAMES`, steps, n) at ``time``, cut at
+        ``diverged_step`` (>= 0) with the last finite state kept in ``diverged_state``; ``counts``:
+        observer_restarts, events."""
+        trace = cls(time, *rows, **counts)
+        if diverged_step < 0:
+            return trace
+        last = max(diverged_step - 1, 0)
+        trace = trace.truncated(diverged_step)
+        trace.diverged_step = diverged_step
+        trace.diverged_state = {
+            "time_s": float(time[diverged_step]),
+            "last_finite_position": rows[0, last].tolist(),
+            "last_finite_velocity": rows[1, last].tolist(),
+            "last_command": rows[4, last].tolist(),
+        }
+        return trace
 
     @property
     def error(self) -> np.ndarray:
@@ -49,4 +71,5 @@ class Trace:
 
     def truncated(self, steps: int) -> Trace:
         values = {name: getattr(self, name)[:steps] for name in ("time", *TRACE_NAMES)}
-        return Trace(**values, diverged_step=self.diverged_step, diverged_state=self.diverged_state)
+        return Trace(**values, diverged_step=self.diverged_step, diverged_state=self.diverged_state,
+                     observer_restarts=self.observer_restarts, events=self.events)

@@ -23,6 +23,9 @@ def scenario(number: int, **overrides):
     return build(values)
 
 
+EXPLICIT = {"discretization": "explicit"}  # the paper's scheme, the only one before the implicit existed
+
+
 def test_the_compiled_loop_allocates_the_same_arrays_for_10_periods_as_for_5000():
     # numba's runtime counts its allocations when NUMBA_NRT_STATS is set before numba starts.
     script = """
@@ -55,7 +58,8 @@ def _environment() -> dict[str, str]:
 
 # SHA-256 (first 32 hex digits) of the diverged step and every trace array of `simulate`, recorded
 # with the loop before it was rewritten to allocate nothing per period (numba 0.68, glibc 2.36,
-# x86-64). The results of sin, cos and pow are libm's, so another libm may round differently.
+# x86-64), in the paper's explicit scheme. The results of sin, cos and pow are libm's, so another
+# libm may round differently.
 RECORDED = {
     "scenario 1, controller 1": ((1, {"duration": 2.0}), "3ce9cdb6fa8d5de41ec18ee512323a8d"),
     "scenario 2, controller 4": ((2, {"duration": 1.0, "controller.variant": 4}), "0edf5030d1eaa1567badb864e603f097"),
@@ -78,7 +82,7 @@ RECORDED = {
 @pytest.mark.parametrize("name", RECORDED)
 def test_the_compiled_loop_gives_the_traces_recorded_before_its_rewrite_bit_for_bit(name):
     (number, overrides), expected = RECORDED[name]
-    trace = simulate(scenario(number, **overrides))
+    trace = simulate(scenario(number, **overrides, **EXPLICIT))
     digest = hashlib.sha256(np.int64(trace.diverged_step).tobytes())
     for field in ("time", *TRACE_NAMES):
         digest.update(np.ascontiguousarray(getattr(trace, field)).tobytes())
@@ -106,7 +110,7 @@ def test_the_outcome_without_a_trace_is_what_run_summary_reads_from_the_trace(nu
 
 
 def test_a_diverging_run_has_the_step_of_its_trace_and_no_metrics():
-    config = build({"duration": 1.0, "tau_max": [1e9, 1e9], "reaching.k3": [1e7, 1e7]})
+    config = build({"duration": 1.0, "tau_max": [1e9, 1e9], "reaching.k3": [1e7, 1e7], **EXPLICIT})
     outcome, trace = simulate_outcome(config), simulate(config)
     assert outcome.diverged and outcome.diverged_step == trace.diverged_step == 4
     assert outcome.metrics is outcome.settling_time_s is outcome.max_abs_applied_torque is None

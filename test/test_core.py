@@ -173,8 +173,10 @@ def test_node_facing_components_compute_exactly_what_the_compiled_loop_computes(
 
 
 def test_a_diverging_run_is_detected_with_its_time_and_state():
-    # An explicit-Euler observer with a 0.1 s period and epsilon1 = 80 is unstable.
-    config = scenario(1, control_period=0.05, duration=20.0, tau_max=[math.inf, math.inf])
+    # The explicit reaching law with K1 = K2 = 200 sampled every 10 ms overshoots s = 0 further
+    # each period; the implicit one settles (test_discretization.py).
+    config = scenario(1, control_period=0.01, duration=20.0, tau_max=[math.inf, math.inf], discretization="explicit",
+                      **{"reaching.k1": [200.0, 200.0], "reaching.k2": [200.0, 200.0]})
     trace = simulate(config)
     assert trace.diverged
     assert trace.diverged_state["time_s"] > 0

@@ -290,7 +290,7 @@ def test_locks_and_limits_that_do_not_fit_the_urdf_are_refused():
 # ---- the eq 53 arm is untouched ---------------------------------------------------------------------
 
 # sha256 over time and every trace array of simulate(), 2 s of each case, as computed before URDF
-# arms existed (numba 0.6x, x86-64). A change of numba, NumPy or libm may move the last bits: then
+# arms existed (numba 0.6x, x86-64), in the paper's explicit scheme. A change of numba, NumPy or libm may move the last bits: then
 # check the runs against the commit before and store the new digests.
 EQ53_DIGESTS = {
     (1, 1, 0): "5b4e1174e27f2c26605980ad3b211823242330886b39adb4ffe1b6d9c84bd620",
@@ -311,7 +311,8 @@ def trace_digest(trace) -> str:
 @pytest.mark.parametrize("scenario, variant, delay", list(EQ53_DIGESTS))
 def test_the_eq_53_arm_gives_the_arrays_it_gave_before_urdf_arms(scenario, variant, delay):
     config = build(load_parameter_file(scenario_file(scenario)) | {
-        "controller.variant": variant, "controller.estimate_delay": delay, "duration": 2.0})
+        "controller.variant": variant, "controller.estimate_delay": delay, "duration": 2.0,
+        "discretization": "explicit"})
     assert config.compiled and config.arm is None
     trace = simulate(config)
     assert trace_digest(trace) == EQ53_DIGESTS[scenario, variant, delay]

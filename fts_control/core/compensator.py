@@ -14,17 +14,19 @@ from collections import namedtuple
 import numpy as np
 
 from .functions import sig
+from .implicit import EXPLICIT_EULER, implicit_power_step
 from .jit import kernel
 
 DRIVEN_LAW = 0
 PRINTED_LAW = 1
 
 CompensatorGains = namedtuple(
-    "CompensatorGains", "enabled law k4 alpha1 alpha2 alpha3 omega1 omega2 eta0 lambda_diag"
+    "CompensatorGains", "enabled law k4 alpha1 alpha2 alpha3 omega1 omega2 eta0 lambda_diag scheme"
 )
 CompensatorGains.__doc__ = """FTSC parameters: k4 (per joint, K4 = diag(k4)), alpha1..3 > 0 of
 eq 34 (the compensator's own, not eq 13's), omega1 > 1, 0 < omega2 < 1, eta0 >= 0 and
-Lambda = diag(lambda_diag) of the printed law."""
+Lambda = diag(lambda_diag) of the printed law; scheme: how eq 34 is discretized
+(:data:`~fts_control.core.implicit.IMPLICIT_EULER` or ``EXPLICIT_EULER``)."""
 
 
 @kernel
@@ -34,8 +36,14 @@ def saturation_excess(command, saturated_command):
 
 
 @kernel(inline=True)
-def auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate):
-    """d eta / dt of the auxiliary system (eq 34), by the configured law, written into ``rate``."""
+def auxiliary_step_into(eta, excess, surface, error_rate, gains, mu2, dt, next_eta):
+    """eta after ``dt`` under the auxiliary system (eq 34), by the configured law and scheme,
+    written into ``next_eta``.
+
+    Explicit Euler: eta + dt eta'(eta). Implicit Euler: the decay terms at the new eta
+    (:func:`~fts_control.core.implicit.implicit_power_step`), the drive alpha3 dtau and the
+    printed law's normalising gain (a decay, >= 0) at the old one: stable for any dt.
+    """
     n = eta.shape[0]
     printed = gains.law != DRIVEN_LAW
     norm_squared = 0.0
@@ -43,7 +51,7 @@ def auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate):
         norm_squared += eta[i] * eta[i]
     if printed and (norm_squared < gains.eta0**2 or norm_squared == 0.0):
         for i in range(n):
-            rate[i] = 0.0
+            next_eta[i] = eta[i]  # the printed dead zone: eta' = 0
         return
     normaliser = 0.0
     if printed:
@@ -55,11 +63,16 @@ def auxiliary_rate_into(eta, excess, surface, error_rate, gains, mu2, rate):
             excess_squared += excess[i] * excess[i]
         normaliser = (abs(coupling) + 0.5 * gains.alpha3 * (excess_squared + norm_squared)) / norm_squared
     for i in range(n):
-        decay = -gains.alpha1 * sig(eta[i], gains.omega1) - gains.alpha2 * sig(eta[i], gains.omega2)
-        if printed:
-            rate[i] = -normaliser * eta[i] + decay + gains.alpha3 * excess[i]
+        if gains.scheme == EXPLICIT_EULER:
+            decay = -gains.alpha1 * sig(eta[i], gains.omega1) - gains.alpha2 * sig(eta[i], gains.omega2)
+            if printed:
+                rate = -normaliser * eta[i] + decay + gains.alpha3 * excess[i]
+            else:
+                rate = decay + gains.alpha3 * excess[i]
+            next_eta[i] = eta[i] + dt * rate
         else:
-            rate[i] = decay + gains.alpha3 * excess[i]
+            next_eta[i] = implicit_power_step(eta[i] + dt * gains.alpha3 * excess[i], dt, 1.0 + dt * normaliser,
+                                              gains.alpha1, gains.omega1, gains.alpha2, gains.omega2, 0.0, 0.0)
 
 
 @kernel(inline=True)

@@ -23,7 +23,7 @@ from .controllers import controller_step, controller_step_with_terms
 from .functions import saturate
 from .jit import entry_point, kernel
 from .models import nominal_terms
-from .observers import observer_update, observer_update_with_acceleration
+from .observers import implausible_estimate_joint, observer_update, observer_update_with_acceleration
 from .parameters import SystemConfig
 from .plant import disturbed_plant_step, true_disturbance
 from .references import desired_trajectory, joint_sinusoids, shaped_disturbance
@@ -156,16 +156,17 @@ class UrdfPlant:
             torque = torque + self.disturbance(t)
         return self.arm.forward_dynamics(q, dq, torque)
 
-    def integrate(self, t: float, q: np.ndarray, dq: np.ndarray, applied: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(q, dq) at t + dt from (q, dq) at t, holding ``applied`` (already saturated): RK4 in
-        ``substeps`` equal steps, ABA at each stage (:func:`rk4_stage`, :func:`rk4_combine`). A
-        pure function of its arguments."""
+    def integrate(self, t: float, q: np.ndarray, dq: np.ndarray, applied: np.ndarray,
+                  interval: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) at t + ``interval`` (default: dt) from (q, dq) at t, holding ``applied`` (already
+        saturated): RK4 in ``substeps`` equal steps, ABA at each stage (:func:`rk4_stage`,
+        :func:`rk4_combine`). A pure function of its arguments."""
         arm = self.arm
         viscous, coulomb, aba = arm.viscous, arm.coulomb, arm.aba
         stage, stage_torque, combine = self._stage, self._stage_torque, self._combine
         q, dq = joint_vector(q, arm.n), joint_vector(dq, arm.n)
         applied = joint_vector(applied, arm.n)
-        h = self.dt / self.substeps
+        h = (self.dt if interval is None else interval) / self.substeps
         half = _STAGE_OFFSET[1] * h
         for i in range(self.substeps):
             start = t + i * h
@@ -214,6 +215,7 @@ class ManipulatorPlant:
     def __init__(self, config: SystemConfig):
         self.config = config
         self.step_index = 0
+        self.time = 0.0  # t_k [s]: k dt, or the sum of the intervals given to apply()
         self.position = config.initial_position.copy()
         self.velocity = config.initial_velocity.copy()
         self.applied_torque = np.zeros_like(self.position)  # over [t_{k-1}, t_k]; 0 before k = 0
@@ -228,23 +230,23 @@ class ManipulatorPlant:
             self._nominal = config.arm.copy()
         self._saturate = entry_point(saturate, self.applied_torque, config.torque_limit)
 
-    @property
-    def time(self) -> float:
-        return self.step_index * self.config.control_period
-
-    def apply(self, command: np.ndarray) -> None:
-        """Hold sat(command) over one period (eq 11) and advance to the next step."""
+    def apply(self, command: np.ndarray, interval: float | None = None) -> None:
+        """Hold sat(command) (eq 11) over ``interval`` [s] (default: one period) and advance to
+        the next step."""
         cfg = self.config
+        dt = cfg.control_period if interval is None else interval
         applied = self._saturate(joint_vector(command, len(cfg.joint_names)), cfg.torque_limit)
         if self._urdf is None:
             self.position, self.velocity = self._plant_step(
                 cfg.model, cfg.scenario, cfg.disturbance, self.time, self.position, self.velocity, applied,
-                cfg.control_period, cfg.substeps,
+                dt, cfg.substeps,
             )
         else:
-            self.position, self.velocity = self._urdf.integrate(self.time, self.position, self.velocity, applied)
+            self.position, self.velocity = self._urdf.integrate(self.time, self.position, self.velocity, applied, dt)
         self.applied_torque = applied
         self.step_index += 1
+        # k dt exactly on a regular grid (what lockstep stamps), else the sum of the intervals
+        self.time = self.step_index * cfg.control_period if interval is None else self.time + interval
 
     def lumped_disturbance(self, time: float, position: np.ndarray, velocity: np.ndarray,
                            applied_torque: np.ndarray) -> np.ndarray:
@@ -259,7 +261,13 @@ class ManipulatorPlant:
 
 
 class DisturbanceObserver:
-    """AFSMDO (eq 19-23): feed each period's measured q, dq and the torque applied before it."""
+    """AFSMDO (eq 19-23): feed each period's measured q, dq and the torque applied before it.
+
+    An update whose estimate is non-finite or implausible (its torque equivalent |M0(q) d_hat|_i
+    above observer.estimate_limit times tau_max_i) is never returned: the observer restarts from
+    that state (d_hat = 0, eps3_hat = eps3_hat(0)), ``restarts`` counts it and ``fault`` says why
+    until the next update.
+    """
 
     def __init__(self, config: SystemConfig):
         self.config = config
@@ -267,6 +275,8 @@ class DisturbanceObserver:
         self.estimate = np.zeros(n)
         self.epsilon3 = np.full(n, config.epsilon3_initial)
         self.sliding_variable = np.zeros(n)
+        self.restarts = 0
+        self.fault: str | None = None
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._n = n
         zeros = np.zeros(n)
@@ -274,9 +284,12 @@ class DisturbanceObserver:
         if self._arm is None:
             self._observer_update = entry_point(observer_update, config.model, config.observer, zeros, zeros,
                                                 zeros, zeros, zeros, zeros, config.control_period)
+            self._nominal_terms = entry_point(nominal_terms, config.model, zeros, zeros)
         else:
             self._observer_update_with = entry_point(observer_update_with_acceleration, config.observer, zeros,
                                                      zeros, zeros, zeros, zeros, config.control_period)
+        self._implausible = entry_point(implausible_estimate_joint, np.zeros((n, n)), zeros, config.torque_limit,
+                                        config.observer.estimate_limit)
 
     def update(self, position: np.ndarray, velocity: np.ndarray, applied_torque: np.ndarray,
                interval: float | None = None) -> np.ndarray:
@@ -284,6 +297,7 @@ class DisturbanceObserver:
         the control period) since the previous state."""
         n = self._n
         position, velocity = joint_vector(position, n), joint_vector(velocity, n)
+        self.fault = None
         if self._previous is not None:
             previous_q, previous_dq = self._previous
             dt = self.config.control_period if interval is None else interval
@@ -293,30 +307,52 @@ class DisturbanceObserver:
                     self.config.model, self.config.observer, self.estimate, self.epsilon3,
                     previous_q, previous_dq, torque, velocity, dt,
                 )
+                inertia = self._nominal_terms(self.config.model, position, velocity)[0]
             else:  # M0^-1 (tau - C0 dq - G0) of the URDF by ABA
                 free = np.ascontiguousarray(self._arm.forward_dynamics(previous_q, previous_dq, torque))
                 self.estimate, self.epsilon3, self.sliding_variable = self._observer_update_with(
                     self.config.observer, self.estimate, self.epsilon3, free, previous_dq, velocity, dt,
                 )
+                inertia = np.ascontiguousarray(self._arm.mass_matrix(position))
+            joint = self._implausible(inertia, self.estimate, self.config.torque_limit,
+                                      self.config.observer.estimate_limit)
+            if joint >= 0:
+                self.fault = self._describe_fault(joint, inertia)
+                self.restarts += 1
+                self.estimate, self.sliding_variable = np.zeros(n), np.zeros(n)
+                self.epsilon3 = np.full(n, self.config.epsilon3_initial)
         self._previous = (position.copy(), velocity.copy())
         return self.estimate
+
+    def _describe_fault(self, joint: int, inertia: np.ndarray) -> str:
+        name, value = self.config.joint_names[joint], self.estimate[joint]
+        if not np.isfinite(value):
+            return f"the estimate of joint {name!r} is {value} (a non-finite input or interval)"
+        torque = float(inertia[joint] @ self.estimate)
+        limit = self.config.observer.estimate_limit * self.config.torque_limit[joint]
+        return (f"the estimate of joint {name!r}, {value:.6g} rad/s^2, asks for {torque:.6g} N m, beyond "
+                f"observer.estimate_limit x tau_max = {limit:.6g} N m (an implausible input: a velocity spike or "
+                f"a wrong torque)")
 
     def restart(self, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """Take this state as the first of a new interval without updating (after a gap): the
         estimate is kept."""
         n = self._n
+        self.fault = None
         self._previous = (joint_vector(position, n).copy(), joint_vector(velocity, n).copy())
         return self.estimate
 
 
 @dataclass(frozen=True)
 class ControlOutput:
-    """One control period: tau (unsaturated, eq 41), sat(tau) (what is published), s, eta used."""
+    """One control period: tau (unsaturated, eq 41), sat(tau) (what is published), s, eta used,
+    and whether eta restarted from 0 because its update was not finite."""
 
     command: np.ndarray
     saturated: np.ndarray
     surface: np.ndarray
     eta: np.ndarray
+    compensator_restarted: bool = False
 
     @property
     def excess(self) -> np.ndarray:
@@ -356,14 +392,14 @@ class SaturatedController:
                   joint_vector(desired_acceleration, n), joint_vector(disturbance_estimate, n), joint_vector(eta, n),
                   self.config.control_period if interval is None else interval)
         if self._arm is None:
-            command, saturated, surface, self.eta = self._controller_step(
+            command, saturated, surface, self.eta, restarted = self._controller_step(
                 self.config.model, self.config.controller, q, dq, *inputs)
         else:  # M0, C0, G0 of the URDF (Pinocchio)
             inertia, coriolis, gravity = self._arm.terms(q, dq)
-            command, saturated, surface, self.eta = self._controller_step_with(
+            command, saturated, surface, self.eta, restarted = self._controller_step_with(
                 self.config.controller, np.ascontiguousarray(inertia), np.ascontiguousarray(coriolis),
                 np.ascontiguousarray(gravity), q, dq, *inputs)
-        return ControlOutput(command, saturated, surface, eta)
+        return ControlOutput(command, saturated, surface, eta, bool(restarted))
 
     def safe_command(self, position: np.ndarray | None, action: str) -> np.ndarray:
         """The documented safe command: 0 N m, or gravity hold sat(G0(q)) when q is known."""

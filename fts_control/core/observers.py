@@ -18,16 +18,19 @@ from collections import namedtuple
 import numpy as np
 
 from .functions import sig
+from .implicit import EXPLICIT_EULER, implicit_power_step
 from .jit import kernel
 from .models import nominal_free_acceleration
 
-ObserverGains = namedtuple("ObserverGains", "epsilon1 epsilon2 a1 a2 epsilon4 boundary_layer")
+ObserverGains = namedtuple("ObserverGains", "epsilon1 epsilon2 a1 a2 epsilon4 boundary_layer scheme estimate_limit")
 ObserverGains.__doc__ = """Gains of eq 22-23: epsilon1, epsilon2 > 0, a1 > 1, 0 < a2 < 1, epsilon4 >= 0.
 
 boundary_layer: 0 for sign(s1) as printed; > 0 replaces sign by the saturation sat(s1 / width)
-(a chattering-reduction option, not in the paper).
+(a chattering-reduction option, not in the paper). scheme: how eq 22-23 are discretized,
+:data:`~fts_control.core.implicit.IMPLICIT_EULER` or ``EXPLICIT_EULER``. estimate_limit: an
+estimate whose torque equivalent |M0(q) d_hat|_i exceeds this times tau_max_i is implausible
+(:func:`implausible_estimate_joint`).
 """
-
 
 
 @kernel
@@ -86,10 +89,50 @@ def observer_update_with_acceleration(gains, disturbance_estimate, epsilon3_esti
 @kernel(inline=True)
 def observer_update_into(gains, free_acceleration, previous_dq, dq, dt, estimate, epsilon3, s1):
     """:func:`observer_update_with_acceleration` in place: advances ``estimate`` (d_hat) and
-    ``epsilon3`` (eps3_hat) by one period and writes s1."""
+    ``epsilon3`` (eps3_hat) over the interval ``dt`` and writes s1.
+
+    Explicit Euler evaluates eq 22-23 at s1 = d - d_hat_{k-1} (the paper's order); implicit
+    Euler at s1 = d - d_hat_k, the residual the new estimate leaves
+    (:func:`~fts_control.core.implicit.implicit_power_step`, eps3_hat of the interval's start):
+    stable for any dt, and s1 is then that residual. Either way d is measured over the interval
+    as (dq_k - dq_{k-1}) / dt - M0^-1 (tau - C0 dq - G0)."""
+    explicit = gains.scheme == EXPLICIT_EULER
     for j in range(dq.shape[0]):
         predicted = free_acceleration[j] + estimate[j]  # dq0/dt of eq 20
-        s1[j] = observer_sliding_variable((dq[j] - previous_dq[j]) / dt, predicted)
-        rate = disturbance_estimate_rate(s1[j], epsilon3[j], gains)
+        residual = observer_sliding_variable((dq[j] - previous_dq[j]) / dt, predicted)
+        if explicit:
+            s1[j] = residual
+            estimate[j] = estimate[j] + dt * disturbance_estimate_rate(residual, epsilon3[j], gains)
+        else:
+            s1[j] = implicit_power_step(residual, dt, 1.0, gains.epsilon1, gains.a1, gains.epsilon2, gains.a2,
+                                        epsilon3[j], gains.boundary_layer)
+            estimate[j] = estimate[j] + (residual - s1[j])
         epsilon3[j] = epsilon3[j] + dt * epsilon3_rate(s1[j], gains)
-        estimate[j] = estimate[j] + dt * rate
+
+
+@kernel(inline=True)
+def implausible_estimate_joint(nominal_inertia, estimate, torque_limit, limit):
+    """The first joint i whose d_hat is non-finite or whose torque equivalent |M0(q) d_hat|_i
+    exceeds ``limit`` tau_max_i, or -1 if none: an estimate no actuator of the arm could
+    compensate, from a broken input (a velocity spike, an absurd torque) rather than from the
+    arm."""
+    n = estimate.shape[0]
+    for i in range(n):
+        if not np.isfinite(estimate[i]):
+            return i
+    for i in range(n):
+        torque = 0.0
+        for j in range(n):
+            torque += nominal_inertia[i, j] * estimate[j]
+        if not abs(torque) <= limit * torque_limit[i]:
+            return i
+    return -1
+
+
+@kernel(inline=True)
+def restart_observer_into(estimate, epsilon3, s1, epsilon3_initial):
+    """The observer's state at its start: d_hat = 0, eps3_hat = eps3_hat(0), s1 = 0."""
+    for j in range(estimate.shape[0]):
+        estimate[j] = 0.0
+        epsilon3[j] = epsilon3_initial
+        s1[j] = 0.0

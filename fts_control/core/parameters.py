@@ -18,6 +18,7 @@ import numpy as np
 
 from .compensator import DRIVEN_LAW, PRINTED_LAW, CompensatorGains
 from .controllers import ControllerGains, ReachingGains
+from .implicit import SCHEMES
 from .models import CORIOLIS_CHRISTOFFEL, CORIOLIS_PRINTED, EXTERNAL_MODEL, MODEL_NAMES, ArmModel
 from .observers import ObserverGains
 from .references import (
@@ -118,6 +119,11 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("noise.position_std", "double", 0.0, "simulate: standard deviation [rad] of white Gaussian noise on the q that the observer and the controller receive (not in the paper); the plant, the trace and the metrics keep the true q. The node graph adds none.", NON_NEGATIVE),
     Parameter("noise.velocity_std", "double", 0.0, "simulate: standard deviation [rad/s] of white Gaussian noise on the dq that the observer and the controller receive (not in the paper).", NON_NEGATIVE),
     Parameter("noise.seed", "integer", 0, "simulate: the measurement noise is drawn from numpy.random.default_rng(this); fts-control montecarlo draws one per run.", Range(0.0, 1e9, True, True)),
+    Parameter("sampling.jitter", "double", 0.0, "simulate: the driver's state interval is control_period (1 + this u), u uniform in [-1, 1] per state (not in the paper; 0: a regular grid). Any sampling.* option runs the realtime nodes' rules in process (docs/topics.md).", Range(0.0, 0.9, True, True)),
+    Parameter("sampling.drop_probability", "double", 0.0, "simulate: each state is lost on its way to the observer and the controller with this probability; the driver keeps applying the newest command.", Range(0.0, 1.0, True, False)),
+    Parameter("sampling.pause_probability", "double", 0.0, "simulate: at each state the driver's states pause with this probability, for a time uniform in (0, sampling.pause_max].", Range(0.0, 1.0, True, False)),
+    Parameter("sampling.pause_max", "double", 0.0, "simulate: the longest pause [s] of the driver's states (pauses beyond safety.input_timeout bring the safe command).", Range(0.0, 10.0, True, True)),
+    Parameter("sampling.seed", "integer", 0, "simulate: the sampling's jitter, losses and pauses are drawn from numpy.random.default_rng(this).", Range(0.0, 1e9, True, True)),
     Parameter("initial_position", "double_array", [1.0, 2.0], "q(0) [rad]. Left at the default for an arm of other than 2 joints: q_d(0) of scenario 3.", FINITE, per_joint=True),
     Parameter("initial_velocity", "double_array", [0.0, 0.0], "dq(0) [rad/s].", FINITE, per_joint=True),
     Parameter("control_period", "double", 0.001, "Control period dt [s] (1 kHz).", Range(0.0, 0.1, False, True)),
@@ -148,6 +154,16 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("observer.epsilon4", "double", 0.1, "epsilon4 of eq 23 (adaptation rate of eps3_hat).", POSITIVE),
     Parameter("observer.epsilon3_initial", "double", 0.0, "eps3_hat(0) of eq 23.", NON_NEGATIVE),
     Parameter("observer.boundary_layer", "double", 0.0, "0: sign(s1) as printed; > 0: sat(s1 / width).", NON_NEGATIVE),
+    Parameter("observer.estimate_limit", "double", 10.0,
+              "An estimate whose torque equivalent |M0(q) d_hat|_i exceeds this times tau_max_i (or that is not finite) "
+              "is implausible: it is never used or published, and the observer restarts from the state (docs/topics.md).",
+              POSITIVE),
+    Parameter("discretization", "string", "implicit",
+              "How the observer (eq 22-23) and the compensator (eq 34) advance over a state interval, and where the "
+              "reaching law (eq 33) is evaluated: 'implicit' (backward Euler, at the interval's end: stable and free of "
+              "sampling chatter for any interval; the default) or 'explicit' (forward Euler, at its start: the paper's "
+              "simulation; refused once control_period (epsilon1 + epsilon2) > 2, where it diverges). docs/paper-gaps.md.",
+              tuple(SCHEMES)),
     # Saturation compensator (eq 34-35).
     Parameter("compensator.enabled", "bool", True, "Use the FTSC (eq 34-35) in controllers 1 and 3."),
     Parameter("compensator.law", "string", "driven", "'driven' (eq 34 without dead zone, the default) or 'printed' (eq 34 as printed).", ("driven", "printed")),
@@ -319,11 +335,30 @@ def validate(values: Mapping[str, Any]) -> dict[str, Any]:
             f"parameter 'scenario' = {merged['scenario']} is a goal for 2 joints, the arm has {n}: use scenario "
             f"{SINUSOIDS_PER_JOINT} (a sinusoid per joint, trajectory.*)"
         )
+    _check_explicit_stability(merged)
     if merged["nftsm.l1"] <= merged["nftsm.l2"]:
         raise ParameterError(f"parameter 'nftsm.l1' = {merged['nftsm.l1']} must exceed 'nftsm.l2' = {merged['nftsm.l2']}")
     if arm is not None:
         _check_within_urdf_limits(merged, arm)
     return merged
+
+
+def explicit_observer_interval_limit(values: Mapping[str, Any]) -> float:
+    """The longest interval [s] over which explicit Euler of eq 22 stays stable for validated
+    ``values``: 2 / (epsilon1 + epsilon2), where the linear part of the law overshoots twice."""
+    return 2.0 / (values["observer.epsilon1"] + values["observer.epsilon2"])
+
+
+def _check_explicit_stability(values: Mapping[str, Any]) -> None:
+    if values["discretization"] != "explicit":
+        return
+    limit = explicit_observer_interval_limit(values)
+    if values["control_period"] > limit:
+        raise ParameterError(
+            f"parameter 'control_period' = {values['control_period']:g} s with discretization 'explicit' makes the "
+            f"observer diverge: control_period (observer.epsilon1 + observer.epsilon2) = "
+            f"{values['control_period'] * (values['observer.epsilon1'] + values['observer.epsilon2']):g} > 2; use "
+            f"discretization 'implicit' or a period of at most {limit:g} s")
 
 
 # ---- model 'urdf' ---------------------------------------------------------------------------------
@@ -476,9 +511,17 @@ class SystemConfig:
         return self.controller.torque_limit
 
     @property
+    def sampled(self) -> bool:
+        """Whether simulate samples the arm as a driver would (sampling.*: jitter, losses, pauses)."""
+        v = self.values
+        return (v["sampling.jitter"] > 0.0 or v["sampling.drop_probability"] > 0.0
+                or (v["sampling.pause_probability"] > 0.0 and v["sampling.pause_max"] > 0.0))
+
+    @property
     def compiled(self) -> bool:
-        """Whether the whole loop runs in the compiled kernels: the eq 53 arm in scenario 1 or 2."""
-        return self.arm is None and self.goal is None
+        """Whether the whole loop runs in the compiled kernels: the eq 53 arm in scenario 1 or 2 on
+        a regular grid."""
+        return self.arm is None and self.goal is None and not self.sampled
 
 
 def _array(values: Mapping[str, Any], name: str) -> np.ndarray:
@@ -534,20 +577,20 @@ def build(values: Mapping[str, Any]) -> SystemConfig:
     reaching = ReachingGains(
         zeros.copy() if variant == 3 else _array(v, "reaching.k1"),
         _array(v, "reaching.k2"), _array(v, "reaching.k3"),
-        v["reaching.omega1"], v["reaching.omega2"], v["reaching.boundary_layer"],
+        v["reaching.omega1"], v["reaching.omega2"], v["reaching.boundary_layer"], SCHEMES[v["discretization"]],
     )
     compensator = CompensatorGains(
         bool(v["compensator.enabled"]) and variant in (1, 3),
         DRIVEN_LAW if v["compensator.law"] == "driven" else PRINTED_LAW,
         _array(v, "compensator.k4"), v["compensator.alpha1"], v["compensator.alpha2"],
         v["compensator.alpha3"], v["reaching.omega1"], v["reaching.omega2"],
-        v["compensator.eta0"], _array(v, "compensator.lambda"),
+        v["compensator.eta0"], _array(v, "compensator.lambda"), SCHEMES[v["discretization"]],
     )
     observer = ObserverGains(
         0.0 if variant == 3 else v["observer.epsilon1"],
         v["observer.epsilon2"], v["observer.a1"], v["observer.a2"],
         0.0 if variant in (2, 3) else v["observer.epsilon4"],
-        v["observer.boundary_layer"],
+        v["observer.boundary_layer"], SCHEMES[v["discretization"]], v["observer.estimate_limit"],
     )
     period = v["control_period"]
     return SystemConfig(
