@@ -321,7 +321,9 @@ class DisturbanceObserver:
                 self.restarts += 1
                 self.estimate, self.sliding_variable = np.zeros(n), np.zeros(n)
                 self.epsilon3 = np.full(n, self.config.epsilon3_initial)
-        self._previous = (position.copy(), velocity.copy())
+        # a non-finite state is no start for the next interval: the next state is a first one
+        finite = np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))
+        self._previous = (position.copy(), velocity.copy()) if finite else None
         return self.estimate
 
     def _describe_fault(self, joint: int, inertia: np.ndarray) -> str:
@@ -346,13 +348,15 @@ class DisturbanceObserver:
 @dataclass(frozen=True)
 class ControlOutput:
     """One control period: tau (unsaturated, eq 41), sat(tau) (what is published), s, eta used,
-    and whether eta restarted from 0 because its update was not finite."""
+    whether eta restarted from 0 because its update was not finite, and whether the estimate
+    given was refused as implausible (the law ran with d_hat = 0)."""
 
     command: np.ndarray
     saturated: np.ndarray
     surface: np.ndarray
     eta: np.ndarray
     compensator_restarted: bool = False
+    estimate_refused: bool = False
 
     @property
     def excess(self) -> np.ndarray:
@@ -392,14 +396,14 @@ class SaturatedController:
                   joint_vector(desired_acceleration, n), joint_vector(disturbance_estimate, n), joint_vector(eta, n),
                   self.config.control_period if interval is None else interval)
         if self._arm is None:
-            command, saturated, surface, self.eta, restarted = self._controller_step(
+            command, saturated, surface, self.eta, restarted, refused = self._controller_step(
                 self.config.model, self.config.controller, q, dq, *inputs)
         else:  # M0, C0, G0 of the URDF (Pinocchio)
             inertia, coriolis, gravity = self._arm.terms(q, dq)
-            command, saturated, surface, self.eta, restarted = self._controller_step_with(
+            command, saturated, surface, self.eta, restarted, refused = self._controller_step_with(
                 self.config.controller, np.ascontiguousarray(inertia), np.ascontiguousarray(coriolis),
                 np.ascontiguousarray(gravity), q, dq, *inputs)
-        return ControlOutput(command, saturated, surface, eta, bool(restarted))
+        return ControlOutput(command, saturated, surface, eta, bool(restarted), bool(refused))
 
     def safe_command(self, position: np.ndarray | None, action: str) -> np.ndarray:
         """The documented safe command: 0 N m, or gravity hold sat(G0(q)) when q is known."""

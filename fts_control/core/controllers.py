@@ -20,7 +20,7 @@ from .functions import saturate_into, sig, surface_alphas
 from .implicit import EXPLICIT_EULER, implicit_power_step
 from .jit import kernel
 from .models import nominal_terms
-from .observers import switching
+from .observers import implausible_estimate_joint, switching
 from .surfaces import sliding_surface_value, tracking_error
 
 ReachingGains = namedtuple("ReachingGains", "k1 k2 k3 omega1 omega2 boundary_layer scheme")
@@ -29,9 +29,11 @@ ReachingGains.__doc__ = """Reaching law of eq 33: K1, K2, K3 = diag(k1), diag(k2
 for sat(s / width) (chattering reduction, not in the paper). scheme: where the law is evaluated
 over a period (:func:`sampled_reaching_law`)."""
 
-ControllerGains = namedtuple("ControllerGains", "surface reaching compensator torque_limit")
+ControllerGains = namedtuple("ControllerGains", "surface reaching compensator torque_limit estimate_limit")
 ControllerGains.__doc__ = """surface: SurfaceGains; reaching: ReachingGains; compensator:
-CompensatorGains; torque_limit: per-joint tau_max [N m] of the actuator (eq 11)."""
+CompensatorGains; torque_limit: per-joint tau_max [N m] of the actuator (eq 11); estimate_limit:
+a d_hat whose torque equivalent exceeds this times tau_max is not used
+(:func:`~fts_control.core.observers.implausible_estimate_joint`)."""
 
 
 @kernel(inline=True)
@@ -104,14 +106,15 @@ def controller_step_with_terms(gains, nominal_inertia, nominal_coriolis, nominal
                                disturbance_estimate, eta, dt):
     """One control period of eq 41 given M0(q), C0(q, dq), G0(q) computed by the caller (a URDF
     arm's, :class:`fts_control.core.urdf_model.UrdfArm`): returns (tau, sat(tau), s, eta at the
-    next period, whether eta restarted); see :func:`controller_step_into`."""
+    next period, whether eta restarted, whether d_hat was refused); see
+    :func:`controller_step_into`."""
     n = q.shape[0]
     command, saturated, surface, next_eta = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    restarted = controller_step_into(gains, surface_alphas(gains.surface.delta), nominal_inertia, nominal_coriolis,
+    restarted, refused = controller_step_into(gains, surface_alphas(gains.surface.delta), nominal_inertia, nominal_coriolis,
                          nominal_gravity, q, dq, desired_position, desired_velocity, desired_acceleration,
                          disturbance_estimate, eta, dt, controller_workspace(n), command, saturated, surface,
                          next_eta)
-    return command, saturated, surface, next_eta, restarted
+    return command, saturated, surface, next_eta, restarted, refused
 
 
 @kernel(inline=True)
@@ -124,14 +127,18 @@ def controller_step_into(gains, alphas, nominal_inertia, nominal_coriolis, nomin
     tau is the unsaturated command including the compensation -K4 M0 eta (eq 35); sat(tau) is
     what the actuator applies (eq 11); eta advances over ``dt`` by eq 34 in the configured scheme
     (:func:`~fts_control.core.compensator.auxiliary_step_into`), and restarts from 0 if it is not
-    finite (then it returns True).
+    finite. A non-finite or implausible d_hat (from another observer: fts_control's never
+    publishes one) is not used: the law runs with d_hat = 0. Returns (eta restarted, d_hat
+    refused).
     """
     error, error_rate, inner, excess = workspace
     n = q.shape[0]
+    refused = implausible_estimate_joint(nominal_inertia, disturbance_estimate, gains.torque_limit,
+                                         gains.estimate_limit) >= 0
     for j in range(n):
         error[j], error_rate[j] = tracking_error(q[j], dq[j], desired_position[j], desired_velocity[j])
         surface[j], drift = sliding_surface_value(error[j], error_rate[j], j, gains.surface, alphas)
-        inner[j] = nfsmc_inner(desired_acceleration[j], drift, disturbance_estimate[j],
+        inner[j] = nfsmc_inner(desired_acceleration[j], drift, 0.0 if refused else disturbance_estimate[j],
                                sampled_reaching_law(surface[j], j, gains.reaching, dt))
     for j in range(n):
         command[j] = (nfsmc_torque_value(nominal_inertia, nominal_coriolis, nominal_gravity, dq, inner, j)
@@ -146,8 +153,8 @@ def controller_step_into(gains, alphas, nominal_inertia, nominal_coriolis, nomin
             if not np.isfinite(next_eta[j]):  # an absurd input: the compensator starts afresh
                 for i in range(n):
                     next_eta[i] = 0.0
-                return True
+                return True, refused
     else:
         for j in range(n):
             next_eta[j] = eta[j]
-    return False
+    return False, refused

@@ -596,7 +596,7 @@ def build(values: Mapping[str, Any]) -> SystemConfig:
     return SystemConfig(
         values=v,
         model=model,
-        controller=ControllerGains(surface, reaching, compensator, _array(v, "tau_max")),
+        controller=ControllerGains(surface, reaching, compensator, _array(v, "tau_max"), v["observer.estimate_limit"]),
         observer=observer,
         scenario=v["scenario"],
         initial_position=_array(v, "initial_position"),
