@@ -302,7 +302,7 @@ def _finite(values: np.ndarray, what: str) -> np.ndarray:
 # The codecs: numpy arrays <-> the CDR bytes the nodes publish and take (docs/topics.md)
 # --------------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per message: a frozen dataclass costs ten times as much
 class JointSample:
     """One /joint_states sample in configured joint order. ``stamp_ns``: header.stamp;
     ``step``: the lockstep step of that stamp; ``has_effort``: the message reported effort
@@ -370,7 +370,7 @@ class JointStateCodec:
                            len(arrays) == 3)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per message: a frozen dataclass costs ten times as much
 class StampedArray:
     """A step-stamped array in configured joint order: ``values[field]`` has shape (n,)."""
 

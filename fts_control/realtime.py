@@ -26,7 +26,7 @@ class Arrival(enum.Enum):
     OUT_OF_ORDER = "out_of_order"  # older than the newest: dropped
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # built per message: a frozen dataclass costs ten times as much
 class StateInterval:
     """A classified state: its arrival and the interval [s] since the newest accepted state
     (0 unless NEXT)."""
