@@ -10,6 +10,7 @@ publishes every output per step (the stamped command the plant waits for, intern
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 
@@ -82,7 +83,9 @@ class ControllerNode(GraphNode):
 
     def arm_watchdog(self) -> None:
         """The watchdog's timer at its check period (a fraction of the input timeout, not every
-        period: each state only feeds the watchdog, nothing is reset per state)."""
+        period: each state only feeds the watchdog, nothing is reset per state). It measures the
+        time since the newest state on the host's steady clock (no ROS time object per state;
+        a paused /clock does not hide that states stopped)."""
         if self.watchdog_timer is not None:
             self.destroy_timer(self.watchdog_timer)
         self.watchdog_timer = self.create_timer(self.watchdog.check_period, self.check_state)
@@ -143,7 +146,7 @@ class ControllerNode(GraphNode):
             self.count(interval.arrival.value)
             return
         self.count("states")
-        if self.watchdog.feed(self.clock.now().nanoseconds) is Freshness.FRESH_AGAIN:
+        if self.watchdog.feed(time.monotonic_ns()) is Freshness.FRESH_AGAIN:
             self.get_logger().info("states again: control resumed")
         if self.early_goals is not None:  # the first state: hold where the arm is until a goal starts
             self.follower.hold(state.position, state.stamp_ns)
@@ -187,7 +190,7 @@ class ControllerNode(GraphNode):
         and the diagnostics held so far go out with it."""
         if not self.context.ok():
             return  # stopping: nothing more to publish
-        if self.watchdog.check(self.clock.now().nanoseconds) is Freshness.WENT_STALE:
+        if self.watchdog.check(time.monotonic_ns()) is Freshness.WENT_STALE:
             self.get_logger().warning(
                 f"no state for safety.input_timeout = {self.live['safety.input_timeout']} s: "
                 f"publishing the safe command ({self.live['safety.stale_action']}) until states return")
