@@ -66,7 +66,8 @@ class Harness:
         self.node = rclpy.create_node("test_harness", namespace=namespace or None, context=self.context)
         self.publishers = {topic.name: self.node.create_publisher(topic.type, topic.local, topic.qos)
                            for topic in (m.JOINT_STATES, m.DISTURBANCE_ESTIMATE, m.JOINT_TRAJECTORY)}
-        self.commands: list[m.StampedArray] = []
+        self.commands: list[m.StampedArray] = []  # every row of the /controller/state blocks
+        self.blocks: list[int] = []  # the rows of each block
         self.plain: list[list[float]] = []
         self.status: dict = {}  # the controller's newest
         self.statuses: dict[str, dict] = {}  # every node's newest, by name
@@ -90,6 +91,7 @@ class Harness:
         keys, rows = self.state_codec.decode(raw)
         fields = m.CONTROLLER_STATE.fields
         with self.lock:
+            self.blocks.append(len(keys))
             self.commands += [m.StampedArray(int(key), float(row[1, 0]), dict(zip(fields, row)))
                               for key, row in zip(keys, rows)]
 
@@ -228,6 +230,26 @@ def test_no_published_torque_exceeds_tau_max_whatever_arrives(controller):
     assert all(np.all(np.abs(c["command"]) <= tau_max) for c in published)
     assert all(np.all(np.abs(p) <= tau_max) for p in controller.plain[plain_start:])
     assert np.abs(np.array([c["command"] for c in published])).max() == tau_max.max()  # the limit was reached
+
+
+def test_the_diagnostics_go_out_in_blocks_of_controller_state_block_rows_and_early_with_a_safe_command(controller):
+    block = build({}).values["controller.state_block"]
+    controller.feed(0.2)
+    assert wait_for(lambda: any(c["safe"][0] == 1.0 for c in controller.answers(len(controller.commands) - 1)),
+                    10.0, controller.spin)  # the stale episode after it flushed the rows held: a clean start
+    blocks_from, rows_from, plain_from = len(controller.blocks), len(controller.commands), len(controller.plain)
+    stamps = controller.feed(0.5)  # about 125 states, with no pause: no safe command among them
+    assert controller.wait_answered(stamps[-1], rows_from)  # the last ones come with the safe command after them
+    with controller.lock:
+        blocks, rows = controller.blocks[blocks_from:], controller.commands[rows_from:]
+    stale = next(i for i, row in enumerate(rows) if row["safe"][0] == 0.0)  # the episode before: a block per check
+    blocks, rows = blocks[stale:], rows[stale:]
+    first_safe = next(i for i, row in enumerate(rows) if row["safe"][0] == 1.0)
+    assert [row.step for row in rows[:first_safe]] == [m.stamp_key(stamp) for stamp in stamps]  # every output, once
+    full, rest = divmod(len(stamps), block)
+    assert blocks[:full] == [block] * full  # every controller.state_block-th output publishes a full block
+    assert blocks[full] == rest + 1  # then the rest, with the first safe command's row
+    assert len(controller.plain) - plain_from >= len(stamps)  # while each state got its plain command at once
 
 
 def test_stale_input_gives_the_safe_command_and_fresh_input_resumes(controller):
