@@ -44,6 +44,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="mujoco_arm_node rates [Hz] to run the controller against, comma-separated (empty: none)")
     parser.add_argument("--repeats", type=int, default=1, help="runs of each kind; medians are printed")
     parser.add_argument("--json", type=Path, help="write every run and the medians as JSON")
+    parser.add_argument("--combined-control", action="store_true",
+                        help="the observer and the controller in one process, as `fts-control bringup --combined-control`")
     add_priority_option(parser, help="also run every kind with the nodes under SCHED_FIFO with this priority, each "
                                      "run right after the same run under the default scheduler (needs CAP_SYS_NICE "
                                      "or an rtprio limit; 0, the default: the default scheduler only)")
@@ -64,9 +66,10 @@ def _kinds(config: SystemConfig, lockstep_duration: float, realtime_duration: fl
     return kinds
 
 
-def measure(mode: str, plant: str, config: SystemConfig, priority: int) -> dict:
+def measure(mode: str, plant: str, config: SystemConfig, priority: int, combined_control: bool = False) -> dict:
     """One run's figures."""
-    result = run_graph(config, mode, default_domain_id(), trace=False, priority=priority, plant=plant, sample_cpu=True)
+    result = run_graph(config, mode, default_domain_id(), trace=False, priority=priority, plant=plant, sample_cpu=True,
+                       combined_control=combined_control)
     try:
         summary = summarize(result)
     finally:
@@ -97,7 +100,7 @@ def _scheduler_label(priority: int) -> str:
 
 
 def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: float, repeats: int,
-          priority: int = 0, driver_rates: list[float] = (1000.0, 250.0)) -> dict:
+          priority: int = 0, driver_rates: list[float] = (1000.0, 250.0), combined_control: bool = False) -> dict:
     """Every run of every kind, under the default scheduler and, with ``priority``, under
     SCHED_FIFO ``priority`` right after it (a repeat runs every kind in turn, so the host's load
     falls on all alike); and their medians, by "kind, scheduler"."""
@@ -106,7 +109,8 @@ def bench(config: SystemConfig, lockstep_duration: float, realtime_duration: flo
     for _ in range(repeats):
         for label, mode, plant, kind_config in kinds:
             for fifo in (0, priority) if priority else (0,):
-                runs.setdefault(f"{label}, {_scheduler_label(fifo)}", []).append(measure(mode, plant, kind_config, fifo))
+                runs.setdefault(f"{label}, {_scheduler_label(fifo)}", []).append(
+                    measure(mode, plant, kind_config, fifo, combined_control))
     return with_medians(runs)
 
 
@@ -185,7 +189,8 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_PARAMETER_ERROR
     rates = [float(rate) for rate in args.driver_rates.split(",") if rate.strip()]
     try:
-        result = bench(config, args.lockstep_duration, args.realtime_duration, args.repeats, args.priority, rates)
+        result = bench(config, args.lockstep_duration, args.realtime_duration, args.repeats, args.priority, rates,
+                       args.combined_control)
     except BringupError as error:
         print(f"fts-control bench-graph: {error}")
         return EXIT_FAILED
