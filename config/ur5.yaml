@@ -22,9 +22,9 @@
       frequency: [0.2, 0.25, 0.3, 0.35, 0.4, 0.45]  # Hz
     initial_position: [0.2, -1.4, 1.7, -2.0, -1.37, -0.2]  # rad
     duration: 10.0
-    observer:
-      epsilon1: 500.0
-      epsilon2: 500.0
+    observer:  # fast enough for the arm's friction; stable at any rate with discretization: implicit
+      epsilon1: 2000.0
+      epsilon2: 2000.0
     surface:
       c1: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0]
       c2: [5.0, 5.0, 5.0, 5.0, 5.0, 5.0]

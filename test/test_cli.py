@@ -60,7 +60,10 @@ def test_bad_parameter_file_is_refused(tmp_path):
 
 
 def test_diverging_run_is_reported_not_printed_as_numbers(tmp_path):
-    result = fts_control("simulate", "--set", "control_period=0.05", "--duration", "20", "--tau-max", "inf", "--json", str(tmp_path / "d.json"))
+    # the paper's explicit reaching law with K1 = K2 = 200 at 10 ms overshoots further every period
+    result = fts_control("simulate", "--set", "control_period=0.01", "--set", "discretization=explicit",
+                         "--set", "reaching.k1=200", "--set", "reaching.k2=200", "--duration", "20", "--tau-max", "inf",
+                         "--json", str(tmp_path / "d.json"))
     assert result.returncode == 3
     assert "DIVERGED at step" in result.stdout
     summary = json.loads((tmp_path / "d.json").read_text())

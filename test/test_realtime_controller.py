@@ -461,8 +461,9 @@ def test_a_stalled_driver_gets_the_gravity_hold_in_time_and_control_resumes_afte
 
 
 def test_without_the_observer_the_controller_runs_uncompensated_and_takes_estimates_again_on_restart(graph):
+    # at 250 Hz, the rate where a restarted observer's first intervals are longest
     driver = graph.driver
-    run = driver.drive(500.0, None, seed=17)
+    run = driver.drive(250.0, None, seed=17)
     try:
         driver.wait_status(lambda s, t: run.time_s > 0.3 and s["estimate_available"])
         assert graph.observer.stop() in CLEAN_EXITS  # SIGTERM
@@ -472,11 +473,14 @@ def test_without_the_observer_the_controller_runs_uncompensated_and_takes_estima
         assert later["counters"]["without_estimate"] - gone["counters"]["without_estimate"] == \
             later["counters"]["controlled"] - gone["counters"]["controlled"]
         graph.observer = graph.launch(graph.observer_command)
-        driver.wait_status(lambda s, t: s["estimate_available"], START_TIMEOUT)
+        back = driver.wait_status(lambda s, t: s["estimate_available"], START_TIMEOUT)
+        driver.wait_status(lambda s, t: s["counters"]["controlled"] >= back["counters"]["controlled"] + 250)
     finally:
         run.stop.set()
         run.join()
     assert graph.controller.poll() is None
+    # the compensation came back without a jump: tracking held through the outage and the restart
+    assert run.tracking_error(1.0) <= ISSUE_TARGET[250.0]
 
 
 def test_a_malformed_goal_is_rejected_and_counted_and_the_arm_keeps_tracking_the_current_one(graph):

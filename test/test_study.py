@@ -226,6 +226,12 @@ def test_study_quick_exits_0_with_the_report_the_figures_and_one_verdict_line_pe
     assert [line[:len("robustness: Controller 1 settled within 1 s in")] for line in robustness] == [
         f"robustness: Controller {variant} settled within 1 s in" for variant in (1, 2, 3, 4)]
     assert all(line.split(" - ")[0].removeprefix("robustness: ") in report for line in robustness)
+    # The sampling section: 1 and 4 ms in both schemes, regular and on a driver's sampling; the
+    # 2-link settles in all 8 runs.
+    assert "## At a driver's sampling: control period and discretization" in report
+    assert report.count("| 1 ms | explicit |") == report.count("| 4 ms | implicit |") == 2
+    assert done.stdout.splitlines()[len(PAPER_CLAIMS) + 4] == \
+        "sampling: 8 of 8 period/scheme/sampling runs settle (report.md)"
 
 
 def test_study_exits_2_naming_the_path_when_out_is_a_file(tmp_path):

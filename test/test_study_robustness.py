@@ -156,6 +156,8 @@ def test_the_study_on_the_ur5_compares_controllers_1_to_4_by_joint_name_and_skip
     assert lines[0] == "config/ur5.yaml: 6 joints; Section 5's claims are for the 2-link benchmark and not judged (report.md says so)"
     assert [line.split(":")[0] for line in lines[1:5]] == [f"controller {variant}" for variant in VARIANTS]
     assert [line[:len("robustness: Controller 1")] for line in lines[5:9]] == [f"robustness: Controller {variant}" for variant in VARIANTS]
+    # ε1 = ε2 = 2000: the explicit scheme is refused at every period, the implicit one runs
+    assert lines[9].startswith("sampling: ") and report.count("| explicit | regular | refused") == 2
 
 
 def test_the_arm_figures_have_one_panel_per_joint_labelled_by_its_name(tmp_path, monkeypatch):

@@ -59,6 +59,9 @@ ESTIMATE_SKIP = 1.0  # [s] observer accuracy: RMS(d_hat - d) over t >= this, spe
 SETTLING_TOLERANCE = 0.1  # [s] a settling time read from the paper holds if measured <= it + this
 PERCENT_TOLERANCE = 1.0  # [percentage points] a printed reduction holds if measured >= it - this
 ROBUSTNESS_FIGURE = "robustness-settling.png"
+# Section 5's laws are continuous-time: its claims are judged on the paper's explicit Euler at
+# 1 ms (the report's sampling section sets both schemes side by side).
+PAPER_DISCRETIZATION = "explicit"
 TRACE_FIELDS = ("time", "position", "velocity", "desired_position", "desired_velocity", "command",
                 "applied_torque", "disturbance_estimate", "true_disturbance", "eta")
 
@@ -79,6 +82,7 @@ class Case:
 
     def values(self, tau_max: float, duration: float | None = None) -> dict[str, Any]:
         values = load_parameter_file(scenario_file(self.scenario))
+        values["discretization"] = PAPER_DISCRETIZATION
         values.update(self.overrides)
         values["tau_max"] = [tau_max, tau_max]
         if duration is not None:

@@ -22,6 +22,7 @@ from pathlib import Path
 from ..analysis import arm_study
 from ..analysis.figures import draw_arm_figures, draw_figures
 from ..analysis.robustness import DEFAULT_SEED, answer, plan, read_spec
+from ..analysis.sampling_study import sampling_rows, sampling_section
 from ..analysis.study import (
     DEFAULT_TAU_MAX,
     QUICK_DURATION,
@@ -33,7 +34,8 @@ from ..analysis.study import (
     run_study,
     write_report,
 )
-from ..core.parameters import ParameterError, build
+from ..config_files import scenario_file
+from ..core.parameters import ParameterError, build, load_parameter_file
 from ..montecarlo import SpecError
 from ..theory import fixed_time_bounds
 
@@ -146,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
     for verdict in evaluate_claims(result, DEFAULT_TAU_MAX):
         print(f"{verdict.word:>14}  {verdict.claim.text}")
     _print_robustness(result.robustness)
+    _add_sampling_section(report, load_parameter_file(scenario_file(1)), args)
     print(f"wrote {report} and {len(figures)} figures in {result.elapsed:.1f} s (simulation)")
     return EXIT_WRITTEN
 
@@ -160,8 +163,18 @@ def _run_arm(args: argparse.Namespace, arm: arm_study.Arm, duration: float | Non
     for variant in arm_study.VARIANTS:
         print(f"controller {variant}: settling at the arm's limits {arm_study.slower_settling_text(result.run(variant), arm.joint_names)}")
     _print_robustness(result.robustness)
+    _add_sampling_section(report, load_parameter_file(args.params), args)
     print(f"wrote {report} and {len(figures)} figures in {result.elapsed:.1f} s (simulation)")
     return EXIT_WRITTEN
+
+
+def _add_sampling_section(report: Path, values: dict, args: argparse.Namespace) -> None:
+    """The report's section on control periods and discretization (analysis/sampling_study.py)."""
+    rows = sampling_rows(values, quick=args.quick, duration=args.duration)
+    with report.open("a") as stream:
+        stream.write("\n" + sampling_section(rows, _command(args)))
+    settled = [row for row in rows if row.refused is None and not row.diverged and row.settling_s is not None]
+    print(f"sampling: {len(settled)} of {len(rows)} period/scheme/sampling runs settle (report.md)")
 
 
 def _print_robustness(result) -> None:

@@ -155,8 +155,9 @@ SCHEMA: tuple[Parameter, ...] = (
     Parameter("observer.epsilon3_initial", "double", 0.0, "eps3_hat(0) of eq 23.", NON_NEGATIVE),
     Parameter("observer.boundary_layer", "double", 0.0, "0: sign(s1) as printed; > 0: sat(s1 / width).", NON_NEGATIVE),
     Parameter("observer.estimate_limit", "double", 10.0,
-              "An estimate whose torque equivalent |M0(q) d_hat|_i exceeds this times tau_max_i (or that is not finite) "
-              "is implausible: it is never used or published, and the observer restarts from the state (docs/topics.md).",
+              "An estimate whose torque equivalent, the magnitude of (M0(q) d_hat)_i, exceeds this times tau_max_i (or that "
+              "is not finite) is implausible: observer_node never publishes it and restarts from the state, controller_node "
+              "never uses it (docs/topics.md).",
               POSITIVE),
     Parameter("discretization", "string", "implicit",
               "How the observer (eq 22-23) and the compensator (eq 34) advance over a state interval, and where the "

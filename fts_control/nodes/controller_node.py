@@ -22,7 +22,7 @@ from ..messages import (
     EFFORT_COMMAND, GOAL_SUBSCRIPTION, JOINT_TRAJECTORY, NANOSECONDS, CommandCodec, ControllerStateCodec, JointSample,
     StampedArray, all_finite, stamp_key, stamp_ns_from_key, step_time_ns,
 )
-from ..realtime import Arrival, EstimateHolder, Freshness, StateClock, Watchdog
+from ..realtime import EstimateHolder, Freshness, StateClock, Watchdog
 from .arguments import NodeOptions
 from .graph_node import WARNING_THROTTLE, GraphNode
 from .process import run_node
@@ -168,7 +168,7 @@ class ControllerNode(GraphNode):
         if estimate is None:
             self.count("without_estimate")
             estimate = self._zeros
-        step = interval.interval if interval.arrival is Arrival.NEXT else None
+        step = interval.integration_interval
         self.compute(stamp_key(state.stamp_ns), state, estimate, step)
 
     def count_outcome(self, outcome: str | None) -> None:
@@ -205,9 +205,17 @@ class ControllerNode(GraphNode):
         desired = self.follower.sample(state.stamp_ns)
         out = self.controller.step(state.position, state.velocity, *desired, estimate, interval)
         self.step = key
-        if not all_finite(self.controller.eta, self._zeros):
-            self.count("compensator_resets")  # an absurd input made eta non-finite: start afresh
-            self.controller.eta = self._zeros.copy()
+        if out.compensator_restarted:
+            self.count("compensator_restarts")
+            self.get_logger().warning("the compensator's state eta became non-finite (an absurd input): it restarts "
+                                      f"from 0 ({self.counters['compensator_restarts']} restarts)",
+                                      throttle_duration_sec=WARNING_THROTTLE)
+        if out.estimate_refused:
+            self.count("refused_estimates")
+            self.get_logger().warning(
+                "refused a disturbance estimate beyond observer.estimate_limit x tau_max (or not finite): this state "
+                f"is controlled without it ({self.counters['refused_estimates']} refused)",
+                throttle_duration_sec=WARNING_THROTTLE)
         time = state.stamp_ns / NANOSECONDS
         command = self.publish_command(key, out.saturated, safe=False, time=time)
         if command is None:

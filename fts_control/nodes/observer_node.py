@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 
 from ..core.components import DisturbanceObserver
+from ..core.parameters import explicit_observer_interval_limit
 from ..lockstep import StepOrder, StepTracker
 from ..messages import DISTURBANCE_ESTIMATE, EFFORT_COMMAND, NANOSECONDS, CommandCodec, JointSample, stamp_key
 from ..realtime import Arrival, StateClock
@@ -33,6 +34,8 @@ class ObserverNode(GraphNode):
         self.tracker = StepTracker()
         self.state_clock = StateClock(self.live["safety.input_timeout"])
         self.torque_source = self.config.values["observer.torque_source"]
+        self.explicit_interval_limit = (explicit_observer_interval_limit(self.config.values)
+                                        if self.config.values["discretization"] == "explicit" else None)
         self.last_rows: tuple | None = None
         self.newest_command = None
         self.command_subscription = None
@@ -77,6 +80,7 @@ class ObserverNode(GraphNode):
             if order is StepOrder.GAP:
                 self.count(order.value)
             self.keep(self.observer.update(state.position, state.velocity, state.effort))
+            self.report_fault()
             self.step = state.step
         self.publish_stamped(self.publisher, DISTURBANCE_ESTIMATE, self.step, self.last_rows)
         self.output_rate.tick()
@@ -87,16 +91,37 @@ class ObserverNode(GraphNode):
             self.count(interval.arrival.value)
             return
         torque = self.applied_torque(state)
-        if interval.arrival is Arrival.NEXT and torque is not None:
-            estimate = self.observer.update(state.position, state.velocity, torque, interval.interval)
+        step = interval.integration_interval
+        if step is not None and torque is not None:
+            self.warn_if_unstable(step)
+            estimate = self.observer.update(state.position, state.velocity, torque, step)
         else:  # nothing to integrate over: the first state, one after a gap, or no torque known yet
             self.count(interval.arrival.value if interval.arrival is not Arrival.NEXT else "without_torque")
             estimate = self.observer.restart(state.position, state.velocity)
+        self.report_fault()
         self.keep(estimate)
         self.step = stamp_key(state.stamp_ns)
         self.publish_stamped(self.publisher, DISTURBANCE_ESTIMATE, self.step, self.last_rows,
                              state.stamp_ns / NANOSECONDS)
         self.output_rate.tick()
+
+    def report_fault(self) -> None:
+        """One WARN line per restart on an implausible estimate, with its cause (never published)."""
+        if self.observer.fault is not None:
+            self.count("observer_restarts")
+            self.get_logger().warning(f"{self.observer.fault}: the observer restarts from this state "
+                                      f"({self.counters['observer_restarts']} restarts)")
+
+    def warn_if_unstable(self, interval: float) -> None:
+        """The explicit scheme diverges beyond its interval limit: say so once, with the figures."""
+        if self.explicit_interval_limit is None or interval <= self.explicit_interval_limit:
+            return
+        self.get_logger().warning(
+            f"a state interval of {interval:.6f} s exceeds {self.explicit_interval_limit:.6f} s, the longest over which "
+            f"discretization 'explicit' keeps the observer stable with epsilon1 + epsilon2 = "
+            f"{self.config.values['observer.epsilon1'] + self.config.values['observer.epsilon2']:g}: use "
+            f"discretization 'implicit' (the default)")
+        self.explicit_interval_limit = None  # once
 
     def keep(self, estimate) -> None:
         """The rows published with the estimate (resent as they are for a repeated state)."""
