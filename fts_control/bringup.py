@@ -45,6 +45,9 @@ START_TIMEOUT = 120.0  # s for every node to report (a first start compiles the 
 TRACKING_FROM = 1.0  # s: realtime runs report |e| from here on (after the start's transient)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
+#: With the nodes under SCHED_FIFO, the recorder runs this much below them: it keeps up with the
+#: run on a busy host (SIGTERM would otherwise cut a lagging recording short), never before them.
+RECORDER_PRIORITY_MARGIN = 10
 TEARDOWN_CUT_SHORT = -signal.SIGALRM  # a node's own alarm ended its hung rclpy teardown (nodes.process.tear_down)
 CLEAN_EXITS = (0, -signal.SIGTERM, TEARDOWN_CUT_SHORT)  # exit statuses of a node that stopped cleanly
 STACK_DUMP_TIME = 0.5  # s for a node that ignored SIGTERM to write its stacks before SIGKILL
@@ -108,10 +111,13 @@ def namespace_arguments(namespace: str) -> tuple[str, ...]:
     return ("-r", f"__ns:={namespace}") if namespace else ()
 
 
-def recorder_command(path: str | Path, mode: str, params_file: str | Path, namespace: str = "") -> NodeCommand:
+def recorder_command(path: str | Path, mode: str, params_file: str | Path, namespace: str = "",
+                     priority: int = 0) -> NodeCommand:
     """The recorder node for ``--record PATH``, started beside the graph (the plant waits for
-    its /joint_states subscription before step 0)."""
+    its /joint_states subscription before step 0); ``priority``: its SCHED_FIFO priority (0:
+    normal scheduling)."""
     argv = (sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(path), "--mode", mode,
+            *(("--priority", str(priority)) if priority else ()),
             "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace))
     return NodeCommand("recorder_node", argv, listens=True)
 
@@ -451,7 +457,8 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     monitor = GraphMonitor(config, domain_id, trace=trace, namespace=namespace)
     if record is None and not trace:
         record = log_path / "run.mcap"  # the run's samples, when the monitor does not take them
-    extra = [recorder_command(record, mode, params_file, namespace)] if record is not None else []
+    recorder_priority = max(priority - RECORDER_PRIORITY_MARGIN, 1) if priority else 0
+    extra = [recorder_command(record, mode, params_file, namespace, recorder_priority)] if record is not None else []
     if foxglove_port is not None:
         extra.append(foxglove_command(foxglove_port, mode, params_file, namespace))
     listeners = monitor.listeners + sum(command.listens for command in extra)

@@ -73,3 +73,13 @@ def test_the_peak_check_leaves_out_the_recovery_after_each_arm_pause_and_nothing
     ends = np.array([100_000, 890_000], dtype=np.int64)  # two pauses, ended by the states keyed so
     assert after_pauses(keys, ends).tolist() == [False, True, True, True, False, True]
     assert after_pauses(keys, ends[:0]).tolist() == [False] * 6
+
+
+def test_an_arm_that_pauses_every_tenth_of_a_second_leaves_nothing_to_judge_and_fails_the_run(tmp_path):
+    config = build({"duration": 1.5})
+    stamps = [T0_NS + k * PERIOD_NS + (k // 100) * 10 * PERIOD_NS for k in range(config.steps)]  # a 10 ms gap each 0.1 s
+    write_realtime_recording(tmp_path / "realtime.mcap", config, stamps)
+    judged = judge_realtime({}, load_run(tmp_path / "realtime.mcap"))
+    assert judged["arm_pauses"] == 14 and judged["error_max_rad"] is None
+    assert judged["failures"] == ["realtime: no state from 1 s on outside the 0.2 s after each of the arm's 14 pauses: "
+                                  "the arm paused too often to judge the controller"]

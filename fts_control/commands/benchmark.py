@@ -3,9 +3,11 @@
 1. lockstep: the four node processes run the case deterministically in simulation time while
    the recorder writes ``lockstep.mcap``; the run is read back from the file and compared with
    ``fts-control simulate`` sample by sample (the proof that the graph is the paper's controller);
-2. realtime: trajectory, observer and controller nodes drive ``mujoco_arm_node`` (the eq 53 arm
-   on the MuJoCo engine, behaving like a ros2_control driver, under SCHED_FIFO where permitted
-   as a driver's hardware loop runs) on the wall clock, recorded to ``realtime.mcap``;
+2. realtime: trajectory, observer and controller nodes drive ``mujoco_arm_node`` at 1 kHz (the
+   eq 53 arm on the MuJoCo engine, behaving like a ros2_control driver) on the wall clock,
+   recorded to ``realtime.mcap``; where permitted the arm runs under SCHED_FIFO as a driver's
+   hardware loop does, and the three nodes under SCHED_FIFO just below it, as ros2_control's
+   controllers run in that loop, so that other work on the host does not take their states;
 3. each recording is analysed from the file alone: summary JSON, metrics and PNG figures in
    ``OUT/lockstep/`` and ``OUT/realtime/``; ``OUT/benchmark.json`` gathers everything.
 
@@ -46,11 +48,15 @@ MIN_COMMANDS_PER_STATE = 0.999
 ARM_PAUSE_PERIODS = 5  # a gap of more than 5 driver periods between the arm's states is the arm's pause
 RECOVERY = 0.2  # s after an arm pause whose |e| the peak check leaves out (reported apart)
 DEFAULT_REALTIME_DURATION = 10.0  # s
-DEFAULT_DRIVER_RATE = 250.0  # Hz of mujoco_arm_node in the realtime part (docs/topics.md, "Spinning")
+DEFAULT_DRIVER_RATE = 1000.0  # Hz of mujoco_arm_node in the realtime part: the controller's design rate
 #: mujoco_arm_node's SCHED_FIFO priority in the realtime part: ros2_control's controller manager
 #: runs its hardware loop at 50 where permitted. The arm stands in for hardware, which the
-#: controller's host cannot starve; the nodes under test keep --priority (default: none).
+#: controller's host cannot starve.
 DEFAULT_ARM_PRIORITY = 50
+#: The trajectory, observer and controller nodes' SCHED_FIFO priority in the realtime part:
+#: below the arm's (the driver's loop comes first), above the host's other work, as the
+#: controllers of ros2_control run in its real-time loop.
+DEFAULT_REALTIME_PRIORITY = 40
 
 
 def add_parser(subparsers) -> None:
@@ -66,8 +72,14 @@ def add_parser(subparsers) -> None:
                         help=f"mujoco_arm_node's SCHED_FIFO priority in the realtime part, as a ros2_control driver's "
                              f"(default {DEFAULT_ARM_PRIORITY}; 0: normal scheduling; where not permitted the arm "
                              f"warns and runs under normal scheduling)")
+    parser.add_argument("--realtime-priority", type=int, default=DEFAULT_REALTIME_PRIORITY, choices=range(0, 100),
+                        metavar="0-99",
+                        help=f"the SCHED_FIFO priority of the trajectory, observer and controller nodes in the realtime "
+                             f"part (default {DEFAULT_REALTIME_PRIORITY}, below the arm's; 0: normal scheduling; where "
+                             f"not permitted the nodes warn and run under normal scheduling)")
     parser.add_argument("--skip-realtime", action="store_true", help="run the lockstep part only")
-    add_priority_option(parser)
+    add_priority_option(parser, help="run the lockstep part's four nodes under SCHED_FIFO with this priority "
+                                     "(0, the default: normal scheduling)")
     parser.set_defaults(handler=run)
 
 
@@ -152,7 +164,10 @@ def judge_realtime(graph: dict, recorded) -> dict:
         failures.append(f"realtime: {recorded.safe_episodes} safe-command episodes while the arm ran (the arm "
                         f"paused longer than the {timeout:g} s input timeout {judged['arm_gaps_over_timeout']} times, "
                         f"at most {judged['arm_max_state_gap_ms']:.1f} ms)")
-    if p99 is None or max(p99) > TRACKING_BOUND or max(peak) > TRACKING_PEAK:
+    if peak is None:
+        failures.append(f"realtime: no state from {TRACKING_FROM:g} s on outside the {RECOVERY:g} s after each of the "
+                        f"arm's {judged['arm_pauses']} pauses: the arm paused too often to judge the controller")
+    elif p99 is None or max(p99) > TRACKING_BOUND or max(peak) > TRACKING_PEAK:
         failures.append(f"realtime: |e| from {TRACKING_FROM:g} s on: p99 {p99}, max {peak} rad outside the "
                         f"{RECOVERY:g} s after each of the arm's {judged['arm_pauses']} pauses "
                         f"(bounds {TRACKING_BOUND}, {TRACKING_PEAK})")
@@ -183,7 +198,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.skip_realtime:
             realtime_config = build({**config.values, "duration": args.realtime_duration,
                                      "driver.rate": args.driver_rate})
-            realtime, recorded = _graph_run(realtime_config, "realtime", out, args.priority, "mujoco", args.arm_priority)
+            realtime, recorded = _graph_run(realtime_config, "realtime", out, args.realtime_priority, "mujoco",
+                                            args.arm_priority)
             realtime["judged"] = judge_realtime(realtime["graph"], recorded)
             report["realtime"] = realtime
             print("realtime controller driving mujoco_arm_node: " + ", ".join(

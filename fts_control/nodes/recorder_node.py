@@ -72,13 +72,16 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--output", metavar="RUN.mcap", help="the file to create (it must not exist)")
     parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
                         help="lockstep: log simulation time t_k; realtime: log receive time")
+    parser.add_argument("--priority", type=int, default=0, choices=range(0, 100), metavar="0-99",
+                        help="run under SCHED_FIFO with this priority, so that the recording keeps up with nodes "
+                             "that run under it; 0: the default scheduler")
     return parser.parse_args(remove_ros_args(argv)[1:])
 
 
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     options = parse_arguments(argv)
-    return run_process(lambda: RecorderNode(options.output, options.mode), NAME, argv,
+    return run_process(lambda: RecorderNode(options.output, options.mode), NAME, argv, options.priority,
                        refused=(ParameterError, RecorderError), refused_status=EXIT_BAD_INPUT)
 
 

@@ -192,8 +192,8 @@ def load_run(path: str | Path) -> RecordedRun:
         taken = finite if topic is COMMAND_STAMPED else finite & computed  # a safe command's row has no internals
         keys, values = columns[topic.name]
         columns[topic.name] = (np.concatenate((keys, block_keys[taken])), np.concatenate((values, part[taken])))
-    for name, collector in collectors.items():
-        if collector.rejected and not (block_keys if collector is blocks else columns[name][0]).size:
+    for name, collector in {JOINT_STATES.name: states, **stamped}.items():  # the blocks count as their three topics
+        if collector.rejected and not columns[name][0].size:
             raise LogContentError(f"{path}: none of the {collector.rejected} {name} messages can be decoded; "
                                   f"the first: {collector.first_error}")
     command_steps, command_values = columns[COMMAND_STAMPED.name]
