@@ -30,12 +30,20 @@ def test_states_before_the_first_answer_are_not_counted_and_an_arm_pause_is_meas
     assert run.incomplete_steps == 4 + 1
     judged = judge_realtime({}, run)
     assert judged["commands_per_state"] == 1.0
-    assert judged["safe_episodes"] == 1
+    assert judged["safe_episodes"] == 1 and judged["safe_episodes_after_arm_pauses"] == 1  # the right answer to it
     assert judged["arm_gaps_over_timeout"] == 1 and judged["arm_pauses"] == 1
     assert judged["arm_max_state_gap_ms"] == pytest.approx((PAUSE_NS + PERIOD_NS) / 1e6, rel=1e-12)
-    assert len(judged["failures"]) == 1
-    assert judged["failures"][0].startswith("realtime: 1 safe-command episodes while the arm ran (the arm paused "
-                                            "longer than the 0.05 s input timeout 1 times, at most 81.0 ms)")
+    assert judged["failures"] == []
+
+
+def test_a_safe_command_episode_without_a_pause_of_the_arm_fails_the_run(tmp_path):
+    config = build({"duration": 1.5, "safety.input_timeout": 0.05})
+    stamps = [T0_NS + k * PERIOD_NS for k in range(config.steps)]  # no pause: 1 ms between all states
+    write_realtime_recording(tmp_path / "realtime.mcap", config, stamps, safe={700})
+    judged = judge_realtime({}, load_run(tmp_path / "realtime.mcap"))
+    assert judged["safe_episodes"] == 1 and judged["safe_episodes_after_arm_pauses"] == 0
+    assert judged["failures"] == ["realtime: 1 safe-command episodes while the arm ran without a pause longer than "
+                                  "the 0.05 s input timeout (the arm's gaps over it: 0; its largest gap 1.0 ms)"]
 
 
 def test_a_state_the_controller_missed_after_its_first_answer_fails_the_run(tmp_path):

@@ -13,7 +13,8 @@
 
 Exit status 0 only if both runs completed, no node died, the lockstep graph equals the
 simulation (<= 1e-9 rad), and the realtime controller tracked and stayed safe: a command for
-at least 99.9 % of the arm's states from its first command on, no safe-command episode, |e| <=
+at least 99.9 % of the arm's states from its first command on, no safe-command episode but
+after a pause of the arm longer than the input timeout (where it must come), |e| <=
 0.01 rad on every joint for 99 % of the states from 1 s on and never above 0.05 rad outside the
 0.2 s after a pause of the simulated arm itself (more than 5 of its periods between two states;
 counted and reported, with the peak they leave out). Rates, latency and late commands are
@@ -133,10 +134,21 @@ def after_pauses(keys: np.ndarray, ends: np.ndarray) -> np.ndarray:
     return (position >= 0) & (keys - newest <= RECOVERY * 1e6)
 
 
+def after_long_gaps(episode_keys: np.ndarray, state_keys: np.ndarray, timeout: float) -> np.ndarray:
+    """Which safe-command episodes (keyed to the newest state before them) began in a gap of
+    more than ``timeout`` seconds between the arm's states (``state_keys`` ascending, µs): a
+    true stale input, to which the safe command is the right answer."""
+    following = np.searchsorted(state_keys, episode_keys, side="right")
+    gaps = np.where(following < state_keys.size, state_keys[np.minimum(following, state_keys.size - 1)] - episode_keys,
+                    np.iinfo(np.int64).max)
+    return gaps > timeout * 1e6
+
+
 def judge_realtime(graph: dict, recorded) -> dict:
     """Tracking and safety of the realtime run, from its recording (one recorder, so the arm's
     states and the controller's commands are counted alike): ``RecordedRun.commands_per_state``,
-    safe episodes while the arm ran, |e| from TRACKING_FROM on: its p99 over every state, its
+    safe episodes while the arm ran that no pause of the arm longer than the input timeout
+    explains (:func:`after_long_gaps`), |e| from TRACKING_FROM on: its p99 over every state, its
     peak over the states outside the RECOVERY seconds after an arm pause (a gap of more than
     ARM_PAUSE_PERIODS between the arm's states: the simulated arm, not the controller, stopped,
     and held the command over the gap without feedback). The pauses are counted and the peak
@@ -151,7 +163,9 @@ def judge_realtime(graph: dict, recorded) -> dict:
     recovering = after_pauses(recorded.steps_recorded, keys[1:][pauses])
     judged_rows = ~recovering[:recorded.steps]
     peak = tracking_error_after(recorded.trace.time[judged_rows], recorded.trace.error[judged_rows], TRACKING_FROM)["max"]
+    stale_arm = int(np.count_nonzero(after_long_gaps(recorded.safe_episode_keys, keys, timeout)))
     judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,
+              "safe_episodes_after_arm_pauses": stale_arm,
               "error_p99_rad": p99, "error_max_rad": peak, "error_max_with_recoveries_rad": error["max"],
               # the arm's own pauses, measured: a gap longer than the timeout is a true stale input
               "arm_max_state_gap_ms": float(gaps.max() * 1e3) if gaps.size else None,
@@ -160,10 +174,10 @@ def judge_realtime(graph: dict, recorded) -> dict:
     failures = judged["failures"]
     if per_state is None or per_state < MIN_COMMANDS_PER_STATE:
         failures.append(f"realtime: commands for {per_state} of the arm's states < {MIN_COMMANDS_PER_STATE}")
-    if recorded.safe_episodes:
-        failures.append(f"realtime: {recorded.safe_episodes} safe-command episodes while the arm ran (the arm "
-                        f"paused longer than the {timeout:g} s input timeout {judged['arm_gaps_over_timeout']} times, "
-                        f"at most {judged['arm_max_state_gap_ms']:.1f} ms)")
+    if recorded.safe_episodes > stale_arm:
+        failures.append(f"realtime: {recorded.safe_episodes - stale_arm} safe-command episodes while the arm ran without "
+                        f"a pause longer than the {timeout:g} s input timeout (the arm's gaps over it: "
+                        f"{judged['arm_gaps_over_timeout']}; its largest gap {judged['arm_max_state_gap_ms']:.1f} ms)")
     if peak is None:
         failures.append(f"realtime: no state from {TRACKING_FROM:g} s on outside the {RECOVERY:g} s after each of the "
                         f"arm's {judged['arm_pauses']} pauses: the arm paused too often to judge the controller")

@@ -99,6 +99,7 @@ class RecordedRun:
     desired_acceleration: np.ndarray | None = None  # ddq_d of each trace step (not in Trace)
     steps_recorded: np.ndarray | None = None  # each trace row's key: step k (lockstep), stamp in µs (realtime)
     safe_episodes: int = 0  # runs of safe commands that control followed (not the one after the last state)
+    safe_episode_keys: np.ndarray | None = None  # the key of the state each of those runs was keyed to
     rejected: dict[str, int] = field(default_factory=dict)  # messages per topic the codecs refused; rows for /controller/state
     state_keys: np.ndarray | None = None  # every decoded /joint_states's key (as steps_recorded), in the file's order
     command_keys: np.ndarray | None = None  # the key of every computed (not safe) command recorded
@@ -200,7 +201,7 @@ def load_run(path: str | Path) -> RecordedRun:
     not_safe = command_values[:, 1, 0] == 0.0
     episode_starts = np.flatnonzero(~not_safe & np.concatenate(([True], not_safe))[:len(not_safe)])
     newest_state = int(state_keys.max()) if state_keys.size else -1
-    safe_episodes = int(np.count_nonzero(command_steps[episode_starts] < newest_state))
+    safe_episode_keys = command_steps[episode_starts][command_steps[episode_starts] < newest_state]
     firsts = {name: _first_per_step(keys, not_safe if name == COMMAND_STAMPED.name else None)
               for name, (keys, _) in columns.items()}
     # lockstep: the run is steps 0 .. config.steps - 1, as in simulate(); the graph may answer the
@@ -243,7 +244,7 @@ def load_run(path: str | Path) -> RecordedRun:
         duplicates={name: duplicates for name, (_, duplicates) in firsts.items() if duplicates},
         incomplete_steps=len(every) - len(complete), recorder=recorder,
         desired_acceleration=trajectory[: trace.time.shape[0], 2], steps_recorded=steps_array[: trace.time.shape[0]],
-        safe_episodes=safe_episodes, state_keys=state_keys, command_keys=command_steps[not_safe],
+        safe_episodes=int(safe_episode_keys.size), safe_episode_keys=safe_episode_keys, state_keys=state_keys, command_keys=command_steps[not_safe],
         rejected=rejected,
     )
 
