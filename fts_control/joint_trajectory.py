@@ -85,7 +85,10 @@ def _nanoseconds(stamp) -> int:
 
 
 def _seconds(ns: int) -> str:
-    return f"{ns / NANOSECONDS:.9g} s"
+    """``ns`` as seconds to the nanosecond: stamps of 1.8e9 s differ in their last digits."""
+    ns = int(ns)
+    whole, rest = divmod(abs(ns), NANOSECONDS)
+    return f"{'-' if ns < 0 else ''}{whole}.{rest:09d} s"
 
 
 def _check_joint_names(joint_names: Sequence[str]) -> tuple[str, ...]:
@@ -310,8 +313,8 @@ class JointTrajectoryGoal:
             end_ns = start_ns + times_from_start[-1]
             if end_ns < now_ns:
                 raise GoalError(f"the goal ends in the past: header.stamp {_seconds(stamp_ns)} + last time_from_start "
-                                f"{_seconds(times_from_start[-1])} = {_seconds(end_ns)} is before now "
-                                f"{_seconds(int(now_ns))}; stamp it later or zero (start now)")
+                                f"{_seconds(times_from_start[-1])} = {_seconds(end_ns)} is {_seconds(int(now_ns) - end_ns)} "
+                                f"before now {_seconds(int(now_ns))}; stamp it later or zero (start now)")
 
         order = np.array([names.index(name) for name in configured], dtype=np.intp)
 

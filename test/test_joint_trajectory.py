@@ -332,7 +332,7 @@ GOOD_POSITIONS = [[0.0, 0.0], [1.0, 1.0]]
     ({"names": ("shoulder", "elbow", "wrist"), "positions": [[0.0] * 3, [1.0] * 3]}, r"\['wrist'\] that the controller does not have"),
     ({"names": ("shoulder", "shoulder")}, r"duplicates \['shoulder'\]"),
     ({"times_ns": [], "positions": []}, "no points"),
-    ({"times_ns": [S, S]}, r"not strictly increasing: points\[1\] at 1 s is not after points\[0\] at 1 s"),
+    ({"times_ns": [S, S]}, r"not strictly increasing: points\[1\] at 1\.000000000 s is not after points\[0\] at 1\.000000000 s"),
     ({"times_ns": [2 * S, S]}, "not strictly increasing"),
     ({"positions": [[0.0, 0.0], [1.0]]}, r"points\[1\]\.positions has 1 values, expected 2"),
     ({"positions": [[0.0, 0.0], []]}, r"points\[1\]\.positions is empty"),
@@ -350,6 +350,15 @@ def test_a_malformed_goal_is_rejected_with_its_problem_named(kwargs, problem):
     arguments = {"times_ns": GOOD_TIMES, "positions": GOOD_POSITIONS} | kwargs
     with pytest.raises(GoalError, match=problem):
         JointTrajectoryGoal.from_message(message(**arguments), JOINTS, NOW)
+
+
+def test_a_goal_that_ends_in_the_past_is_rejected_with_its_stamps_to_the_nanosecond():
+    now = 1_797_580_324_634_977_852  # a wall-clock stamp: its float in seconds loses the last digits
+    late = message(GOOD_TIMES, GOOD_POSITIONS, stamp_ns=now - GOOD_TIMES[-1] - 123_456_789)
+    with pytest.raises(GoalError) as error:
+        JointTrajectoryGoal.from_message(late, JOINTS, now)
+    assert (f"header.stamp 1797580322.511521063 s + last time_from_start 2.000000000 s = 1797580324.511521063 s "
+            f"is 0.123456789 s before now 1797580324.634977852 s") in str(error.value)
 
 
 def test_a_negative_time_from_start_is_rejected():

@@ -3,9 +3,10 @@
 lockstep: answers the plant's /clock with blocks of trajectory.block_steps + 1 exact samples,
 one per step (each block starts where the previous one ends, so the controller samples every
 step exactly and lockstep equals ``simulate``). realtime: the scenario starts at the stamp of the
-first /joint_states; goals with a point every trajectory.block_steps periods keep it published
-trajectory.lookahead seconds ahead of the node's clock (the controller's quintic spline between
-the points is exact to rounding for the scenarios' smooth functions).
+first /joint_states; overlapping goals with a point every trajectory.block_steps periods keep it
+published trajectory.lookahead seconds ahead of the node's clock, so that late or lost goals
+change nothing (goal_stream.py; the controller's quintic spline between the points is exact to
+rounding for the scenarios' smooth functions).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import sys
 
 from ..core.components import TrajectoryGenerator
+from ..goal_stream import GoalStream
 from ..messages import (
     CLOCK, GOAL_TOPIC, JOINT_STATES, JOINT_TRAJECTORY, NANOSECONDS, joint_trajectory_message, step_from_stamp_ns,
     step_time_ns,
@@ -25,7 +27,6 @@ NAME = "trajectory_node"
 BLOCKS_AHEAD = 2  # lockstep: blocks published beyond the newest /clock step, so the controller never waits
 RETRY_PERIOD = 0.01  # s between two attempts to publish what is due while the controller is not matched
 CONTROLLER_NAME = GOAL_TOPIC.split("/")[0]  # the node whose ~/joint_trajectory takes the goals
-REFRESH_SHARE = 0.5  # realtime: a new goal once less than this share of the lookahead is left
 
 
 class TrajectoryNode(GraphNode):
@@ -40,6 +41,7 @@ class TrajectoryNode(GraphNode):
         self.next_step = 0  # first step not yet published
         self.due_step = 0  # publish up to (not including) this step
         self.origin_ns: int | None = None  # realtime: the scenario's t = 0 on the node's clock
+        self.stream: GoalStream | None = None  # realtime: from the first state on
         self.controller_seen = False  # lockstep: see controller_matched
         if options.mode == "lockstep":
             self.create_subscription(CLOCK.type, CLOCK.local, self.on_clock, CLOCK.qos)
@@ -60,6 +62,8 @@ class TrajectoryNode(GraphNode):
 
     def on_first_state(self, message) -> None:
         self.origin_ns = message.header.stamp.sec * NANOSECONDS + message.header.stamp.nanosec
+        self.stream = GoalStream(self.origin_ns, step_time_ns(self.block_steps, self.period),
+                                 int(self.config.values["trajectory.lookahead"] * NANOSECONDS))
         self.destroy_subscription(self.state_subscription)
         self.get_logger().info(f"scenario {self.config.scenario} starts at the first state's stamp")
         self.publish_due()
@@ -96,20 +100,13 @@ class TrajectoryNode(GraphNode):
             self.next_step += self.block_steps
 
     def publish_ahead(self) -> None:
-        """realtime: a new goal from the next point on once less than REFRESH_SHARE of the
-        lookahead is published ahead of the node's clock."""
-        spacing_ns = step_time_ns(self.block_steps, self.period)
-        lookahead_ns = int(self.config.values["trajectory.lookahead"] * NANOSECONDS)
-        now_ns = self.get_clock().now().nanoseconds
-        published_until = self.origin_ns + self.next_step * spacing_ns
-        if published_until - now_ns > REFRESH_SHARE * lookahead_ns:
+        """realtime: the goal the stream says is due (goal_stream.py), if any."""
+        points = self.stream.due(self.get_clock().now().nanoseconds)
+        if points is None:
             return
-        first = max(self.next_step - 1, (now_ns - self.origin_ns) // spacing_ns, 0)  # the point at or before now
-        last = (now_ns + lookahead_ns - self.origin_ns) // spacing_ns + 1
-        points = range(first, last + 1)
-        self.publish_goal(self.origin_ns + first * spacing_ns, [self.origin_ns + j * spacing_ns for j in points],
-                          [self.generator.sample_at(j * spacing_ns / NANOSECONDS) for j in points])
-        self.next_step = last
+        times_ns = [self.stream.time_ns(j) for j in points]
+        self.publish_goal(times_ns[0], times_ns, [self.generator.sample_at((t - self.stream.origin_ns) / NANOSECONDS)
+                                                  for t in times_ns])
 
     def publish_goal(self, start_ns: int, times_ns: list[int], samples: list) -> None:
         positions, velocities, accelerations = zip(*samples)
