@@ -45,9 +45,6 @@ START_TIMEOUT = 120.0  # s for every node to report (a first start compiles the 
 TRACKING_FROM = 1.0  # s: realtime runs report |e| from here on (after the start's transient)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
-#: With the nodes under SCHED_FIFO, the recorder runs this much below them: it keeps up with the
-#: run on a busy host (SIGTERM would otherwise cut a lagging recording short), never before them.
-RECORDER_PRIORITY_MARGIN = 10
 TEARDOWN_CUT_SHORT = -signal.SIGALRM  # a node's own alarm ended its hung rclpy teardown (nodes.process.tear_down)
 CLEAN_EXITS = (0, -signal.SIGTERM, TEARDOWN_CUT_SHORT)  # exit statuses of a node that stopped cleanly
 STACK_DUMP_TIME = 0.5  # s for a node that ignored SIGTERM to write its stacks before SIGKILL
@@ -111,13 +108,10 @@ def namespace_arguments(namespace: str) -> tuple[str, ...]:
     return ("-r", f"__ns:={namespace}") if namespace else ()
 
 
-def recorder_command(path: str | Path, mode: str, params_file: str | Path, namespace: str = "",
-                     priority: int = 0) -> NodeCommand:
+def recorder_command(path: str | Path, mode: str, params_file: str | Path, namespace: str = "") -> NodeCommand:
     """The recorder node for ``--record PATH``, started beside the graph (the plant waits for
-    its /joint_states subscription before step 0); ``priority``: its SCHED_FIFO priority (0:
-    normal scheduling)."""
+    its /joint_states subscription before step 0)."""
     argv = (sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(path), "--mode", mode,
-            *(("--priority", str(priority)) if priority else ()),
             "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace))
     return NodeCommand("recorder_node", argv, listens=True)
 
@@ -423,6 +417,23 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
         time.sleep(0.05)
 
 
+def _wait_recorded(monitor: GraphMonitor, timeout: float) -> None:
+    """Wait until the recorder has written every state: its count of /joint_states is the same
+    in two of its statuses in a row (the arm, stopped, publishes no more). On a busy host a
+    recorder under the default scheduler lags the nodes by seconds, and SIGTERM closes its file
+    at once; a recorder that does not report by ``timeout`` is stopped as it is."""
+    deadline = time.monotonic() + timeout
+    previous: tuple[int, int] | None = None  # (status number, states written) of its previous status
+    while time.monotonic() < deadline:
+        status = monitor.status("recorder_node") or {}
+        current = (status.get("statuses", 0), status.get("written", {}).get(JOINT_STATES.name, 0))
+        if current[0] and current != previous:  # a new status
+            if previous is not None and current[1] == previous[1]:
+                return
+            previous = current
+        time.sleep(0.05)
+
+
 def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | None = None,
               record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim",
@@ -457,8 +468,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     monitor = GraphMonitor(config, domain_id, trace=trace, namespace=namespace)
     if record is None and not trace:
         record = log_path / "run.mcap"  # the run's samples, when the monitor does not take them
-    recorder_priority = max(priority - RECORDER_PRIORITY_MARGIN, 1) if priority else 0
-    extra = [recorder_command(record, mode, params_file, namespace, recorder_priority)] if record is not None else []
+    extra = [recorder_command(record, mode, params_file, namespace)] if record is not None else []
     if foxglove_port is not None:
         extra.append(foxglove_command(foxglove_port, mode, params_file, namespace))
     listeners = monitor.listeners + sum(command.listens for command in extra)
@@ -491,6 +501,8 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
             stop_processes(processes[len(control):])
         time.sleep(DRAIN_TIME)
         _wait_drained(monitor, config.steps, DRAIN_TIMEOUT)
+        if record is not None:
+            _wait_recorded(monitor, DRAIN_TIMEOUT)
         _check_alive(processes if plant == "sim" else processes[:len(control)])
     except BaseException:
         if sampler is not None:

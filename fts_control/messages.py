@@ -547,7 +547,7 @@ class ControllerStateCodec:
     holds the fields of :data:`CONTROLLER_STATE`; ``key`` and ``time`` (and ``safe``) hold the
     same value in every joint's column.
 
-    The controller ``add``\ s one row per output straight into the message buffer of a full
+    The controller adds (``add``) one row per output straight into the message buffer of a full
     block (no allocation) and publishes ``block()`` once ``add`` says the block is full, or a
     shorter block when it must not wait (the input went stale, the node stops). ``decode``
     reads any publisher's block, fields and joints by label, whatever its ``block_states``.

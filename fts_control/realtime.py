@@ -85,10 +85,11 @@ class Freshness(enum.Enum):
 
 
 class Watchdog:
-    """Staleness of an input on the node's clock: stale once ``timeout`` [s] has passed since
-    the newest arrival (never before the first one).
+    """Staleness of an input: stale once ``timeout`` [s] has passed since the newest arrival
+    (never before the first one), on the clock of the times it is given [ns]: controller_node's
+    steady clock, a simulated driver's stamps.
 
-    Each arrival only ``feed``\ s it; a timer calls ``check`` every ``check_period`` (a
+    Each arrival only feeds it (``feed``); a timer calls ``check`` every ``check_period`` (a
     CHECKS_PER_TIMEOUT-th of the timeout, not every control period), so staleness is seen
     within 1 + 1 / CHECKS_PER_TIMEOUT timeouts of the newest arrival, plus the timer's lateness.
     """

@@ -27,8 +27,8 @@ STEPS = 1000
 BLOCK = build({}).values["trajectory.block_steps"]  # /clock: one message per block of steps
 #: Messages per topic of the lockstep log: one per step, /clock one per block; the log that
 #: lockstep_messages writes holds no goal (/controller_node/joint_trajectory) and no status.
-EXPECTED_COUNTS = {name: STEPS // BLOCK if name == "/clock" else STEPS
-                   for name in TOPICS if name not in ("/fts_control/status", "/controller_node/joint_trajectory")}
+EXPECTED_COUNTS = {name: STEPS // BLOCK if name == "/clock" else STEPS for name, topic in TOPICS.items()
+                   if name not in ("/fts_control/status", "/controller_node/joint_trajectory") and "lockstep" in topic.modes}
 
 
 @pytest.fixture(scope="module")
@@ -185,7 +185,9 @@ def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path):
     with McapLog(output, required_topics=TRACE_TOPICS) as log:  # complete: summary and index written
         counts = {name: info.message_count for name, info in log.topics.items()}
         assert json.loads(log.metadata(METADATA_NAME)["parameters"])["duration"] == DURATION
-    assert counts == EXPECTED_COUNTS | {"/fts_control/status": 0, "/controller_node/joint_trajectory": 0}
+    statuses = counts.pop("/fts_control/status")
+    assert counts == EXPECTED_COUNTS | {"/controller_node/joint_trajectory": 0, "/controller/state": 0}
+    assert statuses > 0  # the recorder's own, which say what it has written
     from fts_control.recording.run_log import load_run
     recorded = load_run(output)
     assert recorded.recorder["dropped"] == 0

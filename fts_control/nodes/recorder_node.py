@@ -4,11 +4,14 @@
 
 (or ``-p output:=RUN.mcap``). The schema parameters are declared like every node's, so the file
 stores the run's full parameter set. SIGINT/SIGTERM close the file (summary and index written).
+Its status on /fts_control/status says how many messages of each topic it has written, so a
+bring-up can wait for a recorder that lags to catch up before it stops it.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 
@@ -16,10 +19,10 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError
-from ..messages import DEFAULT_MODE, JOINT_STATES, MODES, TOPICS, listener_qos
+from ..messages import DEFAULT_MODE, JOINT_STATES, MODES, STATUS, TOPICS, listener_qos
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
-from .graph_node import load_config
+from .graph_node import STATUS_PERIOD, load_config
 from .process import run_process
 from ..exit_codes import EXIT_BAD_INPUT
 
@@ -45,6 +48,9 @@ class RecorderNode(Node):
         # the step-stamped topics fts_control's nodes publish in this mode (/clock and goals need not)
         self.matching = [subscriptions[topic.name] for topic in others if topic.stamped and mode in topic.modes]
         self.match_timer = self.create_timer(MATCH_CHECK_PERIOD, self._subscribe_states_when_matched)
+        self.status_publisher = self.create_publisher(STATUS.type, STATUS.local, STATUS.qos)
+        self.statuses = 0
+        self.create_timer(STATUS_PERIOD, self.publish_status)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
 
     def _subscribe(self, topic):
@@ -56,6 +62,12 @@ class RecorderNode(Node):
         if all(subscription.get_publisher_count() > 0 for subscription in self.matching):
             self.destroy_timer(self.match_timer)
             self._subscribe(JOINT_STATES)
+
+    def publish_status(self) -> None:
+        """{node, statuses (this one's number), written: messages per topic so far}."""
+        self.statuses += 1
+        self.status_publisher.publish(STATUS.type(data=json.dumps(
+            {"node": NAME, "statuses": self.statuses, "written": self.recorder.received})))
 
     def _receiver(self, name: str):
         record, clock = self.recorder.record, time.time_ns
@@ -72,16 +84,13 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--output", metavar="RUN.mcap", help="the file to create (it must not exist)")
     parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
                         help="lockstep: log simulation time t_k; realtime: log receive time")
-    parser.add_argument("--priority", type=int, default=0, choices=range(0, 100), metavar="0-99",
-                        help="run under SCHED_FIFO with this priority, so that the recording keeps up with nodes "
-                             "that run under it; 0: the default scheduler")
     return parser.parse_args(remove_ros_args(argv)[1:])
 
 
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     options = parse_arguments(argv)
-    return run_process(lambda: RecorderNode(options.output, options.mode), NAME, argv, options.priority,
+    return run_process(lambda: RecorderNode(options.output, options.mode), NAME, argv,
                        refused=(ParameterError, RecorderError), refused_status=EXIT_BAD_INPUT)
 
 
