@@ -27,6 +27,7 @@ from std_msgs.msg import Float64MultiArray
 from conftest import write_realtime_recording
 from fts_control.messages import StampedArrayCodec
 from fts_control.recording import (
+    COMPRESSIONS,
     LogError,
     McapLog,
     McapRecorder,
@@ -122,10 +123,11 @@ def wire_messages() -> list[WireMessage]:
     return received
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory: pytest.TempPathFactory, wire_messages: list[WireMessage]) -> Path:
-    path = tmp_path_factory.mktemp("recording") / "run.mcap"
-    with McapRecorder(path, metadata={"controller": "FTSC", "seed": "7"}) as recorder:
+@pytest.fixture(scope="module", params=list(COMPRESSIONS))
+def recording(request, tmp_path_factory: pytest.TempPathFactory, wire_messages: list[WireMessage]) -> Path:
+    """The wire messages recorded with each chunk compression: every test on it runs per compression."""
+    path = tmp_path_factory.mktemp(f"recording-{request.param}") / "run.mcap"
+    with McapRecorder(path, metadata={"controller": "FTSC", "seed": "7"}, compression=request.param) as recorder:
         recorder.add_topic("/joint_states", JOINT_STATE)
         recorder.add_topic("/torque", FLOAT_ARRAY)
         recorder.add_metadata("parameters", {"k1": "2.5"})

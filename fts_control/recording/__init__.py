@@ -18,9 +18,10 @@ from fts_control.recording.message_definitions import MessageDefinition, Message
 from fts_control.recording.reader import Attachment, LoggedMessage, McapLog, TopicInfo
 from fts_control.recording.recover import RecoveryReport, recover
 from fts_control.recording.rosbag2_metadata import OfferedQos, offered_qos_yaml
-from fts_control.recording.writer import McapRecorder
+from fts_control.recording.writer import COMPRESSIONS, McapRecorder
 
 __all__ = [
+    "COMPRESSIONS",
     "Attachment",
     "LogError",
     "LoggedMessage",

@@ -41,7 +41,8 @@ class RunRecorder:
         self.mode = mode
         self.period = float(values["control_period"])
         self.topics = dict(topics)
-        self._recorder = McapRecorder(path, metadata={"fts_control_mode": mode})
+        self._recorder = McapRecorder(path, metadata={"fts_control_mode": mode},
+                                      compression=values["recording.compression"])
         for topic in self.topics.values():
             self._recorder.add_topic(topic.name, topic.type_name, topic_qos_yaml(topic))
         self._recorder.add_metadata(METADATA_NAME, run_metadata(values, mode))

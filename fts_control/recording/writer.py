@@ -4,7 +4,8 @@ The layout follows ``rosbag2_storage_mcap/src/mcap_storage.cpp``: header profile
 schema per message type, named ``pkg/msg/Type``, encoding ``ros2msg``; one channel per topic,
 message encoding ``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``; a metadata
 record ``rosbag2`` holding ``serialized_metadata`` at open and at close; log time = receive time,
-publish time = send time, both in nanoseconds; no compression.
+publish time = send time, both in nanoseconds; chunks uncompressed (rosbag2's default) or
+compressed with zstd or lz4 (its ``zstd_fast``/``zstd_small`` storage presets write zstd chunks).
 
 Unlike rosbag2, every write of the underlying file is flushed to the operating system, chunks
 are small and a partial chunk is also closed after ``flush_interval_s``, so that a process killed
@@ -45,6 +46,9 @@ DEFAULT_CHUNK_SIZE = 128 * 1024
 
 DEFAULT_FLUSH_INTERVAL_S = 0.5
 """Longest wall-clock time, in seconds, a written message waits in memory before it is flushed."""
+
+COMPRESSIONS = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+"""Chunk compressions by name (docs/recording.md: what each costs in size and CPU)."""
 
 
 class _FlushingFile:
@@ -87,6 +91,7 @@ class McapRecorder(Closing):
         flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
         metadata: Mapping[str, str] | None = None,
         definitions: MessageDefinitionSource | None = None,
+        compression: str = "none",
     ) -> None:
         """Create ``path`` and write the MCAP header and the opening ``rosbag2`` record.
 
@@ -96,15 +101,19 @@ class McapRecorder(Closing):
             flush_interval_s: Seconds after which a partial chunk is closed and written.
             metadata: The run's key/value data, stored as the bag's ``custom_data``.
             definitions: Where message definitions are looked up (default: installed packages).
+            compression: How chunks are compressed: a name of :data:`COMPRESSIONS`.
 
         Raises:
-            RecorderError: ``path`` exists, or ``metadata`` holds a non-string key or value.
+            RecorderError: ``path`` exists, ``metadata`` holds a non-string key or value, or
+                ``compression`` is not one of :data:`COMPRESSIONS`.
         """
         if chunk_size <= 0 or flush_interval_s <= 0:
             raise RecorderError(
                 f"chunk_size ({chunk_size} bytes) and flush_interval_s ({flush_interval_s} s) "
                 "must be positive."
             )
+        if compression not in COMPRESSIONS:
+            raise RecorderError(f"compression {compression!r} is not one of {list(COMPRESSIONS)}.")
         self._path = Path(path)
         self._bag = BagMetadata(self._path.name, _string_map("metadata", metadata or {}))
         self._definitions = definitions or MessageDefinitionSource()
@@ -114,7 +123,7 @@ class McapRecorder(Closing):
         except FileExistsError:
             raise RecorderError(f"Refusing to overwrite the existing file {self._path}.") from None
         self._writer = Writer(
-            self._file, chunk_size=chunk_size, compression=CompressionType.NONE
+            self._file, chunk_size=chunk_size, compression=COMPRESSIONS[compression]
         )
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._schema_ids: dict[str, int] = {}
