@@ -30,8 +30,8 @@ import yaml
 from .core.parameters import SystemConfig
 from .executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
 from .messages import (
-    COMMAND_STAMPED, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS, listener_qos,
-    JointStateCodec, MessageError, StampedArrayCodec,
+    COMMAND_STAMPED, CONTROLLER_STATE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS,
+    listener_qos, JointStateCodec, MessageError, StampedArrayCodec,
 )
 from .simulation import TRACE_NAMES, Trace
 from .metrics import tracking_error_after
@@ -418,17 +418,21 @@ def _wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
 
 
 def _wait_recorded(monitor: GraphMonitor, timeout: float) -> None:
-    """Wait until the recorder has written every state: its count of /joint_states is the same
-    in two of its statuses in a row (the arm, stopped, publishes no more). On a busy host a
-    recorder under the default scheduler lags the nodes by seconds, and SIGTERM closes its file
-    at once; a recorder that does not report by ``timeout`` is stopped as it is."""
+    """Wait until the recorder has written every state and every /controller/state block the
+    controller had published by now: its count of /joint_states is the same in two of its
+    statuses in a row (the arm, stopped, publishes no more) and its count of blocks reaches the
+    controller's newest ``state_blocks``. On a busy host a recorder under the default scheduler
+    lags the nodes by seconds, and SIGTERM closes its file at once; a recorder that has not
+    caught up by ``timeout`` is stopped as it is."""
     deadline = time.monotonic() + timeout
+    blocks = (monitor.status("controller_node") or {}).get("counters", {}).get("state_blocks", 0)
     previous: tuple[int, int] | None = None  # (status number, states written) of its previous status
     while time.monotonic() < deadline:
         status = monitor.status("recorder_node") or {}
-        current = (status.get("statuses", 0), status.get("written", {}).get(JOINT_STATES.name, 0))
+        written = status.get("written", {})
+        current = (status.get("statuses", 0), written.get(JOINT_STATES.name, 0))
         if current[0] and current != previous:  # a new status
-            if previous is not None and current[1] == previous[1]:
+            if previous is not None and current[1] == previous[1] and written.get(CONTROLLER_STATE.name, 0) >= blocks:
                 return
             previous = current
         time.sleep(0.05)

@@ -270,6 +270,7 @@ class ControllerNode(GraphNode):
         block = self.diagnostics.block()
         if block is not None:
             self.state_publisher.publish(block)
+            self.count("state_blocks")
 
     def status(self) -> dict:
         status = super().status()
