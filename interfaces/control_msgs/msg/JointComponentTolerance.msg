@@ -1,0 +1,15 @@
+# control_msgs/msg/JointComponentTolerance, field for field as upstream control_msgs (jazzy).
+# JointTolerance for joints with several degrees of freedom: component says which part of
+# the difference the tolerance applies to (an axis, the translation's norm, the rotation).
+
+uint16 X_AXIS=1
+uint16 Y_AXIS=2
+uint16 Z_AXIS=3
+uint16 TRANSLATION=4
+uint16 ROTATION=5
+
+string joint_name
+uint16 component
+float64 position
+float64 velocity
+float64 acceleration
