@@ -105,6 +105,11 @@ def format_bounds(summary: dict[str, Any]) -> str:
 def format_summary(summary: dict[str, Any], joint_names: tuple[str, ...]) -> str:
     """A one-screen text rendering of :func:`run_summary`."""
     lines = [f"steps {summary['steps']}  ({summary['duration_s']:.3f} s)", format_bounds(summary)]
+    if summary.get("sampling_events"):
+        events = ", ".join(f"{name} {count}" for name, count in sorted(summary["sampling_events"].items()))
+        lines.append(f"driver sampling (realtime rules): {events}")
+    if summary.get("observer_restarts"):
+        lines.append(f"observer restarts on an implausible estimate: {summary['observer_restarts']}")
     if summary["diverged"]:
         d = summary["diverged"]
         lines.append(
