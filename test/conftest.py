@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from pathlib import Path
 from typing import Callable, Iterator
 
+import domain_coordinator
 import pytest
 
 # Set before anything imports rclpy so that every node of this session, in-process or child,
-# stays on this host and in this session's domain.
-TEST_DOMAIN_ID = os.getpid() % 100 + 1
+# stays on this host and in this session's domain: one that no other process holds, reserved
+# by ROS 2's domain_coordinator (a port bound per domain) for the whole session.
+_SESSION = contextlib.ExitStack()
+TEST_DOMAIN_ID = _SESSION.enter_context(domain_coordinator.domain_id())
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ["ROS_DOMAIN_ID"] = str(TEST_DOMAIN_ID)
 

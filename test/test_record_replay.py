@@ -44,9 +44,7 @@ def test_the_log_holds_exactly_the_bytes_a_raw_subscription_receives(run):
     """The fixture's CDR equals what rclpy delivers to a raw=True subscription (what the recorder writes)."""
     rclpy = pytest.importorskip("rclpy")
     from rclpy.qos import QoSProfile
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 50 + 150 - 100)
-    path, config, trace = run
+    path, config, trace = run  # in the session's private domain (conftest.py)
     sample = {}
     for topic, cdr, _ in lockstep_messages(trace.truncated(2), config):
         sample.setdefault(topic, cdr)
@@ -158,12 +156,11 @@ def _ros_env(domain: int) -> dict[str, str]:
     return env
 
 
-def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path):
+def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path, ros_domain_id):
     """A real recorder_node process records a replayed lockstep run and closes it on SIGTERM."""
     path, config, trace = run
     output = tmp_path / "recorded.mcap"
-    domain = 100 + os.getpid() % 90
-    env = _ros_env(domain)
+    env = _ros_env(ros_domain_id)
     recorder = subprocess.Popen(
         [sys.executable, "-m", "fts_control.nodes.recorder_node", "--output", str(output), "--mode", "lockstep",
          "--ros-args", "-p", f"duration:={DURATION}"],
