@@ -24,6 +24,7 @@ from ..messages import (
 )
 from ..realtime import EstimateHolder, Freshness, StateClock, Watchdog
 from .arguments import NodeOptions
+from .follow_joint_trajectory import FollowJointTrajectoryServer
 from .graph_node import WARNING_THROTTLE, GraphNode
 from .process import run_node
 
@@ -66,6 +67,7 @@ class ControllerNode(GraphNode):
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
         self.create_subscription(JOINT_TRAJECTORY.type, GOAL_SUBSCRIPTION, self.on_goal, JOINT_TRAJECTORY.qos)
+        self.follow_joint_trajectory = FollowJointTrajectoryServer(self) if self.realtime else None
         self.watchdog_timer = None
         if self.realtime:
             self.arm_watchdog()
@@ -115,6 +117,8 @@ class ControllerNode(GraphNode):
             self.get_logger().error(f"rejected goal on {GOAL_SUBSCRIPTION}: {error}; the current goal stays")
             return
         self.count("goals")
+        if self.follow_joint_trajectory is not None:
+            self.follow_joint_trajectory.preempt(f"a JointTrajectory on {GOAL_SUBSCRIPTION} replaced it")
         if self.early_goals is not None:
             self.early_goals.append(goal)  # accepted once the first state says where the arm is
             return
