@@ -73,7 +73,7 @@ def test_the_recording_has_every_step_on_every_step_topic_and_both_readers_read_
     for name, topic in TOPICS.items():
         if name in ("/clock", "/desired_trajectory"):  # one message per block of steps
             assert counts.get(name, 0) * block >= steps, (name, counts)
-        elif topic.stamped or name == "/joint_states":
+        elif (topic.stamped and "lockstep" in topic.modes) or name == "/joint_states":
             assert counts.get(name, 0) >= steps, (name, counts)
     with AnyReader([path]) as reader:
         assert sum(1 for _ in reader.messages()) == sum(counts.values())
