@@ -1,5 +1,5 @@
 """controller_node's ~/follow_joint_trajectory driven from a plain rclpy ActionClient, as MoveIt
-drives joint_trajectory_controller: controller_node and observer_node in realtime beside
+drives joint_trajectory_controller, and its ~/controller_state: controller_node and observer_node in realtime beside
 mujoco_arm_node at 250 Hz (an arm the controller does not simulate), in the session's private
 ROS domain; the client in this process uses the control_msgs that scripts/setup builds.
 
@@ -24,7 +24,7 @@ from test_control_msgs import UPSTREAM_HASHES
 rclpy = pytest.importorskip("rclpy")
 from action_msgs.msg import GoalStatus  # noqa: E402
 from control_msgs.action import FollowJointTrajectory  # noqa: E402
-from control_msgs.msg import JointTolerance  # noqa: E402
+from control_msgs.msg import JointTolerance, JointTrajectoryControllerState  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -55,6 +55,9 @@ class Client:
         self.commands = 0  # the controller's effort commands: it has the arm's states
         self.node.create_subscription(Float64MultiArray, "/effort_controller/commands", self.on_command, 10)
         self.feedback: dict[bytes, list] = {}
+        self.controller_states: list = []
+        self.node.create_subscription(JointTrajectoryControllerState, "/controller_node/controller_state",
+                                      self.controller_states.append, 10)
 
     def on_command(self, message: Float64MultiArray) -> None:
         self.commands += 1
@@ -236,3 +239,16 @@ def test_a_goal_on_the_topic_preempts_the_running_goal(client):
     status, error_code, error_string = client.result(handle)
     assert (status, error_code) == (GoalStatus.STATUS_ABORTED, FollowJointTrajectory.Result.INVALID_GOAL)
     assert error_string.startswith("preempted: a JointTrajectory on ~/joint_trajectory")
+
+
+def test_the_controller_state_shows_reference_feedback_error_and_output_with_upstreams_type(client):
+    topic = "/controller_node/controller_state"
+    count = len(client.controller_states)
+    assert wait_for(lambda: len(client.controller_states) > count + 2, 10.0, client.spin)
+    state = client.controller_states[-1]
+    assert list(state.joint_names) == list(JOINTS)
+    assert np.allclose(np.subtract(state.reference.positions, state.feedback.positions), state.error.positions)
+    assert np.allclose(np.subtract(state.reference.velocities, state.feedback.velocities), state.error.velocities)
+    assert len(state.output.effort) == len(JOINTS) and state.speed_scaling_factor == 1.0
+    info = client.node.get_publishers_info_by_topic(topic)[0]
+    assert str(info.topic_type_hash) == UPSTREAM_HASHES["control_msgs/msg/JointTrajectoryControllerState"]

@@ -24,6 +24,7 @@ from ..messages import (
 )
 from ..realtime import EstimateHolder, Freshness, StateClock, Watchdog
 from .arguments import NodeOptions
+from .controller_state import ControllerStatePublisher
 from .follow_joint_trajectory import FollowJointTrajectoryServer
 from .graph_node import WARNING_THROTTLE, GraphNode
 from .process import run_node
@@ -68,6 +69,7 @@ class ControllerNode(GraphNode):
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
         self.create_subscription(JOINT_TRAJECTORY.type, GOAL_SUBSCRIPTION, self.on_goal, JOINT_TRAJECTORY.qos)
         self.follow_joint_trajectory = FollowJointTrajectoryServer(self) if self.realtime else None
+        self.controller_state = ControllerStatePublisher(self) if self.realtime else None
         self.watchdog_timer = None
         if self.realtime:
             self.arm_watchdog()
