@@ -1,7 +1,8 @@
 """controller_node's ~/follow_joint_trajectory driven from a plain rclpy ActionClient, as MoveIt
 drives joint_trajectory_controller, and its ~/controller_state: controller_node and observer_node in realtime beside
-mujoco_arm_node at 250 Hz (an arm the controller does not simulate), in the session's private
-ROS domain; the client in this process uses the control_msgs that scripts/setup builds.
+mujoco_arm_node (an arm the controller does not simulate) at 250 Hz, then at 1 kHz, in the
+session's private ROS domain; the client in this process uses the control_msgs that
+scripts/setup builds.
 
 Each test asserts the goal's outcome (status, error_code, error_string) and where the arm is.
 """
@@ -104,10 +105,12 @@ class Client:
         rclpy.shutdown(context=self.context)
 
 
-@pytest.fixture(scope="module")
-def client(node_launcher, tmp_path_factory):
+@pytest.fixture(scope="module", params=[250.0, 1000.0], ids=["250Hz", "1kHz"])
+def client(request, node_launcher, tmp_path_factory):
+    """The three nodes with the driver at the rate under test, and the client; the nodes stop
+    before the next rate's start."""
     params = tmp_path_factory.mktemp("follow_joint_trajectory") / "parameters.yaml"
-    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"driver.rate": 250.0}}}))
+    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"driver.rate": request.param}}}))
     nodes = [node_launcher(node_command(name, "realtime", params))
              for name in ("mujoco_arm_node", "observer_node", "controller_node")]
     client = Client()
@@ -119,6 +122,8 @@ def client(node_launcher, tmp_path_factory):
         yield client
     finally:
         client.close()
+        for node in nodes:
+            node.stop()
 
 
 def goal(offsets, seconds=2.0, *, start=None, path_tolerance=None, goal_tolerance=HELD, goal_time=2.0):
