@@ -17,8 +17,8 @@ What follows JTC (ros2_controllers, joint_trajectory_controller, jazzy):
   tolerance (abort: PATH_TOLERANCE_VIOLATED); from it on against the goal tolerance: within it
   the goal succeeds; outside it beyond ``goal_time_tolerance`` (if that is not 0) it aborts with
   GOAL_TOLERANCE_VIOLATED; with 0 it waits.
-* A preempted goal ends with INVALID_GOAL and a string that says what replaced it (ROS 2 actions
-  have no preempted status; JTC says "Current goal cancelled due to new incoming action.").
+* A preempted goal ends aborted with INVALID_GOAL and a string that says what replaced it (ROS 2
+  actions have no preempted status; JTC: "Current goal preempted by new incoming action.").
 
 Where this differs: Jazzy's JTC refuses invalid goals at the goal response, without a result;
 here they are accepted and end at once, aborted with the result code of ROS 1's JTC

@@ -99,7 +99,7 @@ class FollowJointTrajectoryServer:
         self.active = None
         if hold:
             state = self.node.newest_state
-            self.node.follower.hold(state.position, max(state.stamp_ns, self.node.now_ns()))
+            self.node.follower.hold(state.position, state.stamp_ns)  # the follower's time: the states' stamps
         self.node.get_logger().info(f"goal on {ACTION} {verdict.state.value}: error_code {int(verdict.error_code)} "
                                     f"{verdict.error_string}")
         self.verdicts[bytes(goal_handle.goal_id.uuid)].set_result(verdict)
