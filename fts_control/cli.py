@@ -16,7 +16,7 @@ COMMAND_MODULES = (
     "fts_control.commands.params",
     "fts_control.commands.study",
     "fts_control.commands.record_tools",
-    "fts_control.commands.bringup", "fts_control.commands.bench_graph",
+    "fts_control.commands.bringup", "fts_control.commands.bench_graph", "fts_control.commands.soak",
     "fts_control.commands.montecarlo",
 )
 

@@ -29,6 +29,15 @@ def stat_cpu_ticks(stat: str) -> int:
     return int(fields[11]) + int(fields[12])
 
 
+PAGE_KIB = os.sysconf("SC_PAGE_SIZE") // 1024
+
+
+def resident_kib(pid: int | str = "self") -> int:
+    """The resident set size of process ``pid`` (default: this one) [KiB], from
+    ``/proc/<pid>/statm``; OSError once it is gone."""
+    return int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * PAGE_KIB
+
+
 def cpu_ticks(pid: int) -> int:
     """utime + stime of process ``pid`` in clock ticks; OSError once it is gone."""
     return stat_cpu_ticks(Path(f"/proc/{pid}/stat").read_text())

@@ -20,6 +20,7 @@ from rclpy.publisher import Publisher
 from std_msgs.msg import String
 
 from ..core.parameters import URDF_MODEL, SystemConfig, build
+from ..process_cpu import resident_kib
 from ..messages import (
     JOINT_STATES, STATUS, STATUS_QOS, JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec, Topic,
 )
@@ -117,7 +118,8 @@ class GraphNode(Node):
         return {"node": self.get_name(), "mode": self.options.mode, "step": self.step,
                 "outputs": self.output_rate.count, "rate_hz": self.output_rate.rate_hz,
                 "counters": dict(self.counters), "done": self.done,
-                "cpu_us_per_output": self.output_rate.cpu_us_per_tick, "fifo_priority": self.fifo_priority}
+                "cpu_us_per_output": self.output_rate.cpu_us_per_tick, "fifo_priority": self.fifo_priority,
+                "rss_kib": resident_kib()}
 
     def create_timer(self, timer_period_sec: float, callback: Callable[[], None], *args, **kwargs):
         """Node.create_timer, for a callback that may publish as the node stops: SIGTERM can shut

@@ -20,6 +20,7 @@ from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError
 from ..messages import DEFAULT_MODE, JOINT_STATES, MODES, STATUS, TOPICS, listener_qos
+from ..process_cpu import resident_kib
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
 from .graph_node import STATUS_PERIOD, load_config
@@ -64,10 +65,10 @@ class RecorderNode(Node):
             self._subscribe(JOINT_STATES)
 
     def publish_status(self) -> None:
-        """{node, statuses (this one's number), written: messages per topic so far}."""
+        """{node, statuses (this one's number), written: messages per topic so far, rss_kib}."""
         self.statuses += 1
         self.status_publisher.publish(STATUS.type(data=json.dumps(
-            {"node": NAME, "statuses": self.statuses, "written": self.recorder.received})))
+            {"node": NAME, "statuses": self.statuses, "written": self.recorder.received, "rss_kib": resident_kib()})))
 
     def _receiver(self, name: str):
         record, clock = self.recorder.record, time.time_ns
