@@ -147,6 +147,12 @@ class Harness:
     def wait_answered(self, stamp_ns: int, since: int = 0) -> bool:
         return wait_for(lambda: self.answered(stamp_ns, since), ANSWER_TIMEOUT, self.spin)
 
+    def counters_through(self, stamp_ns: int) -> dict[str, int]:
+        """The controller's counters from a status that counts the state stamped ``stamp_ns``."""
+        assert wait_for(lambda: self.status.get("step", -1) >= m.stamp_key(stamp_ns), ANSWER_TIMEOUT, self.spin), \
+            self.status
+        return dict(self.status["counters"])
+
     def counter(self, name: str) -> int:
         return self.status.get("counters", {}).get(name, 0)
 
@@ -239,7 +245,9 @@ def test_the_diagnostics_go_out_in_blocks_of_controller_state_block_rows_and_ear
                     10.0, controller.spin)  # the stale episode after it flushed the rows held: a clean start
     blocks_from, rows_from, plain_from = len(controller.blocks), len(controller.commands), len(controller.plain)
     stamps = controller.feed(0.5)  # about 125 states, with no pause: no safe command among them
-    assert controller.wait_answered(stamps[-1], rows_from)  # the last ones come with the safe command after them
+    last = m.stamp_key(stamps[-1])  # the watchdog's safe command, keyed to it, follows the last state's row
+    assert wait_for(lambda: any(c.step == last and c["safe"][0] == 1.0 for c in controller.answers(rows_from)),
+                    ANSWER_TIMEOUT, controller.spin)
     with controller.lock:
         blocks, rows = controller.blocks[blocks_from:], controller.commands[rows_from:]
     stale = next(i for i, row in enumerate(rows) if row["safe"][0] == 0.0)  # the episode before: a block per check
@@ -484,9 +492,9 @@ def combined_control(node_launcher, ros_domain_id, tmp_path, namespace: str, par
     """observer_controller_node in realtime in ``namespace`` (away from the module's
     controller_node), and a harness there, once the controller answers states (``effort``:
     with zero efforts, else none) fed without estimates."""
-    params = tmp_path / "combined.yaml"  # an estimate stays usable over a pause of this loaded machine
+    params = tmp_path / "combined.yaml"  # an estimate stays usable while the test waits for a status
     params.write_text(f"/**:\n  ros__parameters:\n    safety.input_timeout: {INPUT_TIMEOUT}\n"
-                      f"    safety.estimate_max_age: 1.0\n{parameters}")
+                      f"    safety.estimate_max_age: 10.0\n{parameters}")
     process = node_launcher(node_command("observer_controller_node", "realtime", params, namespace=namespace))
     harness = Harness(ros_domain_id, namespace)
     assert wait_for(lambda: len(harness.commands) > 0, TIMEOUT, lambda: harness.feed(0.05, d_hat=None, effort=effort)), \
@@ -501,11 +509,10 @@ def test_the_combined_executable_runs_both_nodes_and_the_estimate_travels_on_its
         assert wait_for(lambda: {"observer_node", "controller_node"} <= set(harness.statuses), TIMEOUT, harness.spin)
         names = {name for name, namespace in harness.node.get_node_names_and_namespaces() if namespace == "/combined"}
         assert {"observer_node", "controller_node"} <= names  # two nodes, from the one process launched
-        harness.feed(1.2, d_hat=None)  # two status periods: the counters below include the start
-        before = dict(harness.status["counters"])
+        before = harness.counters_through(harness.feed(0.5, d_hat=None)[-1])
         stamps = harness.feed(1.2, d_hat=None)
-        after = harness.status["counters"]  # a status of the states fed just now
-        assert after["states"] > before["states"]
+        after = harness.counters_through(stamps[-1])
+        assert after["states"] - before["states"] == len(stamps)
         assert after.get("without_estimate", 0) == before.get("without_estimate", 0)  # every state compensated
         assert wait_for(lambda: all(m.stamp_key(stamp) in harness.estimates for stamp in stamps), ANSWER_TIMEOUT,
                         harness.spin)  # the observer's estimate of every state, on /disturbance_estimate
@@ -520,11 +527,10 @@ def test_the_combined_executable_takes_estimates_from_another_node(node_launcher
     harness = combined_control(node_launcher, ros_domain_id, tmp_path, "/combined_external",
                                "    observer.torque_source: effort\n", effort=False)
     try:
-        harness.feed(1.2, effort=False)  # two status periods: the counters below include the start
-        before = dict(harness.status["counters"])
-        harness.feed(1.2, effort=False)
-        after = harness.status["counters"]  # a status of the states fed just now
-        assert after["states"] > before["states"]
+        before = harness.counters_through(harness.feed(0.5, effort=False)[-1])
+        stamps = harness.feed(1.2, effort=False)
+        after = harness.counters_through(stamps[-1])
+        assert after["states"] - before["states"] == len(stamps)
         assert after.get("without_estimate", 0) == before.get("without_estimate", 0)
         assert harness.statuses["observer_node"]["counters"]["invalid"] > 0  # it refused every state
         assert harness.statuses["observer_node"]["outputs"] == 0
