@@ -357,8 +357,8 @@ def test_a_goal_that_ends_in_the_past_is_rejected_with_its_stamps_to_the_nanosec
     late = message(GOOD_TIMES, GOOD_POSITIONS, stamp_ns=now - GOOD_TIMES[-1] - 123_456_789)
     with pytest.raises(GoalError) as error:
         JointTrajectoryGoal.from_message(late, JOINTS, now)
-    assert (f"header.stamp 1797580322.511521063 s + last time_from_start 2.000000000 s = 1797580324.511521063 s "
-            f"is 0.123456789 s before now 1797580324.634977852 s") in str(error.value)
+    assert ("header.stamp 1797580322.511521063 s + last time_from_start 2.000000000 s = 1797580324.511521063 s "
+            "is 0.123456789 s before now 1797580324.634977852 s") in str(error.value)
 
 
 def test_a_negative_time_from_start_is_rejected():
