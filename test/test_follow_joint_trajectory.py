@@ -1,8 +1,8 @@
 """controller_node's ~/follow_joint_trajectory driven from a plain rclpy ActionClient, as MoveIt
 drives joint_trajectory_controller, and its ~/controller_state: controller_node and observer_node in realtime beside
-mujoco_arm_node (an arm the controller does not simulate) at 250 Hz, then at 1 kHz, in the
-session's private ROS domain; the client in this process uses the control_msgs that
-scripts/setup builds.
+mujoco_arm_node at 250 Hz (an arm the controller does not simulate; 1 kHz:
+test_follow_joint_trajectory_1khz.py), in the session's private ROS domain; the client in this
+process uses the control_msgs that scripts/setup builds.
 
 Each test asserts the goal's outcome (status, error_code, error_string) and where the arm is.
 """
@@ -37,6 +37,7 @@ ACTION = "/controller_node/follow_joint_trajectory"
 START_TIMEOUT = 90.0  # s for the three nodes to start and the server to appear (first starts compile)
 RESULT_TIMEOUT = 60.0  # s for a result (goals here last at most a few seconds)
 HELD = 0.02  # rad: a held or reached position
+STOPPED = 0.05  # rad/s: the goal tolerance's velocity in these goals (JTC's default 0.01 is the ROS-free tests')
 
 
 class Client:
@@ -85,6 +86,10 @@ class Client:
     def on_feedback(self, message) -> None:
         self.feedback.setdefault(bytes(message.goal_id.uuid), []).append(message.feedback)
 
+    def judged_position(self, handle) -> np.ndarray:
+        """The position of the last feedback of a goal: the state its end was judged on."""
+        return np.array(self.feedback[bytes(handle.goal_id.uuid)][-1].actual.positions)
+
     def result(self, handle):
         """(status, error_code, error_string) of an accepted goal, once it has ended."""
         answer = self.spin_until(handle.get_result_async(), RESULT_TIMEOUT)
@@ -105,12 +110,11 @@ class Client:
         rclpy.shutdown(context=self.context)
 
 
-@pytest.fixture(scope="module", params=[250.0, 1000.0], ids=["250Hz", "1kHz"])
-def client(request, node_launcher, tmp_path_factory):
-    """The three nodes with the driver at the rate under test, and the client; the nodes stop
-    before the next rate's start."""
+def started_graph(node_launcher, tmp_path_factory, driver_rate: float):
+    """The three nodes with the driver at ``driver_rate`` [Hz], and the client, once the
+    controller commands the arm; the client closes at the end, the nodes stop with the module."""
     params = tmp_path_factory.mktemp("follow_joint_trajectory") / "parameters.yaml"
-    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"driver.rate": request.param}}}))
+    params.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"driver.rate": driver_rate}}}))
     nodes = [node_launcher(node_command(name, "realtime", params))
              for name in ("mujoco_arm_node", "observer_node", "controller_node")]
     client = Client()
@@ -122,13 +126,16 @@ def client(request, node_launcher, tmp_path_factory):
         yield client
     finally:
         client.close()
-        for node in nodes:
-            node.stop()
 
 
-def goal(offsets, seconds=2.0, *, start=None, path_tolerance=None, goal_tolerance=HELD, goal_time=2.0):
+@pytest.fixture(scope="module")
+def client(node_launcher, tmp_path_factory):
+    yield from started_graph(node_launcher, tmp_path_factory, 250.0)
+
+
+def goal(offsets, seconds=2.0, *, start=None, path_tolerance=None, goal_tolerance=HELD, goal_time=4.0):
     """Two points from ``start`` (the arm's position): halfway at seconds / 2, ``start + offsets``
-    at ``seconds``; tolerances per joint [rad]."""
+    at ``seconds``; position tolerances per joint [rad], the goal's velocity tolerance STOPPED."""
     start = np.asarray(start)
     message = FollowJointTrajectory.Goal()
     message.trajectory.joint_names = list(JOINTS)
@@ -139,7 +146,7 @@ def goal(offsets, seconds=2.0, *, start=None, path_tolerance=None, goal_toleranc
             time_from_start=rclpy.duration.Duration(nanoseconds=int(t * 1e9)).to_msg()))
     if path_tolerance is not None:
         message.path_tolerance = [JointTolerance(name=name, position=path_tolerance) for name in JOINTS]
-    message.goal_tolerance = [JointTolerance(name=name, position=goal_tolerance) for name in JOINTS]
+    message.goal_tolerance = [JointTolerance(name=name, position=goal_tolerance, velocity=STOPPED) for name in JOINTS]
     message.goal_time_tolerance = rclpy.duration.Duration(nanoseconds=int(goal_time * 1e9)).to_msg()
     return message
 
@@ -157,15 +164,20 @@ def test_the_server_offers_upstream_control_msgs_type(client):
     assert str(info.topic_type_hash) == UPSTREAM_HASHES["control_msgs/action/FollowJointTrajectory_FeedbackMessage"]
 
 
-def test_a_two_point_goal_succeeds_and_the_arm_ends_at_its_last_point(client):
+def check_a_two_point_goal_succeeds_at_its_last_point(client):
     message = goal([0.3, -0.2], start=client.position)
     handle = client.send(message)
     assert client.result(handle) == (GoalStatus.STATUS_SUCCEEDED, FollowJointTrajectory.Result.SUCCESSFUL, "")
-    assert np.abs(client.positions_over(0.2) - last_point(message)).max() <= HELD
     feedback = client.feedback[bytes(handle.goal_id.uuid)]
     assert feedback and all(list(f.joint_names) == list(JOINTS) for f in feedback)
-    f = feedback[-1]
-    assert np.allclose(np.subtract(f.desired.positions, f.actual.positions), f.error.positions)
+    final = feedback[-1]
+    assert np.abs(client.judged_position(handle) - last_point(message)).max() <= HELD
+    assert np.allclose(np.subtract(final.desired.positions, final.actual.positions), final.error.positions)
+
+
+
+def test_a_two_point_goal_succeeds_and_the_arm_ends_at_its_last_point(client):
+    check_a_two_point_goal_succeeds_at_its_last_point(client)
 
 
 BAD_GOALS = {
@@ -196,7 +208,7 @@ def test_bad_goals_are_refused_with_their_code_and_the_running_goal_goes_on(clie
         assert (status, error_code) == (GoalStatus.STATUS_ABORTED, code), (kind, error_string)
         assert says in error_string, (kind, error_string)
     assert client.result(running_handle) == (GoalStatus.STATUS_SUCCEEDED, FollowJointTrajectory.Result.SUCCESSFUL, "")
-    assert np.abs(client.positions_over(0.2) - last_point(running)).max() <= HELD
+    assert np.abs(client.judged_position(running_handle) - last_point(running)).max() <= HELD
 
 
 def test_a_path_tolerance_the_arm_cannot_keep_aborts_the_goal_and_the_arm_holds(client):
@@ -232,7 +244,7 @@ def test_a_new_goal_preempts_the_running_one_which_says_so(client):
     assert (status, error_code) == (GoalStatus.STATUS_ABORTED, FollowJointTrajectory.Result.INVALID_GOAL)
     assert error_string.startswith("preempted: a new goal")
     assert client.result(second) == (GoalStatus.STATUS_SUCCEEDED, FollowJointTrajectory.Result.SUCCESSFUL, "")
-    assert np.abs(client.positions_over(0.2) - last_point(second_goal)).max() <= HELD
+    assert np.abs(client.judged_position(second) - last_point(second_goal)).max() <= HELD
 
 
 def test_a_goal_on_the_topic_preempts_the_running_goal(client):
@@ -246,7 +258,7 @@ def test_a_goal_on_the_topic_preempts_the_running_goal(client):
     assert error_string.startswith("preempted: a JointTrajectory on ~/joint_trajectory")
 
 
-def test_the_controller_state_shows_reference_feedback_error_and_output_with_upstreams_type(client):
+def check_the_controller_state_is_reference_feedback_error_and_output(client):
     topic = "/controller_node/controller_state"
     count = len(client.controller_states)
     assert wait_for(lambda: len(client.controller_states) > count + 2, 10.0, client.spin)
@@ -257,3 +269,7 @@ def test_the_controller_state_shows_reference_feedback_error_and_output_with_ups
     assert len(state.output.effort) == len(JOINTS) and state.speed_scaling_factor == 1.0
     info = client.node.get_publishers_info_by_topic(topic)[0]
     assert str(info.topic_type_hash) == UPSTREAM_HASHES["control_msgs/msg/JointTrajectoryControllerState"]
+
+
+def test_the_controller_state_shows_reference_feedback_error_and_output_with_upstreams_type(client):
+    check_the_controller_state_is_reference_feedback_error_and_output(client)

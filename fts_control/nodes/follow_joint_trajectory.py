@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from control_msgs.action import FollowJointTrajectory
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import ActionServer, CancelResponse
 from rclpy.task import Future
 
 from ..messages import NANOSECONDS
@@ -44,8 +44,9 @@ class FollowJointTrajectoryServer:
         self.position_limits = None if arm is None else arm.position_limits
         self.active: tuple[object, GoalExecution] | None = None
         self.verdicts: dict[bytes, Future] = {}  # per goal id, what its execute callback awaits
+        # every goal is accepted (rclpy's default goal callback) and judged in on_accepted, so a
+        # refused one still gets a result with its code
         self.server = ActionServer(node, FollowJointTrajectory, ACTION, execute_callback=self.execute,
-                                   goal_callback=lambda request: GoalResponse.ACCEPT,
                                    handle_accepted_callback=self.on_accepted,
                                    cancel_callback=lambda goal_handle: CancelResponse.ACCEPT)
         self.timer = node.create_timer(1.0 / values["action_monitor_rate"], self.monitor)
