@@ -393,7 +393,28 @@ def stamped_layout(topic: Topic, joint_names: Sequence[str], block_steps: int | 
     return dims if block_steps is None else ((STEP_LABEL, block_steps, block_steps * fields * n), *dims)
 
 
-class StampedArrayCodec:
+class _LayoutReader:
+    """Reads Float64MultiArray messages and works out what a layout means (``_layout(dims,
+    data_offset)``, defined by the codec) once per layout seen."""
+
+    def __init__(self) -> None:
+        self._reader = Float64MultiArrayReader()
+        self._layouts: dict[tuple, tuple] = {}
+
+    def _read_with_layout(self, raw: bytes) -> tuple[MultiArray, tuple]:
+        """The message's array and its layout's meaning; MessageError on a CDR fault."""
+        try:
+            array = self._reader.read(raw)
+        except CdrError as error:
+            raise MessageError(str(error)) from None
+        key = (array.dims, array.data_offset)
+        layout = self._layouts.get(key)
+        if layout is None:
+            layout = self._layouts[key] = self._layout(*key)
+        return array, layout
+
+
+class StampedArrayCodec(_LayoutReader):
     """A step-stamped Float64MultiArray topic: ``encode`` the rows of step k (or, with
     ``block_steps``, ``encode_block`` the rows of that many consecutive steps); ``decode`` /
     ``decode_steps`` any publisher's message (fields and joints by label) into
@@ -409,8 +430,7 @@ class StampedArrayCodec:
         n = len(joint_names)
         self._template = Float64MultiArrayTemplate(stamped_layout(topic, joint_names, block_steps), HEADER_LENGTH,
                                                    HEADER_LENGTH + (block_steps or 1) * len(topic.fields) * n)
-        self._reader = Float64MultiArrayReader()
-        self._layouts: dict[tuple, tuple[np.ndarray, np.ndarray, int, int, int]] = {}
+        super().__init__()
         # decode's fast path, for a one-step layout one message has passed every check with:
         self._fast_layout: MultiArray | None = None  # the reader's first message of that layout
         self._fast_fields: tuple[tuple[str, np.ndarray], ...] = ()  # each field's values in data
@@ -463,14 +483,7 @@ class StampedArrayCodec:
     def decode_steps(self, raw: bytes) -> list[StampedArray]:
         """The samples of every step the message holds, by field and joint name; MessageError
         on any fault."""
-        try:
-            array = self._reader.read(raw)
-        except CdrError as error:
-            raise MessageError(str(error)) from None
-        key = (array.dims, array.data_offset)
-        layout = self._layouts.get(key)
-        if layout is None:
-            layout = self._layouts[key] = self._layout(*key)
+        array, layout = self._read_with_layout(raw)
         rows, columns, width, steps, size = layout
         data = array.data
         if data.size != size:
@@ -541,7 +554,7 @@ class CommandCodec:
 STATE_LABEL = "state"  # dim[0].label of a /controller/state block
 
 
-class ControllerStateCodec:
+class ControllerStateCodec(_LayoutReader):
     """/controller/state: blocks of the controller's per-output rows, ``layout.dim = [state,
     field, joint]`` (labels as the step-stamped arrays', ``data_offset`` 0, no header). A row
     holds the fields of :data:`CONTROLLER_STATE`; ``key`` and ``time`` (and ``safe``) hold the
@@ -565,8 +578,7 @@ class ControllerStateCodec:
         self.count = 0  # rows added since the last block
         self._internals_at = CONTROLLER_STATE.fields.index(CONTROLLER_INTERNALS.fields[0])
         self._desired_at = CONTROLLER_STATE.fields.index(DESIRED_TRAJECTORY.fields[0])
-        self._reader = Float64MultiArrayReader()
-        self._layouts: dict[tuple, tuple[np.ndarray, int, int]] = {}
+        super().__init__()
 
     def _template(self, rows: int) -> Float64MultiArrayTemplate:
         template = self._templates.get(rows)
@@ -624,14 +636,7 @@ class ControllerStateCodec:
         or a key. The other values are as published: an output whose internals were not finite
         (its command was then the safe one) holds them as they were, as the lockstep topics'
         messages would, which their readers refuse one by one."""
-        try:
-            array = self._reader.read(raw)
-        except CdrError as error:
-            raise MessageError(str(error)) from None
-        key = (array.dims, array.data_offset)
-        layout = self._layouts.get(key)
-        if layout is None:
-            layout = self._layouts[key] = self._layout(*key)
+        array, layout = self._read_with_layout(raw)
         index, width, count = layout
         data = array.data
         if data.size != count * width:
