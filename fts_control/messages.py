@@ -673,3 +673,15 @@ def joint_trajectory_message(joint_names: Sequence[str], stamp_ns: int, times_fr
             point.accelerations = np.asarray(accelerations[j], dtype=float).tolist()
         message.points.append(point)
     return message
+
+
+def write_tracking(header, reference, actual, error, state: JointSample, desired) -> None:
+    """Fill a tracking report (JTC's controller state, FollowJointTrajectory's feedback): the
+    header's stamp is the state's, ``reference`` gets (q_d, dq_d, ddq_d), ``actual`` the state's
+    q, dq and ``error`` q_d - q, dq_d - dq (JointTrajectoryPoint fields)."""
+    header.stamp.sec, header.stamp.nanosec = divmod(int(state.stamp_ns), NANOSECONDS)
+    reference.positions, reference.velocities, reference.accelerations = (x.tolist() for x in desired)
+    actual.positions, actual.velocities = state.position.tolist(), state.velocity.tolist()
+    error.positions = (desired[0] - state.position).tolist()
+    error.velocities = (desired[1] - state.velocity).tolist()
+

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from control_msgs.msg import JointTrajectoryControllerState
 
-from ..messages import NANOSECONDS
+from ..messages import write_tracking
 
 TOPIC = "~/controller_state"
 
@@ -36,13 +36,8 @@ class ControllerStatePublisher:
         except ValueError:  # a state older than everything the follower keeps: the next one
             return
         message = JointTrajectoryControllerState()
-        message.header.stamp.sec, message.header.stamp.nanosec = divmod(int(state.stamp_ns), NANOSECONDS)
         message.joint_names = self.joint_names
-        message.reference.positions, message.reference.velocities, message.reference.accelerations = (
-            x.tolist() for x in reference)
-        message.feedback.positions, message.feedback.velocities = state.position.tolist(), state.velocity.tolist()
-        message.error.positions = (reference[0] - state.position).tolist()
-        message.error.velocities = (reference[1] - state.velocity).tolist()
+        write_tracking(message.header, message.reference, message.feedback, message.error, state, reference)
         message.output.effort = self.node.last_command.tolist()
         message.speed_scaling_factor = 1.0
         self.publisher.publish(message)

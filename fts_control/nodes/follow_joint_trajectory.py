@@ -15,7 +15,7 @@ from control_msgs.action import FollowJointTrajectory
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.task import Future
 
-from ..messages import NANOSECONDS
+from ..messages import NANOSECONDS, write_tracking
 from ..trajectory_action import (
     Constraints,
     ErrorCode,
@@ -125,11 +125,6 @@ class FollowJointTrajectoryServer:
 
     def publish_feedback(self, goal_handle, state, desired) -> None:
         feedback = FollowJointTrajectory.Feedback()
-        feedback.header.stamp.sec, feedback.header.stamp.nanosec = divmod(int(state.stamp_ns), NANOSECONDS)
         feedback.joint_names = self.joint_names
-        feedback.desired.positions, feedback.desired.velocities, feedback.desired.accelerations = (
-            x.tolist() for x in desired)
-        feedback.actual.positions, feedback.actual.velocities = state.position.tolist(), state.velocity.tolist()
-        feedback.error.positions = (desired[0] - state.position).tolist()
-        feedback.error.velocities = (desired[1] - state.velocity).tolist()
+        write_tracking(feedback.header, feedback.desired, feedback.actual, feedback.error, state, desired)
         goal_handle.publish_feedback(feedback)
