@@ -279,17 +279,14 @@ class GraphMonitor:
         return 1 if self.trace else 0
 
     def close(self) -> None:
+        """Stop listening (its arrays and statuses stay); a second call does nothing."""
+        if not self._running:
+            return
         self._running = False
         self._thread.join(timeout=5.0)
         self._executor.shutdown()
         self._node.destroy_node()
         self._context.try_shutdown()
-
-    def __enter__(self) -> "GraphMonitor":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     # ---- callbacks -------------------------------------------------------------------------
     def _row(self, step: int) -> int | None:
@@ -515,6 +512,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
         monitor.close()
         raise
     exit_codes = stop_processes(processes)
+    monitor.close()  # a listener left in the domain would count as one of the next plant's listeners
     with monitor._lock:
         statuses = {name: dict(status) for name, status in monitor.statuses.items()}
     run = GraphRun(config, mode, plant, monitor, statuses, exit_codes, time.monotonic() - started, log_path,

@@ -27,8 +27,7 @@ def lockstep_run(ros_domain_id, tmp_path_factory):
     config = build(load_parameter_file(scenario_file(2)) | {"duration": DURATION})
     logs = tmp_path_factory.mktemp("graph_logs")
     run = run_graph(config, "lockstep", domain_id=ros_domain_id, record=logs / "run.mcap", log_dir=logs)
-    yield run, simulate(config)
-    run.monitor.close()
+    return run, simulate(config)
 
 
 def test_lockstep_graph_runs_every_step_and_exits_cleanly(lockstep_run):
@@ -109,7 +108,6 @@ def test_realtime_graph_applies_every_step_never_ahead_of_the_wall_clock(ros_dom
     node exits cleanly (the catch-up itself: test_nodes.py)."""
     config = build({"duration": 0.5})
     run = run_graph(config, "realtime", ros_domain_id, trace=False, log_dir=tmp_path)
-    run.monitor.close()
     plant = run.statuses["plant_node"]
     assert plant["done"] and plant["step"] == config.steps
     assert plant["elapsed_s"] >= (config.steps - 1) * config.control_period
@@ -137,7 +135,6 @@ def test_two_graphs_in_namespaces_run_side_by_side_without_crosstalk(ros_domain_
     for namespace, config in configs.items():
         result = runs[namespace]
         trace, reference = monitored_trace(result), simulate(config)
-        result.monitor.close()
         assert trace.time.shape[0] == config.steps, namespace
         assert np.array_equal(trace.position, reference.position), namespace
         assert np.array_equal(trace.applied_torque, reference.applied_torque), namespace
@@ -149,10 +146,38 @@ def test_the_observer_and_the_controller_in_one_process_still_equal_simulate(ros
     config = build({"duration": 0.3, "scenario": 2})
     result = run_graph(config, "lockstep", ros_domain_id, log_dir=tmp_path, combined_control=True)
     trace, reference = monitored_trace(result), simulate(config)
-    result.monitor.close()
     assert result.ok, result.failures
     assert set(result.exit_codes) == {"plant_node", "trajectory_node", "observer_controller_node"}
     assert {"observer_node", "controller_node"} <= set(result.statuses)
     assert trace.time.shape[0] == config.steps
     for name in ("position", "velocity", "applied_torque", "disturbance_estimate"):
         assert np.array_equal(getattr(trace, name), getattr(reference, name)), name
+
+
+def test_a_finished_run_leaves_no_listener_of_the_joint_states_in_the_domain(lockstep_run, ros_domain_id):
+    """The next plant counts /joint_states subscribers before step 0: a monitor still listening
+    would count as one of the next run's listeners, which then missed its first states. A probe's
+    writer sees its own control subscriber appear (discovery works) and nothing else."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from sensor_msgs.msg import JointState
+
+    contexts = [Context(), Context()]
+    for context in contexts:
+        rclpy.init(context=context, domain_id=ros_domain_id)
+    probe, control = (rclpy.create_node(name, context=context)
+                      for name, context in zip(("joint_states_probe", "joint_states_control"), contexts))
+    try:
+        writer = probe.create_publisher(JointState, TOPICS["/joint_states"].local, 10)
+        control.create_subscription(JointState, TOPICS["/joint_states"].local, lambda message: None, 10)
+        deadline = time.monotonic() + 10.0
+        while writer.get_subscription_count() < 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # a lingering listener on this host is discovered well within this
+        assert writer.get_subscription_count() == 1
+    finally:
+        for node, context in zip((probe, control), contexts):
+            node.destroy_node()
+            context.try_shutdown()

@@ -101,11 +101,8 @@ def test_the_examples_have_the_urdf_joints_and_a_heavier_frictional_true_arm():
 def test_the_lockstep_graph_equals_simulate_for_the_ur5_bit_for_bit(ros_domain_id, tmp_path):
     config = example("ur5", duration=GRAPH_DURATION)
     run = run_graph(config, "lockstep", ros_domain_id, log_dir=tmp_path)
-    try:
-        assert run.ok, run.failures
-        trace, reference = monitored_trace(run), simulate(config)
-    finally:
-        run.monitor.close()
+    assert run.ok, run.failures
+    trace, reference = monitored_trace(run), simulate(config)
     assert trace.time.shape[0] == config.steps
     for name in ("position", "velocity", "desired_position", "applied_torque", "disturbance_estimate"):
         assert np.array_equal(getattr(trace, name), getattr(reference, name)), name

@@ -70,10 +70,7 @@ def measure(mode: str, plant: str, config: SystemConfig, priority: int, combined
     """One run's figures."""
     result = run_graph(config, mode, default_domain_id(), trace=False, priority=priority, plant=plant, sample_cpu=True,
                        combined_control=combined_control)
-    try:
-        summary = summarize(result)
-    finally:
-        result.monitor.close()
+    summary = summarize(result)
     arm = result.statuses.get(PLANTS[plant], {})
     states = arm.get("states_published", arm.get("step", 0))
     late = arm.get("counters", {}).get("late_commands", 0)

@@ -93,7 +93,6 @@ def _graph_run(config, mode: str, out: Path, priority: int, plant: str, arm_prio
     result = run_graph(config, mode, default_domain_id(), record=recording, trace=False, log_dir=directory / "logs",
                        priority=priority, plant=plant, arm_priority=arm_priority)
     graph = summarize(result)
-    result.monitor.close()
     print(format_graph_summary(graph))
     recorded = load_run(recording)
     analysed = run_summary(recorded.trace, recorded.config)

@@ -59,10 +59,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("fts-control bringup: interrupted; nodes stopped", file=sys.stderr)
         return EXIT_INTERRUPTED
-    try:
-        summary = summarize(result)
-    finally:
-        result.monitor.close()
+    summary = summarize(result)
     print(format_summary(summary))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2) + "\n")

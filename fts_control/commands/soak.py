@@ -59,7 +59,6 @@ def run(args: argparse.Namespace) -> int:
         result = run_graph(config, "realtime", record=recording, log_dir=args.out / "logs", plant="mujoco",
                            arm_priority=ARM_PRIORITY)
         graph = summarize(result)
-        result.monitor.close()
     except BringupError as error:
         print(f"fts-control soak: {error}", file=sys.stderr)
         return EXIT_FAILED
