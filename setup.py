@@ -7,7 +7,7 @@ from glob import glob
 from setuptools import find_packages, setup
 
 PACKAGE = "fts_control"
-NODES = runpy.run_path(str(Path(__file__).resolve().parent / PACKAGE / "executables.py"))["NODES"]  # one list
+NODES = runpy.run_path(str(Path(__file__).resolve().parent / PACKAGE / "nodes" / "executables.py"))["NODES"]  # one list
 
 setup(
     name=PACKAGE,

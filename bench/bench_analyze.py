@@ -18,8 +18,8 @@ from pathlib import Path
 
 from fts_control.core.parameters import build
 from fts_control.recording.run_log import load_run, write_lockstep_log
-from fts_control.simulation import simulate
-from fts_control.summary import run_summary
+from fts_control.simulation.loop import simulate
+from fts_control.analysis.summary import run_summary
 
 BUDGET_S = 10.0
 

@@ -18,7 +18,8 @@ import time
 import numpy as np
 import rclpy
 
-from fts_control import messages as m
+from fts_control.wire import codecs, topics
+from fts_control.nodes import ros_interfaces
 from fts_control.nodes.arguments import NodeOptions
 from fts_control.nodes.controller_node import ControllerNode
 from fts_control.nodes.observer_node import ObserverNode
@@ -28,7 +29,7 @@ STEPS = 2000
 SKIPPED = 200  # the first calls, while the run settles
 
 
-def callback(node, topic: m.Topic):
+def callback(node, topic: topics.Topic):
     return next(subscription.callback for subscription in node.subscriptions if subscription.topic_name == topic.name)
 
 
@@ -46,20 +47,20 @@ def main() -> None:
     names, period = plant.config.joint_names, plant.period
     zeros = np.zeros(len(names))
     block = plant.config.values["trajectory.block_steps"]
-    states = m.JointStateCodec(names, period)
-    estimates = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, names, period)
-    commands = m.StampedArrayCodec(m.COMMAND_STAMPED, names, period)
+    states = codecs.JointStateCodec(names, period)
+    estimates = codecs.StampedArrayCodec(topics.DISTURBANCE_ESTIMATE, names, period)
+    commands = codecs.StampedArrayCodec(topics.COMMAND_STAMPED, names, period)
 
     def goal(first: int):
         """The trajectory node's lockstep goal from step ``first``: block + 1 points at rest."""
-        start = m.step_time_ns(first, period)
+        start = codecs.step_time_ns(first, period)
         points = range(first, first + block + 1)
-        return m.joint_trajectory_message(names, start, [m.step_time_ns(j, period) - start for j in points],
+        return ros_interfaces.joint_trajectory_message(names, start, [codecs.step_time_ns(j, period) - start for j in points],
                                           [zeros] * len(points), [zeros] * len(points), [zeros] * len(points))
-    calls = {"plant, on the command": callback(plant, m.COMMAND_STAMPED),
-             "observer, on the state": callback(observer, m.JOINT_STATES),
-             "controller, on the state": callback(controller, m.JOINT_STATES),
-             "controller, on the estimate": callback(controller, m.DISTURBANCE_ESTIMATE)}
+    calls = {"plant, on the command": callback(plant, topics.COMMAND_STAMPED),
+             "observer, on the state": callback(observer, topics.JOINT_STATES),
+             "controller, on the state": callback(controller, topics.JOINT_STATES),
+             "controller, on the estimate": callback(controller, topics.DISTURBANCE_ESTIMATE)}
     times: dict[str, list[float]] = {name: [] for name in calls}
     thrash = np.ones(1_000_000)
 

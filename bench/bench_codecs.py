@@ -15,7 +15,8 @@ import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from fts_control.messages import DESIRED_TRAJECTORY, JointStateCodec, StampedArrayCodec
+from fts_control.wire.codecs import JointStateCodec, StampedArrayCodec
+from fts_control.wire.topics import DESIRED_TRAJECTORY
 
 JOINTS = ("joint1", "joint2")
 NUMBER = 20000

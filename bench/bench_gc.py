@@ -18,7 +18,7 @@ import os
 import subprocess
 import sys
 
-from fts_control.executables import ARM_NODES, CONTROL_NODES
+from fts_control.nodes.executables import ARM_NODES, CONTROL_NODES
 
 PROBE = """
 import gc, importlib, json, statistics, sys, time

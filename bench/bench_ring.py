@@ -68,17 +68,18 @@ except Exception:
 GRAPH_NODE = COUNTER + """
 import sys
 import numpy as np
-from fts_control.messages import (COMMAND_STAMPED, DISTURBANCE_ESTIMATE, JOINT_STATES, JointStateCodec,
-                                  StampedArrayCodec)
+from fts_control.wire.codecs import JointStateCodec, StampedArrayCodec
+from fts_control.wire.topics import COMMAND_STAMPED, DISTURBANCE_ESTIMATE, JOINT_STATES
 from fts_control.nodes.process import spin
+from fts_control.nodes.ros_interfaces import message_type, qos_profile
 role, trips = sys.argv[1], int(sys.argv[2])
 names, zeros = ["joint1", "joint2"], np.zeros(2)
 rclpy.init()
 node = rclpy.create_node(role)
 def publisher(topic):
-    return node.create_publisher(topic.type, topic.name, topic.publisher_qos)
+    return node.create_publisher(message_type(topic), topic.name, qos_profile(topic.publisher_qos))
 def subscribe(topic, callback):
-    node.create_subscription(topic.type, topic.name, callback, topic.qos, raw=True)
+    node.create_subscription(message_type(topic), topic.name, callback, qos_profile(topic.qos), raw=True)
 def stamped(topic):
     return StampedArrayCodec(topic, names, 0.001).encode(0, [zeros] * len(topic.fields))
 if role == "plant":

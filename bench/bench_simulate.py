@@ -1,6 +1,6 @@
 """Benchmark: the compiled closed loop against the plain numpy loop of the same mathematics.
 
-The compiled loop is `simulate` (a full trace) and `simulate_outcome` (the Monte Carlo path: no
+The compiled loop is `simulate` (a full trace) and `compiled_outcome` (the Monte Carlo path: no
 trace, the run's metrics accumulated in the loop), both on a 10 s run of the paper's scenario 1
 from q0 = [1, 2] rad (1 kHz, RK4 with 4 substeps).
 
@@ -27,7 +27,7 @@ import time
 REFERENCE = """
 import sys, time
 from fts_control.core.parameters import build
-from fts_control.simulation import simulate_stepwise
+from fts_control.simulation.loop import simulate_stepwise
 config = build({"duration": float(sys.argv[1])})
 for _ in sys.stdin:
     start = time.perf_counter()
@@ -49,7 +49,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from fts_control.core.parameters import build
-    from fts_control.simulation import simulate, simulate_outcome
+    from fts_control.simulation.loop import compiled_outcome, simulate
 
     config = build({"duration": 10.0})
     simulate(config)  # load the compiled kernels from the cache (or compile them) first
@@ -60,7 +60,7 @@ def main() -> None:
     try:
         for _ in range(args.rounds):
             compiled.append(microseconds_per_period(simulate, config))
-            outcome.append(microseconds_per_period(simulate_outcome, config))
+            outcome.append(microseconds_per_period(compiled_outcome, config))
             child.stdin.write("run\n")
             child.stdin.flush()
             reference.append(float(child.stdout.readline()))
@@ -71,7 +71,7 @@ def main() -> None:
     median = statistics.median
     print(f"rounds: {args.rounds}; median [min, max] over the rounds")
     print(f"simulate (compiled, full trace):    {median(compiled):8.3f} us/period  [{min(compiled):.3f}, {max(compiled):.3f}]")
-    print(f"simulate_outcome (compiled, no trace): {median(outcome):5.3f} us/period  [{min(outcome):.3f}, {max(outcome):.3f}]")
+    print(f"compiled_outcome (no trace): {median(outcome):5.3f} us/period  [{min(outcome):.3f}, {max(outcome):.3f}]")
     print(f"reference (plain numpy loop):       {median(reference):8.1f} us/period  [{min(reference):.1f}, {max(reference):.1f}]")
     print(f"ratio reference / simulate, per round: {median(ratios):6.1f} x  [{min(ratios):.1f}, {max(ratios):.1f}]")
 

@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fts_control.bringup import write_parameter_file
+from fts_control.bringup.graph import write_parameter_file
 from fts_control.config_files import config_directory, scenario_file
 from fts_control.core.components import DisturbanceObserver, SaturatedController, TrajectoryGenerator
 from fts_control.core.parameters import SystemConfig, build, load_parameter_file
-from fts_control.simulation import simulate
+from fts_control.simulation.loop import simulate
 
 ARMS = {2: scenario_file(1), 6: config_directory() / "ur5.yaml", 7: config_directory() / "panda.yaml"}
 SKIPPED = 200  # the first calls, while the run settles
@@ -42,7 +42,8 @@ def node_callbacks(config: SystemConfig, steps: int) -> float:
     """Median [s] per state of the observer's and the controller's lockstep callbacks."""
     import rclpy
 
-    from fts_control import messages as m
+    from fts_control.wire import codecs, topics
+    from fts_control.nodes import ros_interfaces
     from fts_control.nodes.arguments import NodeOptions
     from fts_control.nodes.controller_node import ControllerNode
     from fts_control.nodes.observer_node import ObserverNode
@@ -63,12 +64,12 @@ def node_callbacks(config: SystemConfig, steps: int) -> float:
 
         names, period = config.joint_names, config.control_period
         block = config.values["trajectory.block_steps"]
-        states = m.JointStateCodec(names, period)
-        estimates = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, names, period)
+        states = codecs.JointStateCodec(names, period)
+        estimates = codecs.StampedArrayCodec(topics.DISTURBANCE_ESTIMATE, names, period)
         goal = TrajectoryGenerator(config)
-        on_state_observer = callback(observer, m.JOINT_STATES)
-        on_state_controller = callback(controller, m.JOINT_STATES)
-        on_estimate = callback(controller, m.DISTURBANCE_ESTIMATE)
+        on_state_observer = callback(observer, topics.JOINT_STATES)
+        on_state_controller = callback(controller, topics.JOINT_STATES)
+        on_estimate = callback(controller, topics.DISTURBANCE_ESTIMATE)
         q0 = config.initial_position
         zeros = np.zeros(len(names))
         times = []
@@ -76,8 +77,8 @@ def node_callbacks(config: SystemConfig, steps: int) -> float:
             if k % block == 0:  # the goal as trajectory_node sends it in lockstep
                 points = range(k, k + block + 1)
                 positions, velocities, accelerations = zip(*(goal.sample(j) for j in points))
-                controller.on_goal(m.joint_trajectory_message(
-                    names, m.step_time_ns(k, period), [m.step_time_ns(j - k, period) for j in points],
+                controller.on_goal(ros_interfaces.joint_trajectory_message(
+                    names, codecs.step_time_ns(k, period), [codecs.step_time_ns(j - k, period) for j in points],
                     positions, velocities, accelerations))
             state = states.encode(k, q0 + 1e-4 * k, zeros + 1e-3, zeros)
             estimate = estimates.encode(k, (zeros, zeros, zeros))

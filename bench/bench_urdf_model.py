@@ -22,7 +22,7 @@ import numpy as np
 from fts_control.core.models import manipulator_terms
 from fts_control.core.parameters import build
 from fts_control.core.urdf_model import UrdfArm
-from fts_control.urdf_plant import UrdfPlant
+from fts_control.core.components import UrdfPlant
 
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
 

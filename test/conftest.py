@@ -28,7 +28,7 @@ def ros_domain_id() -> int:
 @pytest.fixture(scope="module")
 def node_launcher(tmp_path_factory) -> Iterator[Callable]:
     """Start node processes (each its own process group); all are stopped at module teardown."""
-    from fts_control.bringup import NodeProcess, graph_environment
+    from fts_control.bringup.graph import NodeProcess, graph_environment
 
     log_dir = Path(tmp_path_factory.mktemp("node_logs"))
     started: list[NodeProcess] = []
@@ -70,12 +70,10 @@ def write_realtime_recording(path: Path, config, stamps, *, unanswered=(), safe=
     import numpy as np
 
     from fts_control.core.components import TrajectoryGenerator
-    from fts_control.messages import (
-        CONTROLLER_STATE, DISTURBANCE_ESTIMATE, JOINT_STATES, ControllerStateCodec, JointStateCodec, StampedArrayCodec,
-        stamp_key,
-    )
+    from fts_control.wire.codecs import ControllerStateCodec, JointStateCodec, StampedArrayCodec, stamp_key
+    from fts_control.wire.topics import CONTROLLER_STATE, DISTURBANCE_ESTIMATE, JOINT_STATES
     from fts_control.recording.run_recorder import RunRecorder
-    from fts_control.simulation import simulate
+    from fts_control.simulation.loop import simulate
 
     trace, names, dt = simulate(config), config.joint_names, config.control_period
     trajectory = TrajectoryGenerator(config)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import write_realtime_recording
-from fts_control.commands.benchmark import MIN_COMMANDS_PER_STATE, judge_realtime
+from fts_control.analysis.benchmark_verdict import MIN_COMMANDS_PER_STATE, judge_realtime
 from fts_control.core.parameters import build
 from fts_control.recording.run_log import load_run
 
@@ -55,10 +55,10 @@ def test_a_state_the_controller_missed_after_its_first_answer_fails_the_run(tmp_
 
 def test_the_lockstep_comparison_pairs_each_recorded_step_with_the_same_simulated_step(tmp_path):
     """A recording that lost 42 states in the middle is compared step by step, not row by row."""
-    from fts_control.commands.benchmark import COMPARED, graph_vs_simulate
-    from fts_control.messages import JOINT_STATES
+    from fts_control.analysis.benchmark_verdict import COMPARED, graph_vs_simulate
+    from fts_control.wire.topics import JOINT_STATES
     from fts_control.recording.run_log import lockstep_messages, write_lockstep_log
-    from fts_control.simulation import simulate
+    from fts_control.simulation.loop import simulate
 
     config = build({"duration": 0.5})
     trace = simulate(config)
@@ -75,7 +75,7 @@ def test_the_lockstep_comparison_pairs_each_recorded_step_with_the_same_simulate
 
 
 def test_the_peak_check_leaves_out_the_recovery_after_each_arm_pause_and_nothing_else():
-    from fts_control.commands.benchmark import after_pauses
+    from fts_control.analysis.benchmark_verdict import after_pauses
 
     keys = np.array([0, 100_000, 250_000, 300_000, 500_000, 900_000], dtype=np.int64)  # µs
     ends = np.array([100_000, 890_000], dtype=np.int64)  # two pauses, ended by the states keyed so

@@ -13,8 +13,9 @@ import pytest
 
 from fts_control.config_files import scenario_file
 from fts_control.core.parameters import build, load_parameter_file
-from fts_control.simulation import TRACE_NAMES, simulate, simulate_outcome
-from fts_control.summary import run_summary
+from fts_control.analysis.summary import simulate_outcome
+from fts_control.simulation.loop import TRACE_NAMES, simulate
+from fts_control.analysis.summary import run_summary
 
 
 def scenario(number: int, **overrides):
@@ -31,7 +32,7 @@ def test_the_compiled_loop_allocates_the_same_arrays_for_10_periods_as_for_5000(
     script = """
 from numba.core.runtime import rtsys
 from fts_control.core.parameters import build
-from fts_control.simulation import simulate, simulate_outcome
+from fts_control.simulation.loop import compiled_outcome as simulate_outcome, simulate
 simulate(build({"duration": 0.01}))
 for run in (simulate, simulate_outcome):
     counts = []

@@ -12,8 +12,8 @@ from fts_control.core.compensator import PRINTED_LAW
 from fts_control.core.functions import nonsingular_h_slope, nonsingular_h_value, saturate, sig, surface_alphas
 from fts_control.core.models import manipulator_terms
 from fts_control.core.parameters import ParameterError, build, load_parameter_file
-from fts_control.metrics import settling_time
-from fts_control.simulation import simulate, simulate_stepwise
+from fts_control.analysis.metrics import settling_time
+from fts_control.simulation.loop import simulate, simulate_stepwise
 
 BAND = 0.01
 

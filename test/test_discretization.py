@@ -16,9 +16,9 @@ from fts_control.core.components import DisturbanceObserver, SaturatedController
 from fts_control.core.implicit import EXPLICIT_EULER, IMPLICIT_EULER, implicit_power_step
 from fts_control.core.observers import ObserverGains, observer_update_into
 from fts_control.core.parameters import ParameterError, build, load_parameter_file
-from fts_control.driver_sampling import driver_schedule, simulate_sampled
-from fts_control.metrics import settling_time
-from fts_control.simulation import simulate
+from fts_control.simulation.driver_sampling import driver_schedule, simulate_sampled
+from fts_control.analysis.metrics import settling_time
+from fts_control.simulation.loop import simulate
 
 BAND = 0.01  # rad, metrics.settling_band
 

@@ -20,12 +20,12 @@ import pytest
 pytest.importorskip("foxglove")
 websockets_client = pytest.importorskip("websockets.sync.client")
 
-from fts_control.bringup import NodeCommand  # noqa: E402
+from fts_control.bringup.graph import NodeCommand  # noqa: E402
 from fts_control.core.parameters import build  # noqa: E402
-from fts_control.messages import (  # noqa: E402
-    DISTURBANCE_ESTIMATE, JOINT_STATES, STATUS, TOPICS, StampedArrayCodec, step_time, step_time_ns,
-)
+from fts_control.wire.codecs import StampedArrayCodec, step_time, step_time_ns
+from fts_control.wire.topics import DISTURBANCE_ESTIMATE, JOINT_STATES, STATUS, TOPICS
 from fts_control.nodes import foxglove_node  # noqa: E402
+from fts_control.nodes.ros_interfaces import message_type, qos_profile
 
 REPO = Path(__file__).resolve().parent.parent
 LAYOUT = REPO / "config" / "foxglove_layout.json"
@@ -152,7 +152,7 @@ def ros(ros_domain_id):
 
 
 def publisher(ros, topic):
-    return ros.create_publisher(topic.type, topic.name, topic.publisher_qos)
+    return ros.create_publisher(message_type(topic), topic.name, qos_profile(topic.publisher_qos))
 
 
 def joint_state(stamp_ns: int, positions: dict[str, float], velocities: dict[str, float], efforts: dict[str, float]):
@@ -252,7 +252,8 @@ def test_a_step_stamped_estimate_arrives_by_field_and_joint_name(client, ros):
 
 
 def test_realtime_the_newest_row_of_each_controller_state_block_arrives_on_its_three_channels(node_launcher, ros):
-    from fts_control.messages import CONTROLLER_STATE, CONTROLLER_STATE_PARTS, ControllerStateCodec
+    from fts_control.wire.codecs import ControllerStateCodec
+    from fts_control.wire.topics import CONTROLLER_STATE, CONTROLLER_STATE_PARTS
 
     client = FoxgloveClient(*start_node(node_launcher, "foxglove_node_realtime", "realtime"))
     try:

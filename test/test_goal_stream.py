@@ -9,8 +9,8 @@ import pytest
 
 from fts_control.core.components import TrajectoryGenerator
 from fts_control.core.parameters import build
-from fts_control.goal_stream import REFRESH_SHARE, GoalStream
-from fts_control.joint_trajectory import JointTrajectoryGoal, TrajectoryFollower
+from fts_control.logic.goal_stream import REFRESH_SHARE, GoalStream
+from fts_control.logic.joint_trajectory import JointTrajectoryGoal, TrajectoryFollower
 
 S = 1_000_000_000  # ns per s
 MS = 1_000_000

@@ -12,12 +12,12 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from fts_control.bringup import CLEAN_EXITS, monitored_trace, run_graph, summarize
+from fts_control.bringup.graph import CLEAN_EXITS, monitored_trace, run_graph, summarize
 from fts_control.config_files import scenario_file
 from fts_control.core.parameters import build, load_parameter_file
-from fts_control.messages import TOPICS
+from fts_control.wire.topics import TOPICS
 from fts_control.recording.run_log import load_run
-from fts_control.simulation import simulate
+from fts_control.simulation.loop import simulate
 
 DURATION = 1.0  # s of simulated time: 1000 steps
 

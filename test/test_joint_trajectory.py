@@ -10,7 +10,7 @@ import pytest
 from builtin_interfaces.msg import Duration, Time
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from fts_control.joint_trajectory import (
+from fts_control.logic.joint_trajectory import (
     GoalError,
     JointTrajectoryGoal,
     StateBefore,

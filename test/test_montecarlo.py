@@ -14,12 +14,12 @@ from fts_control.analysis.montecarlo_report import wilson_interval
 from fts_control.cli import main
 from fts_control.core.models import manipulator_terms, nominal_terms
 from fts_control.core.parameters import build
-from fts_control.montecarlo import (
+from fts_control.analysis.montecarlo import (
     Sample, available_cores, check_runs, load_spec, parse_spec, read_table, run_chunk, run_config, run_local, run_montecarlo, sample_run,
     table, tables_equal,
 )
-from fts_control.simulation import simulate
-from fts_control.summary import run_summary
+from fts_control.simulation.loop import simulate
+from fts_control.analysis.summary import run_summary
 
 REPO = Path(__file__).resolve().parent.parent
 

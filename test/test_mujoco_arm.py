@@ -18,7 +18,8 @@ from conftest import wait_for
 from fts_control.core.models import forward_dynamics, manipulator_terms
 from fts_control.core.parameters import build
 from fts_control.core.plant import plant_step
-from fts_control.mujoco_arm import POINT_INERTIA, MujocoArm
+from fts_control.simulation.mujoco_arm import POINT_INERTIA, MujocoArm
+from fts_control.nodes.ros_interfaces import qos_profile
 
 TERMS_RTOL = 1e-9  # relative to max(|term|, 1 N m or kg m^2)
 STATE_TOL = 1e-8  # rad and rad/s after 0.1 s
@@ -228,7 +229,7 @@ class Probe:
 def running_node(domain_id: int, log_path, *ros_args: str):
     """mujoco_arm_node as a process with ``ros_args`` and a probe listening to it; the node and
     anything left in its process group are killed at the end."""
-    from fts_control.bringup import graph_environment
+    from fts_control.bringup.graph import graph_environment
 
     command = [sys.executable, "-m", "fts_control.nodes.mujoco_arm_node", "--ros-args", *ros_args,
                "-p", f"driver.rate:={RATE}"]
@@ -305,7 +306,7 @@ UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist
 
 def test_the_urdf_driver_arm_is_the_true_arm_limited_to_tau_max():
     from fts_control.core.parameters import load_parameter_file
-    from fts_control.mujoco_arm import UrdfDriverArm, driver_arm
+    from fts_control.simulation.mujoco_arm import UrdfDriverArm, driver_arm
 
     config = build({**load_parameter_file(UR5_CONFIG), "driver.rate": RATE})
     arm = driver_arm(config)
@@ -359,7 +360,7 @@ def test_without_a_urdf_parameter_the_node_waits_for_the_robot_description_topic
 
     from fts_control.core.parameters import load_parameter_file
     from fts_control.core.urdf_model import read_urdf
-    from fts_control.messages import STATUS_QOS
+    from fts_control.wire.topics import STATUS_QOS
 
     text = read_urdf(load_parameter_file(UR5_CONFIG)["urdf.path"])
     log_path = tmp_path / "mujoco_arm_node.log"
@@ -368,7 +369,7 @@ def test_without_a_urdf_parameter_the_node_waits_for_the_robot_description_topic
         assert wait_for(lambda: waiting in log_path.read_text(), START_TIMEOUT), log_path.read_text()
         probe.spin(0.5)
         assert probe.states == [] and process.poll() is None
-        publisher = probe.node.create_publisher(String, "/robot_description", STATUS_QOS)
+        publisher = probe.node.create_publisher(String, "/robot_description", qos_profile(STATUS_QOS))
         publisher.publish(String(data=text))
         window = measured_states(probe, log_path)
         assert all(list(message.name) == UR5_JOINTS for message in window)

@@ -13,9 +13,12 @@ import pytest
 
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from trajectory_msgs.msg import JointTrajectory
 
-from fts_control import messages as m
-from fts_control.bringup import node_command
+from fts_control.wire import codecs, topics
+from fts_control.nodes import ros_interfaces
+from fts_control.nodes.ros_interfaces import message_type, qos_profile
+from fts_control.bringup.graph import node_command
 from fts_control.core.parameters import build
 
 from conftest import wait_for
@@ -33,22 +36,22 @@ def typed_state(names, stamp_ns, position, velocity=None, effort=True) -> JointS
     n = len(names)
     message = JointState(name=list(names), position=list(position),
                          velocity=list(velocity if velocity is not None else [0.0] * n), effort=[0.0] * n if effort else [])
-    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, m.NANOSECONDS)
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, codecs.NANOSECONDS)
     return message
 
 
-def typed_stamped(topic: m.Topic, stamp_ns, rows) -> Float64MultiArray:
+def typed_stamped(topic: topics.Topic, stamp_ns, rows) -> Float64MultiArray:
     """``topic``'s realtime stamped array for the state stamped ``stamp_ns``, as a message object:
     data[0:2] = [stamp_key, stamp in s], then the rows."""
     dims = [MultiArrayDimension(label=label, size=size, stride=stride)
-            for label, size, stride in m.stamped_layout(topic, JOINTS)]
-    data = [float(m.stamp_key(stamp_ns)), stamp_ns / m.NANOSECONDS, *np.concatenate(rows).tolist()]
-    return Float64MultiArray(layout=MultiArrayLayout(dim=dims, data_offset=m.HEADER_LENGTH), data=data)
+            for label, size, stride in codecs.stamped_layout(topic, JOINTS)]
+    data = [float(codecs.stamp_key(stamp_ns)), stamp_ns / codecs.NANOSECONDS, *np.concatenate(rows).tolist()]
+    return Float64MultiArray(layout=MultiArrayLayout(dim=dims, data_offset=codecs.HEADER_LENGTH), data=data)
 
 
-def hold_goal(position) -> m.JointTrajectory:
+def hold_goal(position) -> JointTrajectory:
     """A goal to ``position`` 10 ms from now (zero stamp), held after."""
-    return m.joint_trajectory_message(JOINTS, 0, [10_000_000], [np.asarray(position, float)])
+    return ros_interfaces.joint_trajectory_message(JOINTS, 0, [10_000_000], [np.asarray(position, float)])
 
 
 class Harness:
@@ -64,35 +67,35 @@ class Harness:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("test_harness", namespace=namespace or None, context=self.context)
-        self.publishers = {topic.name: self.node.create_publisher(topic.type, topic.local, topic.qos)
-                           for topic in (m.JOINT_STATES, m.DISTURBANCE_ESTIMATE, m.JOINT_TRAJECTORY)}
-        self.commands: list[m.StampedArray] = []  # every row of the /controller/state blocks
+        self.publishers = {topic.name: self.node.create_publisher(message_type(topic), topic.local, qos_profile(topic.qos))
+                           for topic in (topics.JOINT_STATES, topics.DISTURBANCE_ESTIMATE, topics.JOINT_TRAJECTORY)}
+        self.commands: list[codecs.StampedArray] = []  # every row of the /controller/state blocks
         self.blocks: list[int] = []  # the rows of each block
         self.plain: list[list[float]] = []
         self.status: dict = {}  # the controller's newest
         self.statuses: dict[str, dict] = {}  # every node's newest, by name
         self.estimates: list[int] = []  # the keys of the estimates heard on /disturbance_estimate
         self.lock = threading.Lock()
-        self.state_codec = m.ControllerStateCodec(JOINTS)
-        self.estimate_codec = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, JOINTS, 0.001)
-        self.node.create_subscription(m.CONTROLLER_STATE.type, m.CONTROLLER_STATE.local, self._on_block,
-                                      m.listener_qos(m.CONTROLLER_STATE), raw=True)
-        self.node.create_subscription(m.DISTURBANCE_ESTIMATE.type, m.DISTURBANCE_ESTIMATE.local,
+        self.state_codec = codecs.ControllerStateCodec(JOINTS)
+        self.estimate_codec = codecs.StampedArrayCodec(topics.DISTURBANCE_ESTIMATE, JOINTS, 0.001)
+        self.node.create_subscription(message_type(topics.CONTROLLER_STATE), topics.CONTROLLER_STATE.local, self._on_block,
+                                      qos_profile(topics.listener_qos(topics.CONTROLLER_STATE)), raw=True)
+        self.node.create_subscription(message_type(topics.DISTURBANCE_ESTIMATE), topics.DISTURBANCE_ESTIMATE.local,
                                       lambda raw: self.estimates.append(self.estimate_codec.decode(raw).step),
-                                      m.listener_qos(m.DISTURBANCE_ESTIMATE), raw=True)
-        self.node.create_subscription(m.EFFORT_COMMAND.type, m.EFFORT_COMMAND.local,
-                                      lambda msg: self.plain.append(list(msg.data)), m.MONITOR_QOS)
-        self.node.create_subscription(m.STATUS.type, m.STATUS.local, self._on_status, m.STATUS.qos)
+                                      qos_profile(topics.listener_qos(topics.DISTURBANCE_ESTIMATE)), raw=True)
+        self.node.create_subscription(message_type(topics.EFFORT_COMMAND), topics.EFFORT_COMMAND.local,
+                                      lambda msg: self.plain.append(list(msg.data)), qos_profile(topics.MONITOR_QOS))
+        self.node.create_subscription(message_type(topics.STATUS), topics.STATUS.local, self._on_status, qos_profile(topics.STATUS.qos))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.newest_stamp_ns = 0
 
     def _on_block(self, raw: bytes) -> None:
         keys, rows = self.state_codec.decode(raw)
-        fields = m.CONTROLLER_STATE.fields
+        fields = topics.CONTROLLER_STATE.fields
         with self.lock:
             self.blocks.append(len(keys))
-            self.commands += [m.StampedArray(int(key), float(row[1, 0]), dict(zip(fields, row)))
+            self.commands += [codecs.StampedArray(int(key), float(row[1, 0]), dict(zip(fields, row)))
                               for key, row in zip(keys, rows)]
 
     def _on_status(self, message) -> None:
@@ -107,7 +110,7 @@ class Harness:
         while (remaining := end - time.monotonic()) > 0:
             self.executor.spin_once(timeout_sec=remaining)
 
-    def publish_raw(self, topic: m.Topic, message) -> None:
+    def publish_raw(self, topic: topics.Topic, message) -> None:
         self.publishers[topic.name].publish(message)
 
     def stamp(self) -> int:
@@ -121,9 +124,9 @@ class Harness:
         stamp_ns = self.stamp()
         z = np.zeros(2)
         if d_hat is not None:
-            self.publish_raw(m.DISTURBANCE_ESTIMATE, typed_stamped(m.DISTURBANCE_ESTIMATE, stamp_ns,
+            self.publish_raw(topics.DISTURBANCE_ESTIMATE, typed_stamped(topics.DISTURBANCE_ESTIMATE, stamp_ns,
                                                                    [np.array(d_hat, float), z, z]))
-        self.publish_raw(m.JOINT_STATES, typed_state(names, stamp_ns, position, effort=effort))
+        self.publish_raw(topics.JOINT_STATES, typed_state(names, stamp_ns, position, effort=effort))
         return stamp_ns
 
     def feed(self, seconds: float, **state) -> list[int]:
@@ -135,13 +138,13 @@ class Harness:
             self.spin(FEED_PERIOD)
         return stamps
 
-    def answers(self, since: int = 0) -> list[m.StampedArray]:
+    def answers(self, since: int = 0) -> list[codecs.StampedArray]:
         with self.lock:
             return self.commands[since:]
 
     def answered(self, stamp_ns: int, since: int = 0) -> bool:
         """A computed (safe = 0) command answers the state stamped ``stamp_ns``."""
-        key = m.stamp_key(stamp_ns)
+        key = codecs.stamp_key(stamp_ns)
         return any(c.step == key and c["safe"][0] == 0.0 for c in self.answers(since))
 
     def wait_answered(self, stamp_ns: int, since: int = 0) -> bool:
@@ -149,7 +152,7 @@ class Harness:
 
     def counters_through(self, stamp_ns: int) -> dict[str, int]:
         """The controller's counters from a status that counts the state stamped ``stamp_ns``."""
-        assert wait_for(lambda: self.status.get("step", -1) >= m.stamp_key(stamp_ns), ANSWER_TIMEOUT, self.spin), \
+        assert wait_for(lambda: self.status.get("step", -1) >= codecs.stamp_key(stamp_ns), ANSWER_TIMEOUT, self.spin), \
             self.status
         return dict(self.status["counters"])
 
@@ -179,11 +182,11 @@ def test_controller_answers_each_fresh_state_with_one_command_keyed_by_its_stamp
     start = len(controller.commands)
     stamps = controller.feed(0.3)
     assert controller.wait_answered(stamps[-1], start)
-    first = m.stamp_key(stamps[0])  # earlier ones answer the states the fixture sent
+    first = codecs.stamp_key(stamps[0])  # earlier ones answer the states the fixture sent
     computed = sorted((c for c in controller.answers(start) if c["safe"][0] == 0.0 and c.step >= first),
                       key=lambda c: c.step)
-    assert [c.step for c in computed] == [m.stamp_key(stamp) for stamp in stamps]
-    assert [c.time for c in computed] == [stamp / m.NANOSECONDS for stamp in stamps]  # data[1]: the stamp in s
+    assert [c.step for c in computed] == [codecs.stamp_key(stamp) for stamp in stamps]
+    assert [c.time for c in computed] == [stamp / codecs.NANOSECONDS for stamp in stamps]  # data[1]: the stamp in s
     assert all(len(p) == 2 for p in controller.plain)
 
 
@@ -196,16 +199,16 @@ def test_controller_drops_and_counts_nan_wrong_length_and_missing_joint_inputs(c
     nan_state = typed_state(JOINTS, stamps[0], [math.nan, 0.0])
     short_state = typed_state(JOINTS, stamps[1], [0.0, 0.0], velocity=[0.0])
     missing_joint = typed_state(("joint1", "elbow"), stamps[2], [0.0, 0.0])
-    bad_estimate = typed_stamped(m.DISTURBANCE_ESTIMATE, stamps[3], [np.zeros(2)] * 3)
+    bad_estimate = typed_stamped(topics.DISTURBANCE_ESTIMATE, stamps[3], [np.zeros(2)] * 3)
     bad_estimate.data = list(bad_estimate.data)[:-1]
-    for topic, message in ((m.JOINT_STATES, nan_state), (m.JOINT_STATES, short_state),
-                           (m.JOINT_STATES, missing_joint), (m.DISTURBANCE_ESTIMATE, bad_estimate)):
+    for topic, message in ((topics.JOINT_STATES, nan_state), (topics.JOINT_STATES, short_state),
+                           (topics.JOINT_STATES, missing_joint), (topics.DISTURBANCE_ESTIMATE, bad_estimate)):
         controller.publish_raw(topic, message)
     assert controller.wait_answered(controller.publish_state(), start)  # everything before it is in
     assert wait_for(lambda: controller.counter("invalid") >= before + 4, 10.0, controller.spin)
     controller.feed(0.6)  # another status period: nothing else was counted
     assert controller.counter("invalid") == before + 4
-    assert not any(c.step in {m.stamp_key(stamp) for stamp in stamps[:3]} for c in controller.answers(start))
+    assert not any(c.step in {codecs.stamp_key(stamp) for stamp in stamps[:3]} for c in controller.answers(start))
 
 
 def test_shuffled_and_extra_joints_are_accepted(controller):
@@ -226,13 +229,13 @@ def test_no_published_torque_exceeds_tau_max_whatever_arrives(controller):
     for position, desired, d_hat in (((1e6, -1e6), (0.0, 0.0), (0.0, 0.0)),
                                      ((1e300, -1e300), (-1e300, 1e300), (0.0, 0.0)),
                                      ((3.0, -3.0), (1e12, 1e12), (1e300, -1e300))):
-        controller.publish_raw(m.JOINT_TRAJECTORY, hold_goal(desired))
+        controller.publish_raw(topics.JOINT_TRAJECTORY, hold_goal(desired))
         stamps += controller.feed(0.1, position=position, d_hat=d_hat)
-    controller.publish_raw(m.JOINT_TRAJECTORY, hold_goal((0.5, 0.5)))
+    controller.publish_raw(topics.JOINT_TRAJECTORY, hold_goal((0.5, 0.5)))
     assert controller.wait_answered(controller.feed(0.1)[-1], start)
     published = controller.answers(start)
     answered = {c.step for c in published}  # computed, or the safe command where that was not finite
-    assert all(m.stamp_key(stamp) in answered for stamp in stamps)
+    assert all(codecs.stamp_key(stamp) in answered for stamp in stamps)
     assert all(np.all(np.abs(c["command"]) <= tau_max) for c in published)
     assert all(np.all(np.abs(p) <= tau_max) for p in controller.plain[plain_start:])
     assert np.abs(np.array([c["command"] for c in published])).max() == tau_max.max()  # the limit was reached
@@ -245,7 +248,7 @@ def test_the_diagnostics_go_out_in_blocks_of_controller_state_block_rows_and_ear
                     10.0, controller.spin)  # the stale episode after it flushed the rows held: a clean start
     blocks_from, rows_from, plain_from = len(controller.blocks), len(controller.commands), len(controller.plain)
     stamps = controller.feed(0.5)  # about 125 states, with no pause: no safe command among them
-    last = m.stamp_key(stamps[-1])  # the watchdog's safe command, keyed to it, follows the last state's row
+    last = codecs.stamp_key(stamps[-1])  # the watchdog's safe command, keyed to it, follows the last state's row
     assert wait_for(lambda: any(c.step == last and c["safe"][0] == 1.0 for c in controller.answers(rows_from)),
                     ANSWER_TIMEOUT, controller.spin)
     with controller.lock:
@@ -253,7 +256,7 @@ def test_the_diagnostics_go_out_in_blocks_of_controller_state_block_rows_and_ear
     stale = next(i for i, row in enumerate(rows) if row["safe"][0] == 0.0)  # the episode before: a block per check
     blocks, rows = blocks[stale:], rows[stale:]
     first_safe = next(i for i, row in enumerate(rows) if row["safe"][0] == 1.0)
-    assert [row.step for row in rows[:first_safe]] == [m.stamp_key(stamp) for stamp in stamps]  # every output, once
+    assert [row.step for row in rows[:first_safe]] == [codecs.stamp_key(stamp) for stamp in stamps]  # every output, once
     full, rest = divmod(len(stamps), block)
     assert blocks[:full] == [block] * full  # every controller.state_block-th output publishes a full block
     assert blocks[full] == rest + 1  # then the rest, with the first safe command's row
@@ -267,7 +270,7 @@ def test_stale_input_gives_the_safe_command_and_fresh_input_resumes(controller):
     assert wait_for(lambda: any(c["safe"][0] == 1.0 for c in controller.answers(start)), 10.0, controller.spin)
     assert wait_for(lambda: controller.status.get("state_stale") is True, 10.0, controller.spin), controller.status
     safe = [c for c in controller.answers(start) if c["safe"][0] == 1.0]
-    assert all(np.all(c["command"] == 0.0) and c.step == m.stamp_key(stamps[-1]) for c in safe)
+    assert all(np.all(c["command"] == 0.0) and c.step == codecs.stamp_key(stamps[-1]) for c in safe)
     stale_count = controller.counter("safe_commands")
     assert stale_count > 0
     resumed_from = len(controller.commands)
@@ -279,9 +282,9 @@ def test_stale_input_gives_the_safe_command_and_fresh_input_resumes(controller):
     # between them, keyed to the last state before the stall.)
     assert controller.wait_answered(stamps[-1], resumed_from)
     assert all(controller.answered(stamp, resumed_from) for stamp in stamps)
-    fed = {m.stamp_key(stamp) for stamp in stamps}
+    fed = {codecs.stamp_key(stamp) for stamp in stamps}
     assert all(c.step in fed for c in controller.answers(resumed_from)
-               if c["safe"][0] == 1.0 and c.step >= m.stamp_key(stamps[0]))
+               if c["safe"][0] == 1.0 and c.step >= codecs.stamp_key(stamps[0]))
     assert controller.counter("safe_commands") >= stale_count
 
 
@@ -290,7 +293,7 @@ def test_invalid_parameter_file_makes_the_node_exit_with_one_line(tmp_path, ros_
     params.write_text("/**:\n  ros__parameters:\n    tau_max: [-1.0, 200.0]\n")
     command = node_command("plant_node", "lockstep", params)
     result = subprocess.run(command.argv, capture_output=True, text=True, timeout=120,
-                            env=__import__("fts_control.bringup", fromlist=["x"]).graph_environment(ros_domain_id))
+                            env=__import__("fts_control.bringup.graph", fromlist=["x"]).graph_environment(ros_domain_id))
     assert result.returncode != 0
     lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
     assert len(lines) == 1, lines
@@ -338,7 +341,7 @@ sys.exit(7)  # not reached: the alarm ends the process
 def test_a_hung_rclpy_teardown_is_cut_short_with_its_stacks_in_the_log_and_counts_as_clean(tmp_path, ros_domain_id):
     import signal
     import sys
-    from fts_control.bringup import CLEAN_EXITS, TEARDOWN_CUT_SHORT, NodeCommand, NodeProcess, graph_environment
+    from fts_control.bringup.graph import CLEAN_EXITS, TEARDOWN_CUT_SHORT, NodeCommand, NodeProcess, graph_environment
 
     process = NodeProcess(NodeCommand("hanging_node", (sys.executable, "-c", HUNG_TEARDOWN)),
                           graph_environment(ros_domain_id), tmp_path)
@@ -364,7 +367,7 @@ time.sleep(60)
 
 def test_a_node_that_ignores_sigterm_is_killed_after_writing_its_stacks_to_its_log(tmp_path, ros_domain_id):
     import sys
-    from fts_control.bringup import NodeCommand, NodeProcess, graph_environment
+    from fts_control.bringup.graph import NodeCommand, NodeProcess, graph_environment
 
     process = NodeProcess(NodeCommand("stuck_node", (sys.executable, "-c", IGNORES_SIGTERM)),
                           graph_environment(ros_domain_id), tmp_path)
@@ -376,7 +379,7 @@ def test_a_node_that_ignores_sigterm_is_killed_after_writing_its_stacks_to_its_l
 
 def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_path, ros_domain_id):
     import os
-    from fts_control.bringup import CLEAN_EXITS, NodeProcess, graph_environment, write_parameter_file
+    from fts_control.bringup.graph import CLEAN_EXITS, NodeProcess, graph_environment, write_parameter_file
 
     try:  # this process may not be allowed to (no CAP_SYS_NICE): then neither may the node
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
@@ -402,8 +405,8 @@ def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_
         assert code in CLEAN_EXITS, process.log_tail(20)
 
 
-@pytest.mark.parametrize("topic", [m.DESIRED_TRAJECTORY, m.DISTURBANCE_ESTIMATE, m.COMMAND_STAMPED,
-                                   m.CONTROLLER_INTERNALS])
+@pytest.mark.parametrize("topic", [topics.DESIRED_TRAJECTORY, topics.DISTURBANCE_ESTIMATE, topics.COMMAND_STAMPED,
+                                   topics.CONTROLLER_INTERNALS])
 def test_a_reader_matched_late_still_gets_what_was_already_sent(ros_domain_id, topic):
     """Matching is not symmetric: a passive listener (bring-up's monitor, the recorder) may be
     matched after the publisher sent its first samples. Every step-stamped topic's publisher is
@@ -416,14 +419,14 @@ def test_a_reader_matched_late_still_gets_what_was_already_sent(ros_domain_id, t
     try:
         node = rclpy.create_node("late_joiner_test", context=context)
         name = "/late_joiner_test" + topic.name  # the topic's QoS, away from the other tests' nodes
-        codec = m.StampedArrayCodec(topic, ("joint1", "joint2"), 0.001)
+        codec = codecs.StampedArrayCodec(topic, ("joint1", "joint2"), 0.001)
         rows = [np.zeros(2)] * len(topic.fields)
-        publisher = node.create_publisher(topic.type, name, topic.publisher_qos)
+        publisher = node.create_publisher(message_type(topic), name, qos_profile(topic.publisher_qos))
         for step in range(3):
             publisher.publish(codec.encode(step, rows))
         received = []
-        node.create_subscription(topic.type, name, lambda raw: received.append(codec.decode(raw)),
-                                 m.listener_qos(topic), raw=True)
+        node.create_subscription(message_type(topic), name, lambda raw: received.append(codec.decode(raw)),
+                                 qos_profile(topics.listener_qos(topic)), raw=True)
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         assert wait_for(lambda: len(received) >= 3, timeout=10, step=lambda: executor.spin_once(timeout_sec=0.05))
@@ -441,7 +444,7 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from fts_control.bringup import write_parameter_file
+    from fts_control.bringup.graph import write_parameter_file
 
     config = build({})
     params = write_parameter_file(config, tmp_path / "parameters.yaml")
@@ -450,13 +453,13 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
     context = Context()
     rclpy.init(context=context, domain_id=ros_domain_id)
     executor = SingleThreadedExecutor(context=context)
-    goal_topic = f"{namespace}/{m.GOAL_TOPIC}"
+    goal_topic = f"{namespace}/{topics.GOAL_TOPIC}"
     try:
         goals: dict[str, list] = {"recorder_like": [], "controller_node": []}
         listener = rclpy.create_node("recorder_like", context=context)
-        listening = listener.create_subscription(m.JOINT_TRAJECTORY.type, goal_topic, goals["recorder_like"].append,
-                                                 m.JOINT_TRAJECTORY.qos)
-        clock = listener.create_publisher(Clock, namespace + m.CLOCK.name, m.CLOCK.qos)
+        listening = listener.create_subscription(message_type(topics.JOINT_TRAJECTORY), goal_topic, goals["recorder_like"].append,
+                                                 qos_profile(topics.JOINT_TRAJECTORY.qos))
+        clock = listener.create_publisher(Clock, namespace + topics.CLOCK.name, qos_profile(topics.CLOCK.qos))
         executor.add_node(listener)
 
         def tick() -> None:
@@ -470,8 +473,8 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
         assert goals["recorder_like"] == []
 
         controller = rclpy.create_node("controller_node", namespace=namespace, context=context)
-        controller.create_subscription(m.JOINT_TRAJECTORY.type, goal_topic, goals["controller_node"].append,
-                                       m.JOINT_TRAJECTORY.qos)
+        controller.create_subscription(message_type(topics.JOINT_TRAJECTORY), goal_topic, goals["controller_node"].append,
+                                       qos_profile(topics.JOINT_TRAJECTORY.qos))
         executor.add_node(controller)
         assert wait_for(lambda: len(goals["controller_node"]) >= 1, TIMEOUT, tick)
         first = goals["controller_node"][0]
@@ -514,7 +517,7 @@ def test_the_combined_executable_runs_both_nodes_and_the_estimate_travels_on_its
         after = harness.counters_through(stamps[-1])
         assert after["states"] - before["states"] == len(stamps)
         assert after.get("without_estimate", 0) == before.get("without_estimate", 0)  # every state compensated
-        assert wait_for(lambda: all(m.stamp_key(stamp) in harness.estimates for stamp in stamps), ANSWER_TIMEOUT,
+        assert wait_for(lambda: all(codecs.stamp_key(stamp) in harness.estimates for stamp in stamps), ANSWER_TIMEOUT,
                         harness.spin)  # the observer's estimate of every state, on /disturbance_estimate
         assert harness.status["estimate_available"] is True
     finally:

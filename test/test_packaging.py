@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from fts_control.executables import NODES
+from fts_control.nodes.executables import NODES
 
 REPO = Path(__file__).resolve().parent.parent
 EXECUTABLES = (*NODES, "fts-control")

@@ -13,8 +13,8 @@ import pytest
 from fts_control.config_files import scenario_file
 from fts_control.core.components import DisturbanceObserver
 from fts_control.core.parameters import build, load_parameter_file
-from fts_control.metrics import performance_metrics, settling_time
-from fts_control.simulation import TRACE_NAMES, simulate, simulate_stepwise
+from fts_control.analysis.metrics import performance_metrics, settling_time
+from fts_control.simulation.loop import TRACE_NAMES, simulate, simulate_stepwise
 
 REPO = Path(__file__).resolve().parent.parent
 BAND = 0.01  # rad, metrics.settling_band

@@ -27,15 +27,18 @@ import numpy as np
 import pytest
 import yaml
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
-from fts_control import messages as m
-from fts_control.bringup import CLEAN_EXITS, NodeCommand, NodeProcess, node_command
+from fts_control.wire import codecs, topics
+from fts_control.nodes import ros_interfaces
+from fts_control.bringup.graph import CLEAN_EXITS, NodeCommand, NodeProcess, node_command
 from fts_control.core.components import ManipulatorPlant
 from fts_control.core.functions import saturate
 from fts_control.core.models import nominal_terms
 from fts_control.core.parameters import build
 from fts_control.core.references import desired_trajectory
-from fts_control.realtime import Watchdog
+from fts_control.logic.realtime import Watchdog
+from fts_control.nodes.ros_interfaces import message_type, qos_profile
 
 from conftest import wait_for
 
@@ -87,23 +90,23 @@ SAFE_LATENESS = INPUT_TIMEOUT + 2 * CHECK_PERIOD + 0.050  # s
 
 # ---- the goal sender and the driver ----------------------------------------------------------
 
-def scenario_goal(duration: float) -> m.JointTrajectory:
+def scenario_goal(duration: float) -> JointTrajectory:
     """Scenario 1 over ``duration`` [s]: a point (q_d, dq_d, ddq_d) every 10 ms; stamp 0 (set it)."""
-    offsets = [j * GOAL_SPACING_NS for j in range(math.ceil(duration * m.NANOSECONDS / GOAL_SPACING_NS) + 1)]
-    positions, velocities, accelerations = zip(*(desired_trajectory(1, offset / m.NANOSECONDS) for offset in offsets))
-    return m.joint_trajectory_message(JOINTS, 0, offsets, positions, velocities, accelerations)
+    offsets = [j * GOAL_SPACING_NS for j in range(math.ceil(duration * codecs.NANOSECONDS / GOAL_SPACING_NS) + 1)]
+    positions, velocities, accelerations = zip(*(desired_trajectory(1, offset / codecs.NANOSECONDS) for offset in offsets))
+    return ros_interfaces.joint_trajectory_message(JOINTS, 0, offsets, positions, velocities, accelerations)
 
 
-def malformed_goals() -> dict[str, m.JointTrajectory]:
+def malformed_goals() -> dict[str, JointTrajectory]:
     """Goals the controller must reject; each would pull the arm to 0 rad if accepted."""
     later = [100_000_000]
-    return {"unknown joint": m.joint_trajectory_message((*JOINTS, "wrist"), 0, later, [[0.0, 0.0, 0.0]]),
-            "non-increasing time_from_start": m.joint_trajectory_message(JOINTS, 0, later * 2, [[0.0, 0.0]] * 2),
-            "NaN": m.joint_trajectory_message(JOINTS, 0, later, [[math.nan, 0.0]])}
+    return {"unknown joint": ros_interfaces.joint_trajectory_message((*JOINTS, "wrist"), 0, later, [[0.0, 0.0, 0.0]]),
+            "non-increasing time_from_start": ros_interfaces.joint_trajectory_message(JOINTS, 0, later * 2, [[0.0, 0.0]] * 2),
+            "NaN": ros_interfaces.joint_trajectory_message(JOINTS, 0, later, [[math.nan, 0.0]])}
 
 
 def stamp_of(message: JointState) -> int:
-    return message.header.stamp.sec * m.NANOSECONDS + message.header.stamp.nanosec
+    return message.header.stamp.sec * codecs.NANOSECONDS + message.header.stamp.nanosec
 
 
 @dataclass
@@ -146,7 +149,7 @@ class Run:
     @property
     def keys(self) -> list[int]:
         """data[0] of the commands that answer the published states."""
-        return [m.stamp_key(stamp) for stamp, _, _ in self.published]
+        return [codecs.stamp_key(stamp) for stamp, _, _ in self.published]
 
     def tracking_error(self, since: float, after_stalls: float | None = None, until: float = math.inf) -> float:
         """max_i |q_i - q_d,i| [rad] over the states from ``since`` [s] to the end (or ``until``); with
@@ -158,7 +161,7 @@ class Run:
         kept = (times >= since) & (times < until)
         if after_stalls is not None:
             sent = np.array([stamp for stamp, _, _ in self.published]) - self.origin_ns
-            stalls = sent[1:][np.diff(sent) > INPUT_TIMEOUT * m.NANOSECONDS] / m.NANOSECONDS
+            stalls = sent[1:][np.diff(sent) > INPUT_TIMEOUT * codecs.NANOSECONDS] / codecs.NANOSECONDS
             for end in stalls:
                 kept &= ~((times >= end) & (times < end + after_stalls))
         return float(np.abs(np.array(self.positions) - desired)[kept].max())
@@ -167,7 +170,7 @@ class Run:
 def arm() -> ManipulatorPlant:
     """The simulated arm at Q0 at rest, its kernels loaded: the plant of eq 53 with scenario 1's
     disturbance, stepped by PLANT_PERIOD_NS (RK4, one substep)."""
-    plant = ManipulatorPlant(build({"control_period": PLANT_PERIOD_NS / m.NANOSECONDS, "integration_substeps": 1,
+    plant = ManipulatorPlant(build({"control_period": PLANT_PERIOD_NS / codecs.NANOSECONDS, "integration_substeps": 1,
                                     "initial_position": list(Q0)}))
     ManipulatorPlant(plant.config).apply(np.zeros(len(JOINTS)))  # loads the compiled kernel
     return plant
@@ -187,17 +190,17 @@ class Driver:
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("simulated_arm", context=self.context)
         self.lock = threading.Lock()
-        self.state_publisher = self.node.create_publisher(JointState, m.JOINT_STATES.name, m.JOINT_STATES.qos)
-        self.goal_publisher = self.node.create_publisher(m.JOINT_TRAJECTORY.type, m.JOINT_TRAJECTORY.name,
-                                                         m.JOINT_TRAJECTORY.qos)
-        self.command_codec = m.CommandCodec(JOINTS)
-        self.node.create_subscription(Float64MultiArray, m.EFFORT_COMMAND.name, self._on_command, m.EFFORT_COMMAND.qos,
+        self.state_publisher = self.node.create_publisher(JointState, topics.JOINT_STATES.name, qos_profile(topics.JOINT_STATES.qos))
+        self.goal_publisher = self.node.create_publisher(message_type(topics.JOINT_TRAJECTORY), topics.JOINT_TRAJECTORY.name,
+                                                         qos_profile(topics.JOINT_TRAJECTORY.qos))
+        self.command_codec = codecs.CommandCodec(JOINTS)
+        self.node.create_subscription(Float64MultiArray, topics.EFFORT_COMMAND.name, self._on_command, qos_profile(topics.EFFORT_COMMAND.qos),
                                       raw=True)
-        self.node.create_subscription(m.STATUS.type, m.STATUS.name, self._on_status, m.STATUS.qos)
+        self.node.create_subscription(message_type(topics.STATUS), topics.STATUS.name, self._on_status, qos_profile(topics.STATUS.qos))
         # each output's row of /controller/state, as a passive listener (a monitor, a recorder) hears it
-        self.state_codec = m.ControllerStateCodec(JOINTS)
-        self.node.create_subscription(m.CONTROLLER_STATE.type, m.CONTROLLER_STATE.name, self._on_block,
-                                      m.listener_qos(m.CONTROLLER_STATE), raw=True)
+        self.state_codec = codecs.ControllerStateCodec(JOINTS)
+        self.node.create_subscription(message_type(topics.CONTROLLER_STATE), topics.CONTROLLER_STATE.name, self._on_block,
+                                      qos_profile(topics.listener_qos(topics.CONTROLLER_STATE)), raw=True)
         self.held = np.zeros(len(JOINTS))  # what the arm applies: the newest valid command
         self.stamped: list[Command] = []
         self.answered: set[int] = set()  # keys of the computed (safe = 0) commands
@@ -224,7 +227,7 @@ class Driver:
     def _on_command(self, raw: bytes) -> None:
         try:
             command = self.command_codec.decode(raw)
-        except m.MessageError:  # the wrong size or not finite: dropped whole, the held command stays
+        except codecs.MessageError:  # the wrong size or not finite: dropped whole, the held command stays
             return
         self.held = command
         with self.lock:
@@ -233,7 +236,7 @@ class Driver:
     def _on_block(self, raw: bytes) -> None:
         keys, rows = self.state_codec.decode(raw)
         received = time.time()
-        command, safe = m.CONTROLLER_STATE.fields.index("command"), m.CONTROLLER_STATE.fields.index("safe")
+        command, safe = topics.CONTROLLER_STATE.fields.index("command"), topics.CONTROLLER_STATE.fields.index("safe")
         with self.lock:
             for key, row in zip(keys.tolist(), rows):
                 self.stamped.append(Command(received, key, row[command], bool(row[safe, 0] == 1.0)))
@@ -304,7 +307,7 @@ class Driver:
         gc.collect()
         gc.disable()  # no collection pauses while the arm runs (enabled again at its end)
         run = Run(rate, time.time_ns() + START_DELAY_NS)
-        goal.header.stamp.sec, goal.header.stamp.nanosec = divmod(run.origin_ns, m.NANOSECONDS)
+        goal.header.stamp.sec, goal.header.stamp.nanosec = divmod(run.origin_ns, codecs.NANOSECONDS)
         self.goal_publisher.publish(goal)
         states = self._drive(run, plant, duration, seed, jitter, drop, pause, repeat_at, older_at)
         threading.Thread(target=self._follow, args=(run, states), daemon=True).start()
@@ -315,7 +318,7 @@ class Driver:
         """Run each step of ``states`` at the time the previous one yielded [ns]."""
         try:
             for due_ns in states:
-                while (wait := (due_ns - time.time_ns()) / m.NANOSECONDS) > 0:
+                while (wait := (due_ns - time.time_ns()) / codecs.NANOSECONDS) > 0:
                     time.sleep(wait)
         except BaseException as error:  # the test re-raises it from run.join()
             run.error = error
@@ -326,7 +329,7 @@ class Driver:
     def _drive(self, run: Run, plant: ManipulatorPlant, duration, seed, jitter, drop, pause, repeat_at, older_at):
         """The run's steps, each resumed at (or after) the time it yields [ns]."""
         rng = np.random.default_rng(seed)
-        nominal = m.NANOSECONDS / (run.rate * PLANT_PERIOD_NS)  # plant steps per state
+        nominal = codecs.NANOSECONDS / (run.rate * PLANT_PERIOD_NS)  # plant steps per state
         previous: JointState | None = None
         steps = 0  # plant steps until the next state
         while True:
@@ -339,18 +342,18 @@ class Driver:
                 stamp_ns += late * PLANT_PERIOD_NS
             for _ in range(steps):  # the interval that ends now, under the command held at its end
                 plant.apply(self.held)
-            now = plant.step_index * PLANT_PERIOD_NS / m.NANOSECONDS
+            now = plant.step_index * PLANT_PERIOD_NS / codecs.NANOSECONDS
             run.times_s.append(now)
             run.positions.append(plant.position.copy())
             message = JointState(name=list(JOINTS), position=plant.position.tolist(),
                                  velocity=plant.velocity.tolist(), effort=plant.applied_torque.tolist())
-            message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, m.NANOSECONDS)
+            message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, codecs.NANOSECONDS)
             if steps and rng.random() < drop:
                 run.dropped += 1
             else:
                 run.published.append((stamp_ns, time.time(), plant.position.copy()))
                 self.state_publisher.publish(message)
-                self.newest = (m.stamp_key(stamp_ns), run.published[-1][1])
+                self.newest = (codecs.stamp_key(stamp_ns), run.published[-1][1])
                 if repeat_at is not None and now >= repeat_at:
                     self.state_publisher.publish(message)
                     run.again.append(stamp_ns)
@@ -364,7 +367,7 @@ class Driver:
                 return
             steps = max(1, round(nominal * (1.0 + rng.uniform(-jitter, jitter))))
             if pause is not None and now >= pause[0]:
-                yield time.time_ns() + round(pause[1] * m.NANOSECONDS)  # the driver stalls
+                yield time.time_ns() + round(pause[1] * codecs.NANOSECONDS)  # the driver stalls
                 steps += round((time.time_ns() - stamp_ns) / PLANT_PERIOD_NS)  # the arm moved on under the held command
                 pause = None
 
@@ -450,7 +453,7 @@ def test_a_stalled_driver_gets_the_gravity_hold_in_time_and_control_resumes_afte
     last = int(np.argmax(gaps))  # the last state before the stall
     assert 0.2 <= gaps[last] < 0.3
     stamp, sent_at, q = run.published[last]
-    safe = [c for c in commands if c.safe and c.key == m.stamp_key(stamp)]
+    safe = [c for c in commands if c.safe and c.key == codecs.stamp_key(stamp)]
     assert safe, [c for c in commands if c.safe][:3]
     lateness = safe[0].received - sent_at
     print(f"first safe command {lateness * 1e3:.2f} ms after the last state, {len(safe)} safe commands "
@@ -466,7 +469,7 @@ def test_a_stalled_driver_gets_the_gravity_hold_in_time_and_control_resumes_afte
     after = set(run.keys[last + 1:])
     resumed = {c.key for c in commands if not c.safe and c.key in after}
     assert run.keys[last + 1] in resumed and len(resumed) >= ANSWERED[run.rate] * len(after)
-    assert not [c for c in commands if c.safe and m.stamp_key(stamp) < c.key < run.keys[-1]]
+    assert not [c for c in commands if c.safe and codecs.stamp_key(stamp) < c.key < run.keys[-1]]
 
 
 def test_without_the_observer_the_controller_runs_uncompensated_and_takes_estimates_again_on_restart(graph):

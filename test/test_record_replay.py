@@ -15,12 +15,13 @@ from rosbags.highlevel import AnyReader
 
 from fts_control.cli import main as cli
 from fts_control.core.parameters import build
-from fts_control.messages import TOPICS
+from fts_control.wire.topics import TOPICS
 from fts_control.recording import McapLog
 from fts_control.recording.replay import ReplaySchedule
 from fts_control.recording.run_log import METADATA_NAME, TRACE_TOPICS, lockstep_messages, write_lockstep_log
-from fts_control.simulation import simulate
-from fts_control.summary import run_summary
+from fts_control.simulation.loop import simulate
+from fts_control.analysis.summary import run_summary
+from fts_control.nodes.ros_interfaces import message_type
 
 DURATION = 1.0  # s simulated: 1000 steps
 STEPS = 1000
@@ -57,7 +58,7 @@ def test_the_log_holds_exactly_the_bytes_a_raw_subscription_receives(run):
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         for topic, cdr in sample.items():
-            kind = TOPICS[topic].type
+            kind = message_type(TOPICS[topic])
             got: list[bytes] = []
             node.create_subscription(kind, topic, got.append, QoSProfile(depth=10), raw=True)
             publisher = node.create_publisher(kind, topic, QoSProfile(depth=10))

@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from conftest import write_realtime_recording
-from fts_control.messages import StampedArrayCodec
+from fts_control.wire.codecs import StampedArrayCodec
 from fts_control.recording import (
     COMPRESSIONS,
     LogError,
@@ -331,15 +331,15 @@ def test_sigkill_loses_at_most_one_second_and_recover_repairs_the_file(tmp_path:
 
 
 # --------------------------------------------------------------------------------------------
-# Reading fts_control runs: the codecs of messages.py are the one decoder
+# Reading fts_control runs: the codecs of wire/codecs.py are the one decoder
 # --------------------------------------------------------------------------------------------
 
 def _stamped_messages(codec, joints: list[str]) -> list[bytes]:
     """Messages of one step-stamped topic from several publishers: the configured layout, fields
     and joints in another order (plus an extra joint), a block of steps, a realtime stamp key,
     and messages the codec must reject (NaN, negative step, a missing joint)."""
-    from fts_control.cdr import Float64MultiArrayTemplate
-    from fts_control.messages import stamped_layout
+    from fts_control.wire.cdr import Float64MultiArrayTemplate
+    from fts_control.wire.codecs import stamped_layout
 
     topic, n = codec.topic, len(joints)
 
@@ -366,7 +366,8 @@ def _stamped_messages(codec, joints: list[str]) -> list[bytes]:
 
 
 def test_run_columns_equal_the_codecs_message_by_message_and_count_what_they_reject() -> None:
-    from fts_control.messages import CONTROLLER_INTERNALS, JointStateCodec, MessageError
+    from fts_control.wire.codecs import JointStateCodec, MessageError
+    from fts_control.wire.topics import CONTROLLER_INTERNALS
     from fts_control.recording.columns import JointStateColumns, StampedColumns
 
     joints = ["joint1", "joint2"]
@@ -421,7 +422,8 @@ def test_a_realtime_run_is_keyed_by_each_state_stamp_in_microseconds(tmp_path: P
     """load_run of a realtime recording: states and their arrays joined by messages.stamp_key,
     time from the stamps; a message the codecs reject leaves its state incomplete and is counted."""
     from fts_control.core.parameters import build
-    from fts_control.messages import DISTURBANCE_ESTIMATE, stamp_key
+    from fts_control.wire.codecs import stamp_key
+    from fts_control.wire.topics import DISTURBANCE_ESTIMATE
     from fts_control.recording.run_log import load_run
 
     config = build({"duration": 0.05})

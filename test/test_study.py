@@ -31,9 +31,9 @@ from fts_control.analysis.study import (
 )
 from fts_control.config_files import scenario_file
 from fts_control.core.parameters import PARAMETERS, build, load_parameter_file
-from fts_control.metrics import settling_time
-from fts_control.simulation import simulate
-from fts_control.theory import fixed_time_bounds
+from fts_control.analysis.metrics import settling_time
+from fts_control.simulation.loop import simulate
+from fts_control.analysis.theory import fixed_time_bounds
 
 BAND = 0.01
 ROOT = Path(__file__).resolve().parent.parent

@@ -22,7 +22,7 @@ from fts_control.analysis.robustness import (
     section,
     torque_limits,
 )
-from fts_control.montecarlo import SpecError, load_spec, parse_spec, run_montecarlo, sample_run, tables_equal
+from fts_control.analysis.montecarlo import SpecError, load_spec, parse_spec, run_montecarlo, sample_run, tables_equal
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = 1.5  # [s] long enough for controllers 1-3 to settle from [1, 2] rad, so the counts are not all zero

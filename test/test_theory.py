@@ -7,7 +7,7 @@ import math
 import pytest
 
 from fts_control.core.parameters import build
-from fts_control.theory import KAPPA, fixed_time_bounds
+from fts_control.analysis.theory import KAPPA, fixed_time_bounds
 
 
 def bounds(**overrides):

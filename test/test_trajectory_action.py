@@ -8,7 +8,7 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from fts_control.trajectory_action import (
+from fts_control.logic.trajectory_action import (
     Constraints,
     ErrorCode,
     GoalExecution,

@@ -13,8 +13,8 @@ from fts_control.core.components import DisturbanceObserver
 from fts_control.core.models import forward_dynamics, manipulator_terms, nominal_terms
 from fts_control.core.parameters import build
 from fts_control.core.references import DisturbanceShape, external_disturbance, shaped_disturbance
-from fts_control.montecarlo import SpecError, parse_spec, run_config, run_montecarlo, sample_run
-from fts_control.simulation import TRACE_NAMES, measurement_noise, simulate, simulate_stepwise
+from fts_control.analysis.montecarlo import SpecError, parse_spec, run_config, run_montecarlo, sample_run
+from fts_control.simulation.loop import TRACE_NAMES, measurement_noise, simulate, simulate_stepwise
 
 REPO = Path(__file__).resolve().parent.parent
 EVERYTHING = {"arm.viscous": [1.0, 0.5], "arm.coulomb": [2.0, 1.0], "arm.masses": [0.6, 1.3], "arm.inertias": [5.5, 4.5],

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import pytest
 
-from fts_control.bringup import monitored_trace, run_graph
+from fts_control.bringup.graph import monitored_trace, run_graph
 from fts_control.config_files import config_directory, scenario_file
 from fts_control.core.components import (
     DisturbanceObserver, ManipulatorPlant, SaturatedController, TrajectoryGenerator, scenario_disturbance,
@@ -29,8 +29,8 @@ from fts_control.core.models import nominal_terms
 from fts_control.core.models import nominal_free_acceleration
 from fts_control.core.observers import observer_update, observer_update_with_acceleration
 from fts_control.core.parameters import ParameterError, build, load_parameter_file
-from fts_control.simulation import simulate, simulate_stepwise
-from fts_control.trace import TRACE_NAMES
+from fts_control.simulation.loop import simulate, simulate_stepwise
+from fts_control.simulation.trace import TRACE_NAMES
 
 BAND = 0.01  # rad
 SETTLED_AFTER = 1.0  # s

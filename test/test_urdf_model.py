@@ -23,8 +23,8 @@ import pytest
 from fts_control.core.models import manipulator_terms
 from fts_control.core.parameters import build
 from fts_control.core.urdf_model import UrdfArm, UrdfError
-from fts_control.urdf_mujoco import UrdfMujocoArm
-from fts_control.urdf_plant import UrdfPlant
+from fts_control.simulation.urdf_mujoco import UrdfMujocoArm
+from fts_control.core.components import UrdfPlant
 
 ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
 UR5 = ROBOTS / "ur_description" / "urdf" / "ur5_robot.urdf"

@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from ..core.parameters import URDF_MODEL, build, load_parameter_file
-from ..simulation import simulate
+from ..simulation.loop import simulate
 from .robustness import CONTROLLER_LABELS, VARIANTS, RobustnessPlan, RobustnessResult, SpecDocument, run_robustness
 from .robustness import section as robustness_section
 from .pool import pool_map

@@ -1,6 +1,6 @@
 """The Monte Carlo report: DIR/report.md with the failure rate and its 95 % Wilson interval, the
 settling-time CDF, the metrics against each sampled parameter (PNG, matplotlib Agg) and a
-summary table, from the table of :func:`fts_control.montecarlo.run_montecarlo`."""
+summary table, from the table of :func:`fts_control.analysis.montecarlo.run_montecarlo`."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ The uncertainty is a Monte Carlo spec (docs/montecarlo.md); by default the one o
 ``config/montecarlo_masses.yaml`` (scenario 1, the true arm's masses and inertias times
 U(0.7, 1.3), tau_max U(150, 250) N m, settled within 1 s). :func:`controller_specs` sets
 ``controller.variant`` = 1, 2, 3, 4 in the spec's ``set`` and :func:`run_robustness` runs each
-through :func:`fts_control.montecarlo.run_montecarlo` with the same seed and run count. The
+through :func:`fts_control.analysis.montecarlo.run_montecarlo` with the same seed and run count. The
 variant is fixed, not sampled, so it takes no draw: run i of every controller has the same drawn
 parameters, and controller 1's table is the one ``fts-control montecarlo --spec SPEC --seed S
 --runs N`` gives. :func:`outcome` reads from a table how often a controller settles within the
@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..config_files import config_directory
-from ..montecarlo import Spec, SpecError, parse_spec, read_spec_file, run_montecarlo
+from .montecarlo import Spec, SpecError, parse_spec, read_spec_file, run_montecarlo
 from .montecarlo_report import FailureRate, wilson_interval
 from .pool import pool_map
 

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from ..core.parameters import ParameterError, build
-from ..simulation import simulate
-from ..summary import outcome_of_trace
+from ..simulation.loop import simulate
+from .summary import outcome_of_trace
 
 PERIODS = (0.001, 0.002, 0.004, 0.01)  # [s]
 QUICK_PERIODS = (0.001, 0.004)

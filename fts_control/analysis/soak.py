@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..messages import STATUS
+from ..wire.topics import STATUS
 from ..recording.reader import McapLog
 from ..recording.run_log import RecordedRun
 

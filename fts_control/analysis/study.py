@@ -1,7 +1,7 @@
 """The Section 5 study: every case of the paper's comparison, a tau_max sweep, the two options.
 
 :func:`run_study` runs the cases of :func:`study_cases` at every torque limit of the sweep (two
-worker processes; each run is one compiled :func:`fts_control.simulation.simulate`), keeps the
+worker processes; each run is one compiled :func:`fts_control.simulation.loop.simulate`), keeps the
 traces of the runs at the schema's default tau_max for the figures, then, given a
 :class:`~fts_control.analysis.robustness.RobustnessPlan`, controllers 1-4 under the same sampled
 uncertainty through the Monte Carlo engine (:mod:`fts_control.analysis.robustness`), and returns a
@@ -35,9 +35,9 @@ import numpy as np
 
 from ..config_files import scenario_file
 from ..core.parameters import PARAMETERS, build, load_parameter_file
-from ..metrics import performance_metrics, settling_time
-from ..simulation import simulate
-from ..theory import fixed_time_bounds
+from .metrics import performance_metrics, settling_time
+from ..simulation.loop import simulate
+from .theory import fixed_time_bounds
 from .pool import pool_map
 from .robustness import RobustnessPlan, RobustnessResult, run_robustness
 from .robustness import section as robustness_section
@@ -721,7 +721,7 @@ def write_report(result: StudyResult, out_dir: Path, figures: list[Path], comman
         lines.append(_run_row(case, result.run(case.key)))
 
     lines += ["", "## Theory: the fixed-time bounds against measured times", "",
-              ("Bounds from `fts_control.theory.fixed_time_bounds` (kappa = 0.5; see its docstring for the reading "
+              ("Bounds from `fts_control.analysis.theory.fixed_time_bounds` (kappa = 0.5; see its docstring for the reading "
                "of each garbled formula). 'band time' is this package's bound from |e| = delta to the 0.01 rad band "
                "(eq 50), not the paper's."), ""]
     lines += _bounds_table()

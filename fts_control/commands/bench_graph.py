@@ -23,9 +23,9 @@ import json
 import statistics
 from pathlib import Path
 
-from ..bringup import PLANTS, BringupError, default_domain_id, run_graph, summarize
+from ..bringup.graph import PLANTS, BringupError, default_domain_id, run_graph, summarize
 from ..core.parameters import SystemConfig, build
-from ..executables import ARM_NODES
+from ..nodes.executables import ARM_NODES
 from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 from ..process_cpu import cpu_per_state
 from .common import add_parameter_options, add_priority_option, configured

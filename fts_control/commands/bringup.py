@@ -8,8 +8,8 @@ import os
 import sys
 from pathlib import Path
 
-from ..bringup import PLANTS, BringupError, default_domain_id, format_summary, run_graph, summarize
-from ..messages import MODES
+from ..bringup.graph import PLANTS, BringupError, default_domain_id, format_summary, run_graph, summarize
+from ..wire.topics import MODES
 from .common import add_parameter_options, add_priority_option, configured
 from ..exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_PARAMETER_ERROR
 

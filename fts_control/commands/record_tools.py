@@ -58,7 +58,7 @@ def _fail(error: Exception) -> int:
 def run_analyze(args: argparse.Namespace) -> int:
     from ..analysis.plots import plot_run
     from ..recording.run_log import load_run
-    from ..summary import format_summary, run_summary
+    from ..analysis.summary import format_summary, run_summary
 
     started = time.perf_counter()
     try:

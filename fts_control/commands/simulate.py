@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 
 from ..analysis.plots import plot_run
-from ..simulation import simulate
-from ..summary import format_summary, run_summary
+from ..simulation.loop import simulate
+from ..analysis.summary import format_summary, run_summary
 from .common import add_parameter_options, configured
 from ..exit_codes import EXIT_DIVERGED, EXIT_PARAMETER_ERROR
 

@@ -36,8 +36,8 @@ from ..analysis.study import (
 )
 from ..config_files import scenario_file
 from ..core.parameters import ParameterError, build, load_parameter_file
-from ..montecarlo import SpecError
-from ..theory import fixed_time_bounds
+from ..analysis.montecarlo import SpecError
+from ..analysis.theory import fixed_time_bounds
 
 EXIT_WRITTEN = 0
 EXIT_BAD_OUT = 2  # the same status argparse gives a bad command line

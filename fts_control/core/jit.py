@@ -22,10 +22,9 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
     numba = None
 
 _CORE = Path(__file__).resolve().parent
-# Every file that defines or configures kernels: the core's (not, e.g., the Pinocchio model) and
-# the simulator loop.
-_KERNEL_SOURCES = (*(path for path in sorted(_CORE.glob("*.py")) if "kernel" in path.read_text()),
-                   _CORE.parent / "simulation.py")
+# Every core file that defines or configures kernels (not, e.g., the Pinocchio model): a kernel
+# elsewhere inlines them, and numba's own cache index stamps only the kernel's own file.
+_KERNEL_SOURCES = tuple(path for path in sorted(_CORE.glob("*.py")) if "kernel" in path.read_text())
 
 
 def _source_digest() -> str:

@@ -206,7 +206,7 @@ class UrdfArm:
     ``armature`` (J_i per joint), ``viscous`` and ``coulomb`` (the friction of
     :meth:`friction_torque`), ``gravity`` (m/s^2, world frame), ``mass_scale`` (per URDF link,
     relative to the URDF), ``urdf`` (the URDF text the model was built from, meshes dropped and
-    masses scaled: what :mod:`fts_control.urdf_mujoco` loads).
+    masses scaled: what :mod:`fts_control.simulation.urdf_mujoco` loads).
     """
 
     def __init__(self, *args, **kwargs):

@@ -1,4 +1,4 @@
-"""Thin rclpy adapters, one module per executable (the list: :mod:`fts_control.executables`).
+"""Thin rclpy adapters, one module per executable (the list: :mod:`fts_control.nodes.executables`).
 
 Started as an executable, a node that gets Ctrl-C while it is still importing its dependencies
 (before rclpy takes over SIGINT in ``process.init``) ends quietly with status 0 instead of a
@@ -9,7 +9,7 @@ import os
 import signal
 import sys
 
-from ..executables import NODES
+from .executables import NODES
 
 
 def _stopped_while_starting(signum, frame):

@@ -8,7 +8,7 @@ from typing import Sequence
 
 from rclpy.utilities import remove_ros_args
 
-from ..messages import DEFAULT_MODE, MODES
+from ..wire.topics import DEFAULT_MODE, MODES
 
 
 @dataclass(frozen=True)

@@ -15,19 +15,21 @@ import time
 import numpy as np
 
 from ..core.components import SaturatedController
-from ..joint_trajectory import GoalError, JointTrajectoryGoal, TrajectoryFollower
-from ..lockstep import StepJoiner
-from ..messages import (
-    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE,
-    EFFORT_COMMAND, GOAL_SUBSCRIPTION, JOINT_TRAJECTORY, NANOSECONDS, CommandCodec, ControllerStateCodec, JointSample,
-    StampedArray, all_finite, stamp_key, stamp_ns_from_key, step_time_ns,
+from ..logic.joint_trajectory import GoalError, JointTrajectoryGoal, TrajectoryFollower
+from ..logic.lockstep import StepJoiner
+from ..wire.codecs import (
+    CommandCodec, ControllerStateCodec, JointSample, NANOSECONDS, StampedArray, all_finite, stamp_key, stamp_ns_from_key, step_time_ns,
 )
-from ..realtime import EstimateHolder, Freshness, StateClock, Watchdog
+from ..wire.topics import (
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND, GOAL_SUBSCRIPTION, JOINT_TRAJECTORY,
+)
+from ..logic.realtime import EstimateHolder, Freshness, StateClock, Watchdog
 from .arguments import NodeOptions
 from .controller_state import ControllerStatePublisher
 from .follow_joint_trajectory import FollowJointTrajectoryServer
 from .graph_node import WARNING_THROTTLE, GraphNode
 from .process import run_node
+from .ros_interfaces import message_type, qos_profile
 
 NAME = "controller_node"
 
@@ -67,7 +69,7 @@ class ControllerNode(GraphNode):
         self.joiner = StepJoiner(("state", "estimate"))
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
-        self.create_subscription(JOINT_TRAJECTORY.type, GOAL_SUBSCRIPTION, self.on_goal, JOINT_TRAJECTORY.qos)
+        self.create_subscription(message_type(JOINT_TRAJECTORY), GOAL_SUBSCRIPTION, self.on_goal, qos_profile(JOINT_TRAJECTORY.qos))
         self.follow_joint_trajectory = FollowJointTrajectoryServer(self) if self.realtime else None
         self.controller_state = ControllerStatePublisher(self) if self.realtime else None
         self.watchdog_timer = None

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from control_msgs.msg import JointTrajectoryControllerState
 
-from ..messages import write_tracking
+from .ros_interfaces import write_tracking
 
 TOPIC = "~/controller_state"
 

@@ -1,6 +1,6 @@
 """controller_node's ``~/follow_joint_trajectory`` (control_msgs/action/FollowJointTrajectory), as
 joint_trajectory_controller serves it: the ROS wiring only; what is decided is in
-fts_control/trajectory_action.py.
+fts_control/logic/trajectory_action.py.
 
 The goal's trajectory goes into the controller's follower like a goal on ``~/joint_trajectory``.
 At ``action_monitor_rate`` (off the per-state path) the newest state is judged against the
@@ -15,8 +15,9 @@ from control_msgs.action import FollowJointTrajectory
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.task import Future
 
-from ..messages import NANOSECONDS, write_tracking
-from ..trajectory_action import (
+from ..wire.codecs import NANOSECONDS
+from .ros_interfaces import write_tracking
+from ..logic.trajectory_action import (
     Constraints,
     ErrorCode,
     GoalExecution,

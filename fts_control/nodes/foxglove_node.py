@@ -3,8 +3,8 @@
     foxglove_node [--port 8765] [--mode realtime|lockstep] --ros-args [--params-file F] [-p k:=v]
 
 A passive listener like recorder_node, in its own process: serialized subscriptions with
-``messages.listener_qos`` to /joint_states, the four step-stamped topics and the status. Each is
-decoded by joint and field name with messages.py's codecs and logged as JSON, with a JSON schema,
+``wire.topics.listener_qos`` to /joint_states, the four step-stamped topics and the status. Each is
+decoded by joint and field name with the codecs of wire/codecs.py and logged as JSON, with a JSON schema,
 on a Foxglove channel of the same name, served on ws://127.0.0.1:PORT (foxglove-sdk's subprotocol
 ``foxglove.sdk.v1``, the Foxglove WebSocket protocol v1 under its current name). A realtime
 controller publishes three of those topics' samples in /controller/state blocks instead: the
@@ -38,13 +38,13 @@ from rclpy.serialization import deserialize_message
 from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError, SystemConfig
-from ..messages import (
-    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DEFAULT_MODE, DESIRED_TRAJECTORY,
-    DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, NANOSECONDS, STATUS, ControllerStateCodec, JointStateCodec, MessageError,
-    StampedArrayCodec, Topic, listener_qos,
+from ..wire.codecs import ControllerStateCodec, JointStateCodec, MessageError, NANOSECONDS, StampedArrayCodec
+from ..wire.topics import (
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DEFAULT_MODE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS, Topic, listener_qos,
 )
 from .graph_node import WARNING_THROTTLE, load_config
 from .process import run_process
+from .ros_interfaces import message_type, qos_profile
 
 NAME = "foxglove_node"
 HOST = "127.0.0.1"
@@ -170,7 +170,7 @@ def status_bridge() -> JsonBridge:
     })
 
     def encode(raw: bytes) -> tuple[Message, None]:
-        text = deserialize_message(raw, STATUS.type).data
+        text = deserialize_message(raw, message_type(STATUS)).data
         try:
             status = json.loads(text, parse_constant=lambda _: None)
             if not isinstance(status, dict):
@@ -245,7 +245,7 @@ class FoxgloveNode(Node):
                 server.broadcast_time(stamp_ns)
             channel.log(message, log_time=stamp_ns)
 
-        self.create_subscription(bridge.topic.type, bridge.topic.name, receive, listener_qos(bridge.topic), raw=True)
+        self.create_subscription(message_type(bridge.topic), bridge.topic.name, receive, qos_profile(listener_qos(bridge.topic)), raw=True)
         return channel
 
     def _forward_controller_state(self, encode: Callable[[bytes], list[tuple[Topic, Message, int]]]) -> None:
@@ -263,7 +263,7 @@ class FoxgloveNode(Node):
             for channel, (_, message, stamp_ns) in zip(channels, messages):
                 channel.log(message, log_time=stamp_ns)
 
-        self.create_subscription(CONTROLLER_STATE.type, CONTROLLER_STATE.name, receive, listener_qos(CONTROLLER_STATE),
+        self.create_subscription(message_type(CONTROLLER_STATE), CONTROLLER_STATE.name, receive, qos_profile(listener_qos(CONTROLLER_STATE)),
                                  raw=True)
 
     def drop_input(self, topic: str, error: Exception) -> None:

@@ -1,8 +1,8 @@
 """The base of the graph's nodes: parameters, joint index, counters, status, decoded inputs.
 
 A node file holds one small class (its publishers, subscriptions and one callback per input)
-and ``main()``; the decisions live in plain classes (:mod:`fts_control.realtime`,
-:mod:`fts_control.lockstep`, :mod:`fts_control.joint_trajectory`) and every computation in
+and ``main()``; the decisions live in plain classes (:mod:`fts_control.logic.realtime`,
+:mod:`fts_control.logic.lockstep`, :mod:`fts_control.logic.joint_trajectory`) and every computation in
 :mod:`fts_control.core.components`.
 """
 
@@ -21,13 +21,13 @@ from std_msgs.msg import String
 
 from ..core.parameters import URDF_MODEL, SystemConfig, build
 from ..process_cpu import resident_kib
-from ..messages import (
-    JOINT_STATES, STATUS, STATUS_QOS, JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec, Topic,
-)
-from ..rates import RateMeter
+from ..wire.codecs import JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec
+from ..wire.topics import JOINT_STATES, STATUS, STATUS_QOS, Topic
+from ..logic.rates import RateMeter
 from .arguments import NodeOptions
 from .ros_parameters import LiveParameters, declare_schema_parameters
 from .process import fifo_priority
+from .ros_interfaces import message_type, qos_profile
 
 STATUS_PERIOD = 0.5  # s between two status messages of a node
 WARNING_THROTTLE = 1.0  # s between two warnings about dropped inputs
@@ -53,7 +53,7 @@ def wait_for_robot_description(node: Node) -> str:
     DESCRIPTION_WAIT_LOG seconds while none has come. Stopping the node ends the wait."""
     received: list[str] = []
     subscription = node.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, lambda message: received.append(message.data),
-                                            STATUS_QOS)
+                                            qos_profile(STATUS_QOS))
     topic = node.resolve_topic_name(ROBOT_DESCRIPTION_TOPIC)
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
@@ -90,7 +90,7 @@ class GraphNode(Node):
         self._last_warning = -float("inf")
         self.live = LiveParameters(self.config.values).attach(self)  # tracks the writable parameters
         self.add_post_set_parameters_callback(lambda _: self.on_parameters_changed())
-        self._status_publisher = self.create_publisher(STATUS.type, STATUS.local, STATUS.qos)
+        self._status_publisher = self.create_publisher(message_type(STATUS), STATUS.local, qos_profile(STATUS.qos))
         self.create_timer(STATUS_PERIOD, self.publish_status)
 
     def on_parameters_changed(self) -> None:
@@ -98,7 +98,7 @@ class GraphNode(Node):
 
     # ---- publishing ------------------------------------------------------------------------
     def create_graph_publisher(self, topic: Topic) -> Publisher:
-        return self.create_publisher(topic.type, topic.local, topic.publisher_qos)
+        return self.create_publisher(message_type(topic), topic.local, qos_profile(topic.publisher_qos))
 
     def codec(self, topic: Topic) -> StampedArrayCodec:
         codec = self._codecs.get(topic.name)
@@ -137,7 +137,7 @@ class GraphNode(Node):
     def publish_status(self) -> None:
         self._status_publisher.publish(String(data=json.dumps(self.status())))
 
-    # ---- inputs (taken serialized and decoded by messages.py's codecs) -----------------------
+    # ---- inputs (taken serialized and decoded by the codecs of wire/codecs.py) -----------------------
     def subscribe_joint_states(self, callback: Callable[[JointSample], None], require_effort: bool = True) -> None:
         self._subscribe_decoded(JOINT_STATES, partial(self.state_codec.decode, require_effort=require_effort), callback)
 
@@ -156,7 +156,7 @@ class GraphNode(Node):
                 return
             callback(sample)
 
-        return self.create_subscription(topic.type, topic.local, receive, topic.qos, raw=True)
+        return self.create_subscription(message_type(topic), topic.local, receive, qos_profile(topic.qos), raw=True)
 
     def drop_input(self, topic: str, error: Exception) -> None:
         """Count a rejected message and warn, at most once per WARNING_THROTTLE seconds."""

@@ -8,7 +8,7 @@ It behaves as joint_state_broadcaster plus an effort forward_command_controller 
 ``joint_states`` (sensor_msgs/JointState: position, velocity, effort = the applied torque, stamp =
 the node's clock) at driver.rate, and the newest valid ``/effort_controller/commands``
 (std_msgs/Float64MultiArray, one torque per joint in joint_names order) held until the next one.
-The physics lives in :mod:`fts_control.mujoco_arm`.
+The physics lives in :mod:`fts_control.simulation.mujoco_arm`.
 """
 
 from __future__ import annotations
@@ -22,10 +22,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from ..cdr import JointStateTemplate
-from ..messages import EFFORT_COMMAND, JOINT_STATES, NANOSECONDS, CommandCodec, MessageError
-from ..mujoco_arm import INTEGRATOR, driver_arm
-from ..rates import latency_summary
+from ..wire.cdr import JointStateTemplate
+from ..wire.codecs import CommandCodec, MessageError, NANOSECONDS
+from ..wire.topics import EFFORT_COMMAND, JOINT_STATES
+from ..simulation.mujoco_arm import INTEGRATOR, driver_arm
+from ..logic.rates import latency_summary
 from .arguments import NodeOptions
 from .graph_node import GraphNode
 from .process import run_node

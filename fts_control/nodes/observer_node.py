@@ -12,9 +12,10 @@ import sys
 
 from ..core.components import DisturbanceObserver
 from ..core.parameters import explicit_observer_interval_limit
-from ..lockstep import StepOrder, StepTracker
-from ..messages import DISTURBANCE_ESTIMATE, EFFORT_COMMAND, NANOSECONDS, CommandCodec, JointSample, stamp_key
-from ..realtime import Arrival, StateClock
+from ..logic.lockstep import StepOrder, StepTracker
+from ..wire.codecs import CommandCodec, JointSample, NANOSECONDS, stamp_key
+from ..wire.topics import DISTURBANCE_ESTIMATE, EFFORT_COMMAND
+from ..logic.realtime import Arrival, StateClock
 from .arguments import NodeOptions
 from .graph_node import GraphNode
 from .process import run_node

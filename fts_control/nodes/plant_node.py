@@ -14,9 +14,10 @@ import time
 import numpy as np
 
 from ..core.components import ManipulatorPlant
-from ..cdr import clock_cdr
-from ..messages import CLOCK, COMMAND_STAMPED, EFFORT_COMMAND, JOINT_STATES, CommandCodec, StampedArray, step_time_ns
-from ..rates import latency_summary
+from ..wire.cdr import clock_cdr
+from ..wire.codecs import CommandCodec, StampedArray, step_time_ns
+from ..wire.topics import CLOCK, COMMAND_STAMPED, EFFORT_COMMAND, JOINT_STATES
+from ..logic.rates import latency_summary
 from .arguments import NodeOptions
 from .graph_node import GraphNode
 from .process import run_node

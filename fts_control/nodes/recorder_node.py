@@ -19,13 +19,14 @@ from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError
-from ..messages import DEFAULT_MODE, JOINT_STATES, MODES, STATUS, TOPICS, listener_qos
+from ..wire.topics import DEFAULT_MODE, JOINT_STATES, MODES, STATUS, TOPICS, listener_qos
 from ..process_cpu import resident_kib
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
 from .graph_node import STATUS_PERIOD, load_config
 from .process import run_process
 from ..exit_codes import EXIT_BAD_INPUT
+from .ros_interfaces import message_type, qos_profile
 
 NAME = "recorder_node"
 MATCH_CHECK_PERIOD = 0.01  # s between two checks that every other topic is matched
@@ -49,14 +50,14 @@ class RecorderNode(Node):
         # the step-stamped topics fts_control's nodes publish in this mode (/clock and goals need not)
         self.matching = [subscriptions[topic.name] for topic in others if topic.stamped and mode in topic.modes]
         self.match_timer = self.create_timer(MATCH_CHECK_PERIOD, self._subscribe_states_when_matched)
-        self.status_publisher = self.create_publisher(STATUS.type, STATUS.local, STATUS.qos)
+        self.status_publisher = self.create_publisher(message_type(STATUS), STATUS.local, qos_profile(STATUS.qos))
         self.statuses = 0
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
 
     def _subscribe(self, topic):
         # Drops are counted as missing steps (run_recorder); no message_lost event callbacks.
-        return self.create_subscription(topic.type, topic.local, self._receiver(topic.name), listener_qos(topic),
+        return self.create_subscription(message_type(topic), topic.local, self._receiver(topic.name), qos_profile(listener_qos(topic)),
                                         raw=True)
 
     def _subscribe_states_when_matched(self) -> None:
@@ -67,7 +68,7 @@ class RecorderNode(Node):
     def publish_status(self) -> None:
         """{node, statuses (this one's number), written: messages per topic so far, rss_kib}."""
         self.statuses += 1
-        self.status_publisher.publish(STATUS.type(data=json.dumps(
+        self.status_publisher.publish(message_type(STATUS)(data=json.dumps(
             {"node": NAME, "statuses": self.statuses, "written": self.recorder.received, "rss_kib": resident_kib()})))
 
     def _receiver(self, name: str):

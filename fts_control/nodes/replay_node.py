@@ -3,7 +3,7 @@
     replay_node RUN.mcap [--rate R] [--start S] [--topics T ...] [--loop] [--remap FROM:=TO]
                 [--wait-subscribers SECONDS] --ros-args ...
 
-Each topic is published with the contract's QoS (messages.py), raw CDR as recorded, so a fresh
+Each topic is published with the contract's QoS (wire/topics.py), raw CDR as recorded, so a fresh
 controller_node subscribes to the replayed /joint_states, /desired_trajectory and
 /disturbance_estimate exactly as it does live. Stops at the end (or on SIGINT/SIGTERM).
 """
@@ -21,11 +21,12 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.utilities import remove_ros_args
 
-from ..messages import GRAPH_QOS, TOPICS
+from ..wire.topics import GRAPH_QOS, TOPICS
 from ..recording.errors import LogError
 from ..recording.replay import ReplaySchedule, message_class
 from .process import init, tear_down
 from ..exit_codes import EXIT_BAD_INPUT
+from .ros_interfaces import qos_profile
 
 NAME = "replay_node"
 LATE_WARNING = 0.05  # s behind schedule before a message counts as late
@@ -41,7 +42,7 @@ class ReplayNode(Node):
         self.schedule = schedule
         self.publishers_by_topic = {}
         for name, type_name in schedule.types.items():
-            qos: QoSProfile = TOPICS[name].publisher_qos if name in TOPICS else GRAPH_QOS
+            qos: QoSProfile = qos_profile(TOPICS[name].publisher_qos) if name in TOPICS else GRAPH_QOS
             self.publishers_by_topic[name] = self.create_publisher(message_class(type_name), name, qos)
         self.published = 0
         self.late = 0

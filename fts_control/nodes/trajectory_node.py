@@ -14,14 +14,13 @@ from __future__ import annotations
 import sys
 
 from ..core.components import TrajectoryGenerator
-from ..goal_stream import GoalStream
-from ..messages import (
-    CLOCK, GOAL_TOPIC, JOINT_STATES, JOINT_TRAJECTORY, NANOSECONDS, joint_trajectory_message, step_from_stamp_ns,
-    step_time_ns,
-)
+from ..logic.goal_stream import GoalStream
+from ..wire.codecs import NANOSECONDS, step_from_stamp_ns, step_time_ns
+from ..wire.topics import CLOCK, GOAL_TOPIC, JOINT_STATES, JOINT_TRAJECTORY
 from .arguments import NodeOptions
 from .graph_node import GraphNode
 from .process import run_node
+from .ros_interfaces import joint_trajectory_message, message_type, qos_profile
 
 NAME = "trajectory_node"
 BLOCKS_AHEAD = 2  # lockstep: blocks published beyond the newest /clock step, so the controller never waits
@@ -37,17 +36,17 @@ class TrajectoryNode(GraphNode):
         self.generator = TrajectoryGenerator(self.config)
         self.generator.sample(0)  # load the compiled kernel now rather than at the first goal
         self.block_steps = self.config.values["trajectory.block_steps"]
-        self.publisher = self.create_publisher(JOINT_TRAJECTORY.type, GOAL_TOPIC, JOINT_TRAJECTORY.qos)
+        self.publisher = self.create_publisher(message_type(JOINT_TRAJECTORY), GOAL_TOPIC, qos_profile(JOINT_TRAJECTORY.qos))
         self.next_step = 0  # first step not yet published
         self.due_step = 0  # publish up to (not including) this step
         self.origin_ns: int | None = None  # realtime: the scenario's t = 0 on the node's clock
         self.stream: GoalStream | None = None  # realtime: from the first state on
         self.controller_seen = False  # lockstep: see controller_matched
         if options.mode == "lockstep":
-            self.create_subscription(CLOCK.type, CLOCK.local, self.on_clock, CLOCK.qos)
+            self.create_subscription(message_type(CLOCK), CLOCK.local, self.on_clock, qos_profile(CLOCK.qos))
         else:
-            self.state_subscription = self.create_subscription(JOINT_STATES.type, JOINT_STATES.local,
-                                                               self.on_first_state, JOINT_STATES.qos)
+            self.state_subscription = self.create_subscription(message_type(JOINT_STATES), JOINT_STATES.local,
+                                                               self.on_first_state, qos_profile(JOINT_STATES.qos))
         self.create_timer(RETRY_PERIOD, self.publish_due)
         self.get_logger().info(
             f"{options.mode} mode, scenario {self.config.scenario}, joints {list(self.config.joint_names)}, "

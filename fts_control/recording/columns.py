@@ -1,11 +1,11 @@
-"""One topic's messages of a recording as numpy columns, decoded by :mod:`fts_control.messages`.
+"""One topic's messages of a recording as numpy columns, decoded by :mod:`fts_control.wire.codecs`.
 
-The codecs of :mod:`fts_control.messages` are the one decoder of the topic contract; these
+The codecs of :mod:`fts_control.wire.codecs` are the one decoder of the topic contract; these
 collectors only batch their work, so that reading a long recording does not pay the codec's
 per-message cost (docs/recording.md, "analyze"):
 
 * A message layout (everything but the payload values) is recognised by its bytes, with the CDR
-  readers of :mod:`fts_control.cdr`.
+  readers of :mod:`fts_control.wire.cdr`.
 * For each new layout the codec decodes a *probe*: a message of that layout whose payload values
   are their own indices. What the codec returns is the gather index of the layout (which value
   lands in which field, joint and step); a layout the codec rejects is rejected with its reason.
@@ -26,8 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cdr import CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate
-from ..messages import CONTROLLER_STATE, ControllerStateCodec, JointStateCodec, MessageError, StampedArrayCodec, all_finite
+from ..wire.cdr import CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate
+from ..wire.codecs import ControllerStateCodec, JointStateCodec, MessageError, StampedArrayCodec, all_finite
+from ..wire.topics import CONTROLLER_STATE
 
 
 class _Rejections:

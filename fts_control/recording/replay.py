@@ -6,7 +6,7 @@ and says, for each message, at which offset from the start of playback it is due
 asked. ``replay_node`` only publishes what it yields at the right moment.
 
 :func:`check_controller` is the regression replay: the recorded inputs of a lockstep run fed,
-in step order (fts_control/simulation.py), into a fresh
+in step order (fts_control/simulation/loop.py), into a fresh
 :class:`~fts_control.core.components.SaturatedController`, its torques compared with the
 recorded ones.
 """
@@ -24,7 +24,7 @@ from mcap.reader import make_reader
 
 from ..core.components import SaturatedController
 from ..core.parameters import ParameterError, build
-from ..messages import NANOSECONDS
+from ..wire.codecs import NANOSECONDS
 from .errors import LogError
 from .reader import McapLog
 from .run_log import LogContentError, load_run

@@ -1,4 +1,4 @@
-"""A recorded run as a :class:`~fts_control.trace.Trace` and its :class:`SystemConfig`.
+"""A recorded run as a :class:`~fts_control.simulation.trace.Trace` and its :class:`SystemConfig`.
 
 A recording is self-describing: the metadata record ``fts_control`` holds the run's full
 parameter set (``parameters``, JSON of the schema values), the package ``version`` and the
@@ -19,10 +19,10 @@ true_disturbance       (not published)           eq 18 recomputed from q, dq, sa
 A realtime controller publishes the rows of the last three topics in blocks on
 /controller/state instead (docs/topics.md); they are read as the rows of those topics.
 
-Messages are decoded by the codecs of :mod:`fts_control.messages` (fields and joints by name),
+Messages are decoded by the codecs of :mod:`fts_control.wire.codecs` (fields and joints by name),
 in bulk (:mod:`fts_control.recording.columns`); a message the codecs reject is counted and left
 out. States are keyed by their step k in lockstep and by their stamp in whole µs in realtime
-(:func:`fts_control.messages.stamp_key`, data[0] of the step-stamped arrays of that state). Only
+(:func:`fts_control.wire.codecs.stamp_key`, data[0] of the step-stamped arrays of that state). Only
 steps for which all five topics arrived are used; the rest are counted.
 
 :func:`write_lockstep_log` writes the log a lockstep graph run of ``config`` produces, from an
@@ -41,16 +41,17 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from .. import __version__
-from ..cdr import clock_cdr
+from ..wire.cdr import clock_cdr
 from ..core.components import DisturbanceObserver, TrajectoryGenerator
 from ..core.parameters import ParameterError, SystemConfig, build
 from ..core.components import ManipulatorPlant
-from ..messages import (
-    CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DESIRED_TRAJECTORY,
-    DISTURBANCE_ESTIMATE, EFFORT_COMMAND, JOINT_STATES, TOPICS, CommandCodec, ControllerStateCodec, JointStateCodec,
-    StampedArrayCodec, Topic, stamp_key, step_from_stamp_ns, step_time_ns,
+from ..wire.codecs import (
+    CommandCodec, ControllerStateCodec, JointStateCodec, StampedArrayCodec, stamp_key, step_from_stamp_ns, step_time_ns,
 )
-from ..trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
+from ..wire.topics import (
+    CLOCK, COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND, JOINT_STATES, TOPICS, Topic,
+)
+from ..simulation.trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 from .columns import ControllerStateColumns, JointStateColumns, StampedColumns
 from .errors import LogError
 from .reader import McapLog
@@ -76,8 +77,7 @@ def topic_qos_yaml(topic: Topic) -> str:
     """The offered QoS of ``topic``'s publisher as rosbag2 records it (history unknown, depth 0:
     the graph does not report them)."""
     qos = topic.publisher_qos
-    return offered_qos_yaml([OfferedQos(reliability=qos.reliability.name.lower(),
-                                        durability=qos.durability.name.lower())])
+    return offered_qos_yaml([OfferedQos(reliability="reliable", durability=qos.durability)])
 
 
 class LogContentError(LogError):

@@ -1,6 +1,6 @@
 """``RunRecorder``: one run of the graph into one MCAP file; what ``recorder_node`` drives.
 
-It declares every topic of :data:`fts_control.messages.TOPICS`, stores the run's parameter
+It declares every topic of :data:`fts_control.wire.codecs.TOPICS`, stores the run's parameter
 set and the package version in the ``fts_control`` metadata record at once (so even a killed
 recording is self-describing), stamps each message and counts what arrived and what is missing.
 
@@ -15,7 +15,7 @@ Times (ns):
 Drops: in lockstep, for every step-stamped topic and /joint_states, a step that is skipped (k
 jumps by more than one) counts as ``missing`` (realtime samples carry stamps, not steps); the
 middleware's lost-message events count as ``lost``. Steps are read by the codecs of
-:mod:`fts_control.messages`; a message they reject is still written and counts as
+:mod:`fts_control.wire.codecs`; a message they reject is still written and counts as
 ``undecodable``.
 """
 
@@ -25,7 +25,8 @@ import json
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..messages import JOINT_STATES, MODES, TOPICS, JointStateCodec, MessageError, StampedArrayCodec, Topic, step_time_ns
+from ..wire.codecs import JointStateCodec, MessageError, StampedArrayCodec, step_time_ns
+from ..wire.topics import JOINT_STATES, MODES, TOPICS, Topic
 from .columns import StampedColumns
 from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
 from .writer import McapRecorder

@@ -12,7 +12,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
-from fts_control import messages as m
+from fts_control.wire import codecs, topics
 
 JOINTS = ("joint1", "joint2")
 DT = 0.001
@@ -23,7 +23,7 @@ def state(names, position, velocity=None, effort=None, step=7) -> bytes:
     message = JointState(name=list(names), position=list(position),
                          velocity=list(velocity if velocity is not None else position),
                          effort=list(effort if effort is not None else position))
-    message.header.stamp.sec, message.header.stamp.nanosec = divmod(m.step_time_ns(step, DT), m.NANOSECONDS)
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(codecs.step_time_ns(step, DT), codecs.NANOSECONDS)
     return serialize_message(message)
 
 
@@ -35,7 +35,7 @@ def array(layout_dims, data, data_offset=2) -> bytes:
 
 @pytest.fixture
 def states():
-    return m.JointStateCodec(JOINTS, DT)
+    return codecs.JointStateCodec(JOINTS, DT)
 
 
 def test_joint_state_encoding_is_what_rclpy_deserializes(states):
@@ -62,32 +62,32 @@ def test_joint_order_is_by_name_with_shuffled_and_extra_joints(states):
 
 
 def test_missing_configured_joint_is_rejected(states):
-    with pytest.raises(m.MessageError, match="joint2"):
+    with pytest.raises(codecs.MessageError, match="joint2"):
         states.decode(state(["joint1", "gripper"], [1.0, 2.0]))
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_non_finite_state_is_rejected(states, bad):
-    with pytest.raises(m.MessageError, match="NaN or inf"):
+    with pytest.raises(codecs.MessageError, match="NaN or inf"):
         states.decode(state(JOINTS, [1.0, bad]))
 
 
 def test_wrong_length_state_is_rejected(states):
-    with pytest.raises(m.MessageError, match="expected 2"):
+    with pytest.raises(codecs.MessageError, match="expected 2"):
         states.decode(state(JOINTS, [1.0, 2.0], velocity=[1.0]))
 
 
 def test_effort_may_be_absent_only_where_not_required(states):
     raw = state(JOINTS, [1.0, 2.0], effort=[])
     assert states.decode(raw, require_effort=False).effort.tolist() == [0.0, 0.0]
-    with pytest.raises(m.MessageError, match="effort"):
+    with pytest.raises(codecs.MessageError, match="effort"):
         states.decode(raw)
 
 
 def test_the_fast_path_notices_a_changed_layout_of_the_same_size(states):
     """After a first message, equal-length messages skip the parse; one whose array counts differ
     (velocity 3 values, effort 1: same byte length) must still be parsed and rejected."""
-    from fts_control.cdr import _Writer
+    from fts_control.wire.cdr import _Writer
     first = states.encode(1, np.zeros(2), np.zeros(2), np.zeros(2))
     writer = _Writer()  # zero padding like the template's, so only the counts differ
     writer.buffer.extend(struct.pack("<iI", 0, 2_000_000))
@@ -100,36 +100,36 @@ def test_the_fast_path_notices_a_changed_layout_of_the_same_size(states):
     tampered = bytes(writer.buffer)
     assert len(tampered) == len(first)
     states.decode(first)
-    with pytest.raises(m.MessageError, match="expected 2"):
+    with pytest.raises(codecs.MessageError, match="expected 2"):
         states.decode(tampered)
 
 
 @pytest.mark.parametrize("raw", [b"", b"\x00\x01\x00\x00", b"\x01\x00\x00\x00" + bytes(40), bytes(range(60))])
 def test_corrupt_bytes_are_a_message_error(states, raw):
-    with pytest.raises(m.MessageError):
+    with pytest.raises(codecs.MessageError):
         states.decode(raw)
 
 
 def test_stamped_array_round_trip_by_field_and_joint_name():
     rows = [np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0])]
-    raw = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, ("joint2", "joint1"), DT).encode(42, rows)
+    raw = codecs.StampedArrayCodec(topics.DESIRED_TRAJECTORY, ("joint2", "joint1"), DT).encode(42, rows)
     message = deserialize_message(raw, Float64MultiArray)
     assert message.layout.data_offset == 2 and list(message.data[:2]) == [42.0, 0.042]
     assert [d.label for d in message.layout.dim] == ["q_d,dq_d,ddq_d", "joint2,joint1"]
-    sample = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, JOINTS, DT).decode(raw)
+    sample = codecs.StampedArrayCodec(topics.DESIRED_TRAJECTORY, JOINTS, DT).decode(raw)
     assert sample.step == 42
     assert sample["q_d"].tolist() == [2.0, 1.0] and sample["ddq_d"].tolist() == [6.0, 5.0]
 
 
 def test_stamped_array_from_a_foreign_publisher_with_other_field_order():
     raw = array([("ddq_d,q_d,dq_d,extra", 4, 8), ("joint2,joint1", 2, 2)], [5, 0.005, 1, 2, 3, 4, 5, 6, 7, 8])
-    sample = m.StampedArrayCodec(m.DESIRED_TRAJECTORY, JOINTS, DT).decode(raw)
+    sample = codecs.StampedArrayCodec(topics.DESIRED_TRAJECTORY, JOINTS, DT).decode(raw)
     assert sample.step == 5 and sample["q_d"].tolist() == [4.0, 3.0] and sample["ddq_d"].tolist() == [2.0, 1.0]
 
 
 def test_stamped_array_faults_are_rejected():
-    codec = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, JOINTS, DT)
-    dims = m.stamped_layout(m.DISTURBANCE_ESTIMATE, JOINTS)
+    codec = codecs.StampedArrayCodec(topics.DISTURBANCE_ESTIMATE, JOINTS, DT)
+    dims = codecs.stamped_layout(topics.DISTURBANCE_ESTIMATE, JOINTS)
     good = [3.0, 0.003, *range(6)]
     codec.decode(array(dims, good))
     faults = {
@@ -138,17 +138,17 @@ def test_stamped_array_faults_are_rejected():
         "NaN": array(dims, [3.0, 0.003, math.nan, *good[3:]]),
         "negative step": array(dims, [-1.0, 0.0, *good[2:]]),
         "fractional step": array(dims, [1.5, 0.0, *good[2:]]),
-        "a trajectory": m.StampedArrayCodec(m.DESIRED_TRAJECTORY, JOINTS, DT).encode(3, [np.zeros(2)] * 3),
+        "a trajectory": codecs.StampedArrayCodec(topics.DESIRED_TRAJECTORY, JOINTS, DT).encode(3, [np.zeros(2)] * 3),
         "truncated bytes": array(dims, good)[:-5],
     }
     for what, raw in faults.items():
-        with pytest.raises(m.MessageError):
+        with pytest.raises(codecs.MessageError):
             codec.decode(raw)
             pytest.fail(f"{what} was accepted")
 
 
 def test_stamped_array_encoding_checks_rows():
-    codec = m.StampedArrayCodec(m.COMMAND_STAMPED, JOINTS, DT)
+    codec = codecs.StampedArrayCodec(topics.COMMAND_STAMPED, JOINTS, DT)
     with pytest.raises(ValueError, match="fields"):
         codec.encode(0, [np.zeros(2)])
     with pytest.raises(ValueError, match="expected 2"):
@@ -156,27 +156,27 @@ def test_stamped_array_encoding_checks_rows():
 
 
 def test_plain_command_is_n_values_in_joint_order():
-    codec = m.CommandCodec(JOINTS)
+    codec = codecs.CommandCodec(JOINTS)
     raw = codec.encode(np.array([1.5, -2.5]))
     message = deserialize_message(raw, Float64MultiArray)
     assert list(message.data) == [1.5, -2.5] and list(message.layout.dim) == [] and message.layout.data_offset == 0
     assert codec.decode(raw).tolist() == [1.5, -2.5]
-    with pytest.raises(m.MessageError):
+    with pytest.raises(codecs.MessageError):
         codec.decode(serialize_message(Float64MultiArray(data=[1.0, 2.0, 3.0])))
 
 
 def test_topic_table_names_every_topic_once():
-    assert set(m.TOPICS) == {"/joint_states", "/clock", "/controller_node/joint_trajectory", "/desired_trajectory",
+    assert set(topics.TOPICS) == {"/joint_states", "/clock", "/controller_node/joint_trajectory", "/desired_trajectory",
                              "/disturbance_estimate",
                              "/effort_controller/commands", "/controller/command_stamped",
                              "/controller/internals", "/controller/state", "/fts_control/status"}
-    assert m.TOPICS["/joint_states"].type_name == "sensor_msgs/msg/JointState"
+    assert topics.TOPICS["/joint_states"].type_name == "sensor_msgs/msg/JointState"
 
 
 def test_a_controller_state_row_holds_the_fields_of_the_three_per_output_topics_in_order():
-    assert m.CONTROLLER_STATE.fields == ("key", "time", *(f for topic in m.CONTROLLER_STATE_PARTS for f in topic.fields))
-    assert [topic.modes for topic in m.CONTROLLER_STATE_PARTS] == [("lockstep",)] * 3
-    assert m.CONTROLLER_STATE.modes == ("realtime",)
+    assert topics.CONTROLLER_STATE.fields == ("key", "time", *(f for topic in topics.CONTROLLER_STATE_PARTS for f in topic.fields))
+    assert [topic.modes for topic in topics.CONTROLLER_STATE_PARTS] == [("lockstep",)] * 3
+    assert topics.CONTROLLER_STATE.modes == ("realtime",)
 
 
 def controller_rows(codec, keys):
@@ -188,16 +188,16 @@ def controller_rows(codec, keys):
 
 
 def test_controller_state_blocks_are_float64_multi_arrays_with_every_row_by_field_and_joint_name():
-    codec = m.ControllerStateCodec(JOINTS, 3)
+    codec = codecs.ControllerStateCodec(JOINTS, 3)
     assert controller_rows(codec, [1_000_000, 1_001_000, 1_002_500]) == [False, False, True]
     raw = codec.block()
     message = deserialize_message(raw, Float64MultiArray)
     assert message.layout.data_offset == 0 and len(message.data) == 3 * 11 * 2
     assert [(d.label, d.size, d.stride) for d in message.layout.dim] == [
-        ("state", 3, 66), (",".join(m.CONTROLLER_STATE.fields), 11, 22), ("joint1,joint2", 2, 2)]
-    keys, rows = m.ControllerStateCodec(("joint2", "joint1")).decode(raw)  # a reader of another joint order
+        ("state", 3, 66), (",".join(topics.CONTROLLER_STATE.fields), 11, 22), ("joint1,joint2", 2, 2)]
+    keys, rows = codecs.ControllerStateCodec(("joint2", "joint1")).decode(raw)  # a reader of another joint order
     assert keys.tolist() == [1_000_000, 1_001_000, 1_002_500]
-    fields = m.CONTROLLER_STATE.fields
+    fields = topics.CONTROLLER_STATE.fields
     assert rows[2, fields.index("command")].tolist() == [1_002_500.1, 1_002_500.0]
     assert rows[2, fields.index("time")].tolist() == [1.0025, 1.0025]
     assert rows[0, fields.index("dtau")].tolist() == [4.1, 4.0] and rows[0, fields.index("ddq_d")].tolist() == [7.1, 7.0]
@@ -205,23 +205,23 @@ def test_controller_state_blocks_are_float64_multi_arrays_with_every_row_by_fiel
 
 
 def test_a_controller_state_block_that_cannot_wait_holds_just_the_rows_added_since_the_last():
-    codec = m.ControllerStateCodec(JOINTS, 4)
+    codec = codecs.ControllerStateCodec(JOINTS, 4)
     controller_rows(codec, [5, 6, 7, 8])
     codec.block()
     controller_rows(codec, [9, 10])
-    keys, rows = m.ControllerStateCodec(JOINTS).decode(codec.block())
+    keys, rows = codecs.ControllerStateCodec(JOINTS).decode(codec.block())
     assert keys.tolist() == [9, 10] and rows.shape == (2, 11, 2)
     assert controller_rows(codec, [11, 12, 13, 14])[-1]  # the full block's buffer is reused as it was
-    assert m.ControllerStateCodec(JOINTS).decode(codec.block())[0].tolist() == [11, 12, 13, 14]
+    assert codecs.ControllerStateCodec(JOINTS).decode(codec.block())[0].tolist() == [11, 12, 13, 14]
 
 
 def test_controller_state_faults_are_rejected():
-    codec = m.ControllerStateCodec(JOINTS, 1)
+    codec = codecs.ControllerStateCodec(JOINTS, 1)
     controller_rows(codec, [3])
     good = codec.block()
     data = deserialize_message(good, Float64MultiArray)
     faults = {
-        "a step-stamped array": m.StampedArrayCodec(m.COMMAND_STAMPED, JOINTS, DT).encode(3, [np.zeros(2)] * 2),
+        "a step-stamped array": codecs.StampedArrayCodec(topics.COMMAND_STAMPED, JOINTS, DT).encode(3, [np.zeros(2)] * 2),
         "NaN key": array([(d.label, d.size, d.stride) for d in data.layout.dim], [math.nan, *data.data[1:]], data_offset=0),
         "fractional key": array([(d.label, d.size, d.stride) for d in data.layout.dim], [0.5, *data.data[1:]],
                                 data_offset=0),
@@ -229,13 +229,13 @@ def test_controller_state_faults_are_rejected():
         "truncated bytes": good[:-5],
     }
     for what, raw in faults.items():
-        with pytest.raises(m.MessageError):
-            m.ControllerStateCodec(JOINTS).decode(raw)
+        with pytest.raises(codecs.MessageError):
+            codecs.ControllerStateCodec(JOINTS).decode(raw)
             pytest.fail(f"{what} was accepted")
 
 
 def test_float64_multi_array_template_takes_exactly_its_size():
-    from fts_control.cdr import Float64MultiArrayTemplate, read_float64_multi_array
+    from fts_control.wire.cdr import Float64MultiArrayTemplate, read_float64_multi_array
 
     template = Float64MultiArrayTemplate((), 0, 3)
     assert read_float64_multi_array(template.encode([1.0], np.array([2.0, 3.0]))).data.tolist() == [1.0, 2.0, 3.0]
@@ -257,18 +257,18 @@ def test_a_stream_of_one_layout_still_has_every_value_checked(states, bad):
     for field in range(3):
         rows = [[9.0, 2.0, 1.0], [0.0, 4.0, 3.0], [0.5, 6.0, 5.0]]
         rows[field][2] = bad
-        with pytest.raises(m.MessageError, match="NaN or inf"):
+        with pytest.raises(codecs.MessageError, match="NaN or inf"):
             states.decode(state(names, *rows, step=9))
-    codec = m.StampedArrayCodec(m.DISTURBANCE_ESTIMATE, JOINTS, DT)
+    codec = codecs.StampedArrayCodec(topics.DISTURBANCE_ESTIMATE, JOINTS, DT)
     rows = [np.array([1.0, 2.0]), np.array([3.0, 4.0]), np.array([5.0, 6.0])]
     for step in (3, 4):
         sample = codec.decode(codec.encode(step, rows))
         assert sample.step == step and sample["d_hat"].tolist() == [1.0, 2.0] and sample.time == step * DT
     assert codec._fast_layout is not None
     rows[1] = np.array([bad, 4.0])
-    with pytest.raises(m.MessageError, match="NaN or inf"):
+    with pytest.raises(codecs.MessageError, match="NaN or inf"):
         codec.decode(codec.encode(5, rows))
     negative = codec.encode(0, [np.zeros(2)] * 3)
     negative = negative[:-64] + struct.pack("<d", -1.0) + negative[-56:]  # data[0], the step, = -1
-    with pytest.raises(m.MessageError, match="not a non-negative integer"):
+    with pytest.raises(codecs.MessageError, match="not a non-negative integer"):
         codec.decode(negative)

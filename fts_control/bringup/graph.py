@@ -27,22 +27,22 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 import yaml
 
-from .core.parameters import SystemConfig
-from .executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
-from .messages import (
-    COMMAND_STAMPED, CONTROLLER_STATE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS,
-    listener_qos, JointStateCodec, MessageError, StampedArrayCodec,
+from ..core.parameters import SystemConfig
+from ..nodes.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
+from ..wire.codecs import JointStateCodec, MessageError, StampedArrayCodec
+from ..wire.topics import (
+    COMMAND_STAMPED, CONTROLLER_STATE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS, listener_qos,
 )
-from .simulation import TRACE_NAMES, Trace
-from .metrics import tracking_error_after
-from .process_cpu import CpuSample, CpuSampler
-from .summary import format_bounds, run_summary
+from ..simulation.loop import TRACE_NAMES, Trace
+from ..analysis.benchmark_verdict import TRACKING_FROM
+from ..analysis.metrics import tracking_error_after
+from ..process_cpu import CpuSample, CpuSampler
+from ..analysis.summary import format_bounds, run_summary
 
 #: The graph's nodes besides the arm, and the arms bring-up can start (``--plant``): the
 #: package's simulated plant, the MuJoCo arm, or none (a driver already publishes /joint_states).
 PLANTS = {**ARM_NODES, "none": None}
 START_TIMEOUT = 120.0  # s for every node to report (a first start compiles the numba kernels)
-TRACKING_FROM = 1.0  # s: realtime runs report |e| from here on (after the start's transient)
 STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
 STOP_GRACE = 5.0  # s between SIGTERM and SIGKILL
 TEARDOWN_CUT_SHORT = -signal.SIGALRM  # a node's own alarm ended its hung rclpy teardown (nodes.process.tear_down)
@@ -228,6 +228,8 @@ class GraphMonitor:
         from rclpy.context import Context
         from rclpy.experimental import EventsExecutor
 
+        from ..nodes.ros_interfaces import message_type, qos_profile
+
         self.config = config
         self.state_codec = JointStateCodec(config.joint_names, config.control_period)
         rows, n = config.steps + 1, len(config.joint_names)
@@ -239,11 +241,11 @@ class GraphMonitor:
         self._context = Context()
         rclpy.init(context=self._context, domain_id=domain_id)
         self._node = rclpy.create_node("fts_control_bringup_monitor", context=self._context, namespace=namespace or None)
-        self._node.create_subscription(STATUS.type, STATUS.local, self._on_status, STATUS.qos)
+        self._node.create_subscription(message_type(STATUS), STATUS.local, self._on_status, qos_profile(STATUS.qos))
         self.trace = trace
         self._state_subscription = None
         self._inputs = [] if not trace else [
-            self._node.create_subscription(topic.type, topic.local, self._wrap(topic, handler), listener_qos(topic),
+            self._node.create_subscription(message_type(topic), topic.local, self._wrap(topic, handler), qos_profile(listener_qos(topic)),
                                            raw=True)
             for topic, handler in ((DESIRED_TRAJECTORY, self._on_trajectory),
                                    (DISTURBANCE_ESTIMATE, self._on_estimate),
@@ -258,8 +260,10 @@ class GraphMonitor:
         while self._running and self._context.ok():
             self._executor.spin_once(timeout_sec=0.05)
             if self.trace and self._state_subscription is None and self._hears_graph():
+                from ..nodes.ros_interfaces import message_type, qos_profile
+
                 self._state_subscription = self._node.create_subscription(
-                    JOINT_STATES.type, JOINT_STATES.local, self._on_state, listener_qos(JOINT_STATES), raw=True)
+                    message_type(JOINT_STATES), JOINT_STATES.local, self._on_state, qos_profile(listener_qos(JOINT_STATES)), raw=True)
 
     def missing_samples(self, steps: int) -> int:
         """Steps among 0..steps-1 with any traced topic not yet received."""
@@ -547,8 +551,8 @@ def monitored_trace(run: GraphRun) -> Trace:
 
 def summarize(run: GraphRun) -> dict[str, Any]:
     """The summary of ``fts-control simulate --json`` (:func:`run_summary`) plus the graph's figures."""
-    from .recording.errors import LogError
-    from .recording.run_log import load_run
+    from ..recording.errors import LogError
+    from ..recording.run_log import load_run
 
     config, monitor = run.config, run.monitor
     trace, safe_episodes, recorded_per_state = monitored_trace(run), None, None

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .core.parameters import SystemConfig
+from .. import __version__
+from ..core.parameters import SystemConfig
+from ..simulation.loop import compiled_outcome, simulate
+from ..simulation.trace import Outcome
 from .metrics import performance_metrics, settling_time
 from .theory import fixed_time_bounds
 
@@ -28,39 +29,22 @@ def trace_duration(time: np.ndarray, period: float) -> float:
     return span + span / (time.shape[0] - 1)
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """What :func:`run_summary` reports of a run, without its trace.
-
-    ``steps``: the periods the run was set to (config.steps); ``diverged_step``: -1, or the step at
-    which the state left the divergence limit (then the rest is None). Per joint:
-    ``settling_time_s`` (None: outside the band at the end), the eq 57-61 ``metrics`` by name,
-    ``max_abs_applied_torque`` and ``final_abs_error_rad``; ``observer_restarts`` on an implausible
-    estimate. :func:`outcome_of_trace` computes it from a trace,
-    :func:`fts_control.simulation.simulate_outcome` from the compiled loop alone.
-    """
-
-    steps: int
-    diverged_step: int
-    settling_time_s: list[float | None] | None
-    metrics: dict[str, list[float]] | None
-    max_abs_applied_torque: list[float] | None
-    final_abs_error_rad: list[float] | None
-    observer_restarts: int = 0
-
-    @property
-    def diverged(self) -> bool:
-        return self.diverged_step >= 0
-
-
 def outcome_of_trace(trace, config: SystemConfig) -> Outcome:
-    """The :class:`Outcome` of a trace (fts_control.metrics on its arrays)."""
+    """The :class:`Outcome` of a trace (fts_control.analysis.metrics on its arrays)."""
     if trace.diverged:
         return Outcome(config.steps, trace.diverged_step, None, None, None, None, trace.observer_restarts)
     return Outcome(config.steps, -1, settling_time(trace.time, trace.error, config.values["metrics.settling_band"]),
                    performance_metrics(trace.error, trace.applied_torque),
                    np.max(np.abs(trace.applied_torque), axis=0).tolist(), np.abs(trace.error[-1]).tolist(),
                    trace.observer_restarts)
+
+
+def simulate_outcome(config: SystemConfig) -> Outcome:
+    """The :class:`Outcome` of :func:`~fts_control.simulation.loop.simulate`'s run: from the
+    compiled loop alone where there is one (no trace), else from the trace."""
+    if config.compiled:
+        return compiled_outcome(config)
+    return outcome_of_trace(simulate(config), config)
 
 
 def run_summary(trace, config: SystemConfig) -> dict[str, Any]:

@@ -1,11 +1,11 @@
-"""Monte Carlo robustness runs: closed loops of :func:`fts_control.simulation.simulate` with
+"""Monte Carlo robustness runs: closed loops of :func:`fts_control.simulation.loop.simulate` with
 parameters drawn from a spec of distributions over the parameter schema (docs/montecarlo.md).
 
 Run i of seed S draws its parameters from ``numpy.random.default_rng([S, i])``, so a run is the
 same whatever the chunking, the worker count or the backend. :func:`run_chunk` is the pure task
 ``(spec, seed, indices) -> rows`` that local threads (compiled loops release the GIL), a local
 process pool and a Dask cluster all run; the table is sorted by run index. A run is one call of
-:func:`fts_control.simulation.simulate_outcome` (no trace is recorded). No ROS, no files (the spec is read by :func:`load_spec`).
+:func:`fts_control.analysis.summary.simulate_outcome` (no trace is recorded). No ROS, no files (the spec is read by :func:`load_spec`).
 """
 
 from __future__ import annotations
@@ -25,14 +25,15 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 import yaml
 
-from .config_files import scenario_file
-from .core.models import manipulator_terms, nominal_terms
-from .core.parameters import (
+from ..config_files import scenario_file
+from ..core.models import manipulator_terms, nominal_terms
+from ..core.parameters import (
     NOMINAL_ARM, PARAMETERS, URDF_MODEL, ParameterError, SystemConfig, arm_model, build, load_parameter_file,
     validate,
 )
 from .metrics import performance_metrics
-from .simulation import simulate, simulate_outcome
+from ..simulation.loop import simulate
+from .summary import simulate_outcome
 
 DEFAULT_SETTLE_WITHIN = 1.0  # [s]: a run fails if it has not settled by then (or diverged)
 
@@ -47,7 +48,7 @@ SECTIONS = ("params", "set", "scale", "true_arm_scale", "settle_within")
 TRUE_ARM_SCALE = "true_arm_scale"
 # The schema parameters that true_arm_scale multiplies on the true arm.
 TRUE_ARM_PARAMETERS = ("arm.masses", "arm.inertias")
-# The per-joint metrics of fts_control.metrics (eq 57-61), named once there.
+# The per-joint metrics of fts_control.analysis.metrics (eq 57-61), named once there.
 METRIC_NAMES = tuple(performance_metrics(np.zeros((2, 1)), np.zeros((2, 1))))
 
 NOISE_SEED = "noise.seed"  # drawn per run (sample_run) unless the spec gives it
@@ -485,7 +486,7 @@ def is_failure(settling_time_s: float, diverged: bool, settle_within: float) -> 
 
 def run_row(spec: Spec, seed: int, index: int) -> dict[str, Any]:
     """Run ``index``: its sampled parameters and outcome as one table row. The outcome is
-    :func:`fts_control.simulation.simulate_outcome`'s, equal to what ``run_summary`` reads from
+    :func:`fts_control.analysis.summary.simulate_outcome`'s, equal to what ``run_summary`` reads from
     the trace of ``simulate`` (tested), without recording the trace."""
     sample = sample_run(spec, seed, index)
     config = run_config(sample)

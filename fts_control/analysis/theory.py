@@ -56,8 +56,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .core.functions import surface_alphas
-from .core.parameters import SystemConfig
+from ..core.functions import surface_alphas
+from ..core.parameters import SystemConfig
 
 KAPPA = 0.5
 

@@ -2,7 +2,7 @@
 
 A ros2_control driver publishes a state every period with some jitter, a state can be lost on
 its way, and a busy host pauses the stream. :func:`simulate_sampled` runs the closed loop the
-realtime nodes run on such a stream, with their own rule classes (:mod:`fts_control.realtime`:
+realtime nodes run on such a stream, with their own rule classes (:mod:`fts_control.logic.realtime`:
 :class:`StateClock` for intervals, :class:`Watchdog` for the safe command,
 :class:`EstimateHolder` for the estimate's age), so every rule has a deterministic, seeded test:
 
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core.components import DisturbanceObserver, ManipulatorPlant, SaturatedController, TrajectoryGenerator
-from .core.parameters import SystemConfig
-from .realtime import NANOSECONDS, EstimateHolder, Freshness, StateClock, Watchdog
+from ..core.components import DisturbanceObserver, ManipulatorPlant, SaturatedController, TrajectoryGenerator
+from ..core.parameters import SystemConfig
+from ..logic.realtime import NANOSECONDS, EstimateHolder, Freshness, StateClock, Watchdog
 from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 
 

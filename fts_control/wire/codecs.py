@@ -1,9 +1,9 @@
-"""The topic contract of the fts_control graph: names, types, QoS and numpy conversions.
+"""numpy arrays <-> the CDR bytes of the topic contract (:mod:`fts_control.wire.topics`), and
+the step numbering of its stamps.
 
-This module is the one place that knows how a control step travels as ROS messages
-(docs/topics.md explains it in prose). Every conversion is by joint name, never by position
-alone: a message may list the configured joints in any order and carry extra joints; one that
-lacks a configured joint, has the wrong length or holds NaN/inf raises :class:`MessageError`.
+Every conversion is by joint name, never by position alone: a message may list the configured
+joints in any order and carry extra joints; one that lacks a configured joint, has the wrong
+length or holds NaN/inf raises :class:`MessageError`.
 
 Step numbering: step k is the control period that starts at t_k = k * control_period.
 
@@ -22,205 +22,28 @@ The graph's nodes publish and take these messages serialized (``raw=True``): the
 (:class:`JointStateCodec`, :class:`StampedArrayCodec`, :class:`CommandCodec`) turn numpy
 arrays into the CDR bytes rclpy's serializer writes and any publisher's CDR back into arrays,
 without the Python message objects whose conversion costs more per hop than the middleware
-(docs/topics.md, "Wire format").
-
-The module imports only message packages (no rclpy node), so offline tools such as the
-recorder can use it.
+(docs/topics.md, "Wire format"). No ROS import: the recorder's readers use them offline.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field as dataclass_field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
-from trajectory_msgs.msg import JointTrajectory
 
+from ..logic.realtime import NANOSECONDS  # one definition, in the ROS-free module
 from .cdr import (
     CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate, MultiArray,
 )
-from .realtime import NANOSECONDS  # one definition, in the ROS-free module
+from .topics import CONTROLLER_INTERNALS, CONTROLLER_STATE, DESIRED_TRAJECTORY, EFFORT_COMMAND, STATE_KEY_FIELDS, Topic
 
 HEADER_LENGTH = 2  # data[0:2] = [key, t] of every step-stamped Float64MultiArray (see stamp_key)
-
-#: The two modes of every node (docs/topics.md). realtime, the default, drives hardware: time is
-#: each state's header.stamp on the node's clock. lockstep is the deterministic simulation.
-MODES = ("realtime", "lockstep")
-DEFAULT_MODE = "realtime"
 
 
 class MessageError(ValueError):
     """An incoming message cannot be turned into the configured arrays; the text says why."""
-
-
-# --------------------------------------------------------------------------------------------
-# Topics
-# --------------------------------------------------------------------------------------------
-
-#: Every topic of the graph is reliable, volatile, keep-last 10: at most one step is in
-#: flight in lockstep, and in realtime a reader that lags 10 steps has lost the race anyway.
-GRAPH_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-
-#: Samples a passive listener's reader and every step topic's writer keep: 4 s at 1 kHz. A
-#: reliable writer repairs what a reader missed only from its own history, and Fast DDS's
-#: periodic heartbeat, which may be what starts a repair, comes every 3 s.
-LISTENER_HISTORY = 4000
-
-#: For passive listeners that must not lose samples (bring-up's monitor, the recorder), and
-#: for every publisher of a step topic (LISTENER_HISTORY), while the graph's own readers keep
-#: only the newest 10.
-MONITOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=LISTENER_HISTORY,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-
-#: Node status (JSON in std_msgs/String, a few per second); latched (transient local, the
-#: newest per node) so a late listener sees the last one.
-STATUS_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-
-
-@dataclass(frozen=True)
-class Topic:
-    """One topic of the contract. ``fields`` label dim[0] of a step-stamped array; empty for
-    JointState, the plain command and the status."""
-
-    name: str
-    type: type
-    publisher: str
-    description: str
-    fields: tuple[str, ...] = ()
-    qos: QoSProfile = dataclass_field(default_factory=lambda: GRAPH_QOS)
-    modes: tuple[str, ...] = MODES  # the modes in which the graph publishes it
-
-    @property
-    def type_name(self) -> str:
-        """The ROS type name, e.g. ``sensor_msgs/msg/JointState``."""
-        module = self.type.__module__.split(".")[0]
-        return f"{module}/msg/{self.type.__name__}"
-
-    @property
-    def stamped(self) -> bool:
-        return bool(self.fields)
-
-    @property
-    def local(self) -> str:
-        """The name nodes publish and subscribe with: relative, so it follows the node's namespace
-        (``-r __ns:=/arm1`` gives ``/arm1/joint_states``); ``name`` is its form in the root
-        namespace, the channel name of a recording."""
-        return self.name.lstrip("/")
-
-    @property
-    def publisher_qos(self) -> QoSProfile:
-        """What the topic's publisher offers: the deep history of MONITOR_QOS for step topics,
-        transient local for the step-stamped ones (see STAMPED_PUBLISHER_QOS)."""
-        return self.qos if self.qos is STATUS_QOS else listener_qos(self)
-
-
-JOINT_STATES = Topic(
-    "/joint_states", JointState, "plant_node",
-    "q_k [rad], dq_k [rad/s], effort = torque applied over [t_{k-1}, t_k] [N m]; stamp = t_k.",
-)
-CLOCK = Topic(
-    "/clock", Clock, "plant_node",
-    "Simulation time t_k of every trajectory.block_steps-th step (the ROS sim-time clock); trajectory_node answers it.",
-)
-#: The controller's goal input, joint_trajectory_controller's topic and semantics: the node
-#: subscribes to ``~/joint_trajectory``; trajectory_node publishes to GOAL_TOPIC, relative, so
-#: both move with the namespace.
-JOINT_TRAJECTORY = Topic(
-    "/controller_node/joint_trajectory", JointTrajectory, "trajectory_node or any goal sender",
-    "trajectory_msgs/JointTrajectory goals (docs/topics.md, 'Goals'): zero stamp = now, points by time_from_start, joints by name.",
-    qos=GRAPH_QOS,  # volatile like joint_trajectory_controller's subscription: any goal sender matches
-)
-GOAL_SUBSCRIPTION = "~/joint_trajectory"
-GOAL_TOPIC = "controller_node/joint_trajectory"
-DESIRED_TRAJECTORY = Topic(
-    "/desired_trajectory", Float64MultiArray, "controller_node",
-    "q_d(t) [rad], dq_d(t) [rad/s], ddq_d(t) [rad/s^2] the controller sampled from its goal at the state's time t.",
-    ("q_d", "dq_d", "ddq_d"), modes=("lockstep",),
-)
-DISTURBANCE_ESTIMATE = Topic(
-    "/disturbance_estimate", Float64MultiArray, "observer_node",
-    "AFSMDO estimate d_hat_k [rad/s^2] (the lumped disturbance of eq 18), adaptive gain eps3_hat_k, sliding variable s1_k [rad/s^2] (eq 19-23).",
-    ("d_hat", "epsilon3_hat", "s1"),
-)
-EFFORT_COMMAND = Topic(
-    "/effort_controller/commands", Float64MultiArray, "controller_node",
-    "sat(tau_k) [N m], plain n elements in joint_names order (forward_command_controller).",
-)
-COMMAND_STAMPED = Topic(
-    "/controller/command_stamped", Float64MultiArray, "controller_node",
-    "The command published on /effort_controller/commands, with its step; safe = 1 for the safe command.",
-    ("command", "safe"), modes=("lockstep",),
-)
-CONTROLLER_INTERNALS = Topic(
-    "/controller/internals", Float64MultiArray, "controller_node",
-    "tau_k unsaturated (eq 41) [N m], surface s_k (eq 31), eta_k used at step k (eq 34), dtau_k = tau_k - sat(tau_k) [N m].",
-    ("tau", "s", "eta", "dtau"), modes=("lockstep",),
-)
-STATE_KEY_FIELDS = ("key", "time")  # the first two fields of every /controller/state row
-#: realtime: the controller's diagnostics of every output, a block of them per message (see
-#: ControllerStateCodec), so that only the plain command is published per state.
-CONTROLLER_STATE = Topic(
-    "/controller/state", Float64MultiArray, "controller_node",
-    "Blocks of controller.state_block rows, one per output: the state's key and time, then the fields of "
-    "/controller/command_stamped, /controller/internals and /desired_trajectory.",
-    (*STATE_KEY_FIELDS, *COMMAND_STAMPED.fields, *CONTROLLER_INTERNALS.fields, *DESIRED_TRAJECTORY.fields),
-    modes=("realtime",),
-)
-#: The per-output topics whose fields a /controller/state row holds, in its order.
-CONTROLLER_STATE_PARTS = (COMMAND_STAMPED, CONTROLLER_INTERNALS, DESIRED_TRAJECTORY)
-STATUS = Topic(
-    "/fts_control/status", String, "every node",
-    "JSON: node, mode, step, rate_hz, counters, latency_ms (plant), done; about 2 Hz.",
-    qos=STATUS_QOS,
-)
-
-#: The step-stamped topics' publishers (only fts_control nodes publish them) and their passive
-#: listeners: transient local with MONITOR_QOS's deep history, so a monitor or recorder whose
-#: subscription the publisher matches a little after the reader matched it still gets the first
-#: samples (matching is not symmetric; docs/topics.md, "QoS"). The graph's own volatile readers
-#: match these publishers as well.
-STAMPED_PUBLISHER_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=LISTENER_HISTORY,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-
-
-def listener_qos(topic: Topic) -> QoSProfile:
-    """What a passive listener of ``topic`` (monitor, recorder) asks for: for a step-stamped
-    topic, its publishers' history; for the others (which any driver may publish, volatile),
-    MONITOR_QOS; the newest status only, for the status topic."""
-    if topic.qos is STATUS_QOS:
-        return STATUS_QOS
-    return STAMPED_PUBLISHER_QOS if topic.stamped else MONITOR_QOS
-
-
-#: Every topic, for the recorder and the docs.
-TOPICS: dict[str, Topic] = {
-    topic.name: topic
-    for topic in (JOINT_STATES, CLOCK, JOINT_TRAJECTORY, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, EFFORT_COMMAND,
-                  COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, STATUS)
-}
 
 
 # --------------------------------------------------------------------------------------------
@@ -646,42 +469,3 @@ class ControllerStateCodec(_LayoutReader):
         if not np.isfinite(rows[:, :len(STATE_KEY_FIELDS)]).all() or np.any(keys < 0) or np.any(keys != np.floor(keys)):
             raise MessageError(f"{CONTROLLER_STATE.name}: keys {keys.tolist()} are not non-negative integers")
         return keys.astype(np.int64), rows
-
-
-# --------------------------------------------------------------------------------------------
-# Goals (trajectory_msgs/JointTrajectory)
-# --------------------------------------------------------------------------------------------
-
-def joint_trajectory_message(joint_names: Sequence[str], stamp_ns: int, times_from_start_ns: Sequence[int],
-                             positions: Sequence[np.ndarray], velocities: Sequence[np.ndarray] | None = None,
-                             accelerations: Sequence[np.ndarray] | None = None) -> JointTrajectory:
-    """A JointTrajectory goal: header.stamp ``stamp_ns`` (0: start now), one point per entry of
-    ``times_from_start_ns`` with its positions and, optionally, velocities and accelerations."""
-    from builtin_interfaces.msg import Duration
-    from trajectory_msgs.msg import JointTrajectoryPoint
-
-    message = JointTrajectory()
-    message.header.stamp.sec, message.header.stamp.nanosec = divmod(int(stamp_ns), NANOSECONDS)
-    message.joint_names = list(joint_names)
-    for j, offset in enumerate(times_from_start_ns):
-        sec, nanosec = divmod(int(offset), NANOSECONDS)
-        point = JointTrajectoryPoint(positions=np.asarray(positions[j], dtype=float).tolist(),
-                                     time_from_start=Duration(sec=sec, nanosec=nanosec))
-        if velocities is not None:
-            point.velocities = np.asarray(velocities[j], dtype=float).tolist()
-        if accelerations is not None:
-            point.accelerations = np.asarray(accelerations[j], dtype=float).tolist()
-        message.points.append(point)
-    return message
-
-
-def write_tracking(header, reference, actual, error, state: JointSample, desired) -> None:
-    """Fill a tracking report (JTC's controller state, FollowJointTrajectory's feedback): the
-    header's stamp is the state's, ``reference`` gets (q_d, dq_d, ddq_d), ``actual`` the state's
-    q, dq and ``error`` q_d - q, dq_d - dq (JointTrajectoryPoint fields)."""
-    header.stamp.sec, header.stamp.nanosec = divmod(int(state.stamp_ns), NANOSECONDS)
-    reference.positions, reference.velocities, reference.accelerations = (x.tolist() for x in desired)
-    actual.positions, actual.velocities = state.position.tolist(), state.velocity.tolist()
-    error.positions = (desired[0] - state.position).tolist()
-    error.velocities = (desired[1] - state.velocity).tolist()
-

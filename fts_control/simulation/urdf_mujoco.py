@@ -1,5 +1,5 @@
 """A URDF arm on the MuJoCo physics engine, with the true arm's parameters: the independent check
-of :mod:`fts_control.core.urdf_model` and :mod:`fts_control.urdf_plant`.
+of :mod:`fts_control.core.urdf_model` and :mod:`fts_control.core.components`.
 
 :func:`urdf_spec` loads the URDF text the :class:`~fts_control.core.urdf_model.UrdfArm` was
 built from (meshes already dropped, link masses and inertias already scaled) through MuJoCo's
@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from .core.urdf_model import UrdfArm
+from ..core.urdf_model import UrdfArm
 
 INTEGRATOR = mujoco.mjtIntegrator.mjINT_RK4  # the scheme of UrdfPlant
 
@@ -96,7 +96,7 @@ class UrdfMujocoArm:
     the motors limited to ``torque_limit`` (default: the URDF's effort limits).
 
     Arrays are in ``arm.joint_names`` order (mapped by name to MuJoCo's joints).
-    :class:`fts_control.mujoco_arm.UrdfDriverArm` drives it from a SystemConfig.
+    :class:`fts_control.simulation.mujoco_arm.UrdfDriverArm` drives it from a SystemConfig.
     """
 
     def __init__(self, arm: UrdfArm, timestep: float, torque_limit: Sequence[float] | None = None):

@@ -2,7 +2,7 @@
 
 :func:`arm_mjcf` writes the arm as an MJCF model; :class:`MujocoArm` steps it with a held effort
 command, as a ros2_control effort interface would. For model 'urdf' :class:`UrdfDriverArm` drives
-the true URDF arm the same way (:mod:`fts_control.urdf_mujoco`); :func:`driver_arm` picks one.
+the true URDF arm the same way (:mod:`fts_control.simulation.urdf_mujoco`); :func:`driver_arm` picks one.
 No ROS import: ``mujoco_arm_node`` drives it.
 
 The model, in the arm's plane (x, y), gravity along -y, both hinges about z:
@@ -32,10 +32,10 @@ from xml.sax.saxutils import quoteattr
 import mujoco
 import numpy as np
 
-from .core.jit import entry_point
-from .core.models import TWO_LINK
-from .core.parameters import URDF_MODEL, SystemConfig
-from .core.references import shaped_disturbance_into
+from ..core.jit import entry_point
+from ..core.models import TWO_LINK
+from ..core.parameters import URDF_MODEL, SystemConfig
+from ..core.references import shaped_disturbance_into
 
 POINT_INERTIA = 1e-10  # kg m^2: rotational inertia of each point mass about its centre (see above)
 
@@ -248,7 +248,7 @@ class MujocoArm(_DrivenArm):
 
 class UrdfDriverArm(_DrivenArm):
     """The configured TRUE URDF arm (``config.true_arm``: masses times urdf.mass_scale, friction
-    urdf.viscous and urdf.coulomb) in MuJoCo (:class:`~fts_control.urdf_mujoco.UrdfMujocoArm`),
+    urdf.viscous and urdf.coulomb) in MuJoCo (:class:`~fts_control.simulation.urdf_mujoco.UrdfMujocoArm`),
     its motors limited to tau_max, driven as :class:`MujocoArm` is. Its tau_d is the scenario's on
     every joint, as :class:`~fts_control.core.components.ManipulatorPlant` gives a URDF plant.
     Timestep h = 1 / driver.rate / integration_substeps."""

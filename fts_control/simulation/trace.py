@@ -73,3 +73,28 @@ class Trace:
         values = {name: getattr(self, name)[:steps] for name in ("time", *TRACE_NAMES)}
         return Trace(**values, diverged_step=self.diverged_step, diverged_state=self.diverged_state,
                      observer_restarts=self.observer_restarts, events=self.events)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What :func:`fts_control.analysis.summary.run_summary` reports of a run, without its trace.
+
+    ``steps``: the periods the run was set to (config.steps); ``diverged_step``: -1, or the step at
+    which the state left the divergence limit (then the rest is None). Per joint:
+    ``settling_time_s`` (None: outside the band at the end), the eq 57-61 ``metrics`` by name,
+    ``max_abs_applied_torque`` and ``final_abs_error_rad``; ``observer_restarts`` on an implausible
+    estimate. :func:`fts_control.analysis.summary.outcome_of_trace` computes it from a trace,
+    :func:`~fts_control.simulation.loop.compiled_outcome` from the compiled loop alone.
+    """
+
+    steps: int
+    diverged_step: int
+    settling_time_s: list[float | None] | None
+    metrics: dict[str, list[float]] | None
+    max_abs_applied_torque: list[float] | None
+    final_abs_error_rad: list[float] | None
+    observer_restarts: int = 0
+
+    @property
+    def diverged(self) -> bool:
+        return self.diverged_step >= 0

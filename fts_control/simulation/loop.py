@@ -17,8 +17,8 @@ updates every step either way.
 kernels through the node-facing objects of :mod:`fts_control.core.components`. Both give
 bit-identical arrays (tested). The compiled loop allocates its arrays once per run and none per
 period, and counts no references in its periods (:func:`_closed_loop_periods`).
-:func:`simulate_outcome` runs it without recording a trace and returns what
-:func:`fts_control.summary.run_summary` would read from one (the Monte Carlo runs).
+:func:`compiled_outcome` runs it without recording a trace and returns what
+:func:`fts_control.analysis.summary.run_summary` would read from one (the Monte Carlo runs).
 
 A URDF arm (model 'urdf', whose M0, C0, G0 and plant are Pinocchio's, in Python) and scenario 3
 (whose goal has per-joint parameters) have no compiled loop: :func:`simulate` runs
@@ -29,26 +29,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core.components import (
+from ..core.components import (
     DisturbanceObserver,
     ManipulatorPlant,
     SaturatedController,
     TrajectoryGenerator,
 )
-from .core.controllers import controller_step_into, controller_workspace
-from .core.functions import surface_alphas
-from .core.jit import kernel
-from .core.models import nominal_arm_terms_into, nominal_free_acceleration_into, nominal_terms_into
-from .core.observers import implausible_estimate_joint, observer_update_into, restart_observer_into
-from .core.parameters import SystemConfig
-from .core.plant import plant_step_into, plant_workspace
-from .core.references import desired_trajectory_into
-from .summary import Outcome, outcome_of_trace
+from ..core.controllers import controller_step_into, controller_workspace
+from ..core.functions import surface_alphas
+from ..core.jit import kernel
+from ..core.models import nominal_arm_terms_into, nominal_free_acceleration_into, nominal_terms_into
+from ..core.observers import implausible_estimate_joint, observer_update_into, restart_observer_into
+from ..core.parameters import SystemConfig
+from ..core.plant import plant_step_into, plant_workspace
+from ..core.references import desired_trajectory_into
 from .driver_sampling import simulate_sampled
-from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
+from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Outcome, Trace
 
 # Rows of the running outcome (n joints each) that the compiled loop accumulates for
-# :func:`simulate_outcome`: sum |e| (eq 57), sum |sat(tau)| (eq 59), sum |sat(tau_k) - sat(tau_{k-1})|
+# :func:`compiled_outcome`: sum |e| (eq 57), sum |sat(tau)| (eq 59), sum |sat(tau_k) - sat(tau_{k-1})|
 # (eq 61), max |sat(tau)|, the last step with |e| > settling band (-1: none), |e| at the last step and the
 # observer's restarts on an implausible estimate of that joint.
 OUTCOME_ROWS = ("error_sum", "torque_sum", "torque_change_sum", "torque_peak", "last_outside_band", "final_error",
@@ -66,7 +65,7 @@ def _state_diverged(q, dq, limit):
 @kernel(inline=True)
 def _accumulate_outcome(outcome, k, q, desired_q, applied, previous_applied, band):
     """Add step k's |e| = |q - q_d| and |sat(tau)| to the running outcome (rows:
-    :data:`OUTCOME_ROWS`), in the order numpy's column sums in :mod:`fts_control.metrics` add
+    :data:`OUTCOME_ROWS`), in the order numpy's column sums in :mod:`fts_control.analysis.metrics` add
     them (row after row)."""
     for j in range(q.shape[0]):
         magnitude, torque = abs(q[j] - desired_q[j]), abs(applied[j])
@@ -233,7 +232,7 @@ def _restarts(outcome: np.ndarray) -> int:
 def simulate(config: SystemConfig) -> Trace:
     """Run the closed loop of ``config`` for ``config.steps`` periods: compiled for the eq 53 arm
     in scenario 1 or 2, else :func:`simulate_stepwise`; with sampling.* a driver's sampling
-    (:func:`fts_control.driver_sampling.simulate_sampled`)."""
+    (:func:`fts_control.simulation.driver_sampling.simulate_sampled`)."""
     if config.sampled:
         return simulate_sampled(config)
     if not config.compiled:
@@ -243,18 +242,19 @@ def simulate(config: SystemConfig) -> Trace:
     return _trace_from(config, traces, diverged, _restarts(outcome))
 
 
-def simulate_outcome(config: SystemConfig) -> Outcome:
-    """The run of :func:`simulate` reduced to its :class:`Outcome`, equal to what
-    :func:`fts_control.summary.run_summary` computes from its trace (tested). The compiled loop
-    records no trace for it; the URDF arm and scenario 3 run :func:`simulate`."""
+def compiled_outcome(config: SystemConfig) -> Outcome:
+    """The compiled loop's run reduced to its :class:`Outcome` with no trace recorded, equal to
+    what :func:`fts_control.analysis.summary.run_summary` computes from :func:`simulate`'s trace
+    (tested). Only for ``config.compiled``; :func:`fts_control.analysis.summary.simulate_outcome`
+    takes any configuration."""
     if not config.compiled:
-        return outcome_of_trace(simulate(config), config)
+        raise ValueError("compiled_outcome: this configuration has no compiled loop (a URDF arm or scenario 3)")
     steps, dt = config.steps, config.control_period
     diverged, outcome = _compiled_run(config, np.zeros((len(TRACE_NAMES), 0, len(config.joint_names))))
     if diverged >= 0:
         return Outcome(steps, diverged, None, None, None, None, _restarts(outcome))
     rows = dict(zip(OUTCOME_ROWS, outcome))
-    # The time after the last step outside the band, as fts_control.metrics.settling_time reads it
+    # The time after the last step outside the band, as fts_control.analysis.metrics.settling_time reads it
     settling = [0.0 if last < 0 else None if last == steps - 1 else (int(last) + 1) * dt
                 for last in rows["last_outside_band"]]
     metrics = {

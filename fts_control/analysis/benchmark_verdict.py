@@ -1,0 +1,90 @@
+"""What the main job (``fts-control benchmark``) judges: the lockstep graph against the
+simulation, and the realtime controller's tracking and safety from its recording."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .metrics import tracking_error_after
+
+TRACKING_FROM = 1.0  # s: realtime runs are judged and report |e| from here on (after the start's transient)
+COMPARED = ("position", "velocity", "applied_torque", "disturbance_estimate")
+TRACKING_BOUND = 0.01  # rad: |e| for 99 % of the states from TRACKING_FROM on
+TRACKING_PEAK = 0.05  # rad: |e| never above this from TRACKING_FROM on
+MIN_COMMANDS_PER_STATE = 0.999
+ARM_PAUSE_PERIODS = 5  # a gap of more than 5 driver periods between the arm's states is the arm's pause
+RECOVERY = 0.2  # s after an arm pause whose |e| the peak check leaves out (reported apart)
+
+
+def graph_vs_simulate(recorded, reference) -> dict[str, float]:
+    """Max |recorded - simulated| per COMPARED quantity over the steps the recording holds, each
+    compared with the simulation's sample of the same step k."""
+    simulated = recorded.steps_recorded < reference.time.shape[0]
+    steps = recorded.steps_recorded[simulated]
+    return {name: float(np.max(np.abs(getattr(recorded.trace, name)[simulated] - getattr(reference, name)[steps])))
+            for name in COMPARED}
+
+
+def after_pauses(keys: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Which of the states keyed ``keys`` (wire.codecs.stamp_key: the stamp in µs) lie within
+    RECOVERY seconds from the end of one of the arm's pauses (``ends``: the keys of the states
+    that ended them, ascending)."""
+    if not ends.size:
+        return np.zeros(keys.shape, dtype=bool)
+    position = np.searchsorted(ends, keys, side="right") - 1  # the newest pause end at or before each key
+    newest = ends[np.maximum(position, 0)]
+    return (position >= 0) & (keys - newest <= RECOVERY * 1e6)
+
+
+def after_long_gaps(episode_keys: np.ndarray, state_keys: np.ndarray, timeout: float) -> np.ndarray:
+    """Which safe-command episodes (keyed to the newest state before them) began in a gap of
+    more than ``timeout`` seconds between the arm's states (``state_keys`` ascending, µs): a
+    true stale input, to which the safe command is the right answer."""
+    following = np.searchsorted(state_keys, episode_keys, side="right")
+    gaps = np.where(following < state_keys.size, state_keys[np.minimum(following, state_keys.size - 1)] - episode_keys,
+                    np.iinfo(np.int64).max)
+    return gaps > timeout * 1e6
+
+
+def judge_realtime(graph: dict, recorded) -> dict:
+    """Tracking and safety of the realtime run, from its recording (one recorder, so the arm's
+    states and the controller's commands are counted alike): ``RecordedRun.commands_per_state``,
+    safe episodes while the arm ran that no pause of the arm longer than the input timeout
+    explains (:func:`after_long_gaps`), |e| from TRACKING_FROM on: its p99 over every state, its
+    peak over the states outside the RECOVERY seconds after an arm pause (a gap of more than
+    ARM_PAUSE_PERIODS between the arm's states: the simulated arm, not the controller, stopped,
+    and held the command over the gap without feedback). The pauses are counted and the peak
+    with them reported."""
+    error = tracking_error_after(recorded.trace.time, recorded.trace.error, TRACKING_FROM)
+    p99 = error["p99"]
+    per_state = recorded.commands_per_state()
+    keys = np.sort(recorded.state_keys)
+    gaps = np.diff(keys) / 1e6  # s
+    timeout = recorded.config.values["safety.input_timeout"]
+    pauses = gaps > ARM_PAUSE_PERIODS / recorded.config.values["driver.rate"]
+    recovering = after_pauses(recorded.steps_recorded, keys[1:][pauses])
+    judged_rows = ~recovering[:recorded.steps]
+    peak = tracking_error_after(recorded.trace.time[judged_rows], recorded.trace.error[judged_rows], TRACKING_FROM)["max"]
+    stale_arm = int(np.count_nonzero(after_long_gaps(recorded.safe_episode_keys, keys, timeout)))
+    judged = {"commands_per_state": per_state, "safe_episodes": recorded.safe_episodes,
+              "safe_episodes_after_arm_pauses": stale_arm,
+              "error_p99_rad": p99, "error_max_rad": peak, "error_max_with_recoveries_rad": error["max"],
+              # the arm's own pauses, measured: a gap longer than the timeout is a true stale input
+              "arm_max_state_gap_ms": float(gaps.max() * 1e3) if gaps.size else None,
+              "arm_gaps_over_timeout": int(np.count_nonzero(gaps > timeout)),
+              "arm_pauses": int(np.count_nonzero(pauses)), "failures": []}
+    failures = judged["failures"]
+    if per_state is None or per_state < MIN_COMMANDS_PER_STATE:
+        failures.append(f"realtime: commands for {per_state} of the arm's states < {MIN_COMMANDS_PER_STATE}")
+    if recorded.safe_episodes > stale_arm:
+        failures.append(f"realtime: {recorded.safe_episodes - stale_arm} safe-command episodes while the arm ran without "
+                        f"a pause longer than the {timeout:g} s input timeout (the arm's gaps over it: "
+                        f"{judged['arm_gaps_over_timeout']}; its largest gap {judged['arm_max_state_gap_ms']:.1f} ms)")
+    if peak is None:
+        failures.append(f"realtime: no state from {TRACKING_FROM:g} s on outside the {RECOVERY:g} s after each of the "
+                        f"arm's {judged['arm_pauses']} pauses: the arm paused too often to judge the controller")
+    elif p99 is None or max(p99) > TRACKING_BOUND or max(peak) > TRACKING_PEAK:
+        failures.append(f"realtime: |e| from {TRACKING_FROM:g} s on: p99 {p99}, max {peak} rad outside the "
+                        f"{RECOVERY:g} s after each of the arm's {judged['arm_pauses']} pauses "
+                        f"(bounds {TRACKING_BOUND}, {TRACKING_PEAK})")
+    return judged
