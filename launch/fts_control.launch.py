@@ -21,7 +21,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-from fts_control.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
+from fts_control.nodes.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
 
 
 def generate_launch_description() -> LaunchDescription:
