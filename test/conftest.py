@@ -3,30 +3,69 @@
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
 import time
 from pathlib import Path
 from typing import Callable, Iterator
 
-import domain_coordinator
 import pytest
 
-# Set before anything imports rclpy so that every node of this session, in-process or child,
-# stays on this host and in this session's domain: one that no other process holds, reserved
-# by ROS 2's domain_coordinator (a port bound per domain) for the whole session.
+from refuse_ros import refuse_ros
+
+#: The line that marks a whole test module as needing ROS; without ROS such a module is not even imported.
+ROS_MODULE = "pytestmark = pytest.mark.ros"
+
 _SESSION = contextlib.ExitStack()
-TEST_DOMAIN_ID = _SESSION.enter_context(domain_coordinator.domain_id())
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_DOMAIN_ID"] = str(TEST_DOMAIN_ID)
+_DOMAIN: dict[str, int] = {}
+
+
+def pytest_addoption(parser):
+    parser.addoption("--without-ros", action="store_true",
+                     help='refuse every ROS Python package at import, as on a machine without ROS 2 (use with -m "not ros")')
+
+
+def ros_importable() -> bool:
+    try:
+        return importlib.util.find_spec("rclpy") is not None
+    except ImportError:  # refused (--without-ros)
+        return False
+
+
+def pytest_configure(config):
+    if config.getoption("--without-ros"):
+        refuse_ros()
+    if ros_importable():
+        # Set before anything starts an rclpy context so that every node of this session, in-process
+        # or child, stays on this host and in this session's domain: one that no other process holds,
+        # reserved by ROS 2's domain_coordinator (a port bound per domain) for the whole session.
+        import domain_coordinator
+
+        _DOMAIN["id"] = _SESSION.enter_context(domain_coordinator.domain_id())
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ["ROS_DOMAIN_ID"] = str(_DOMAIN["id"])
+
+
+def pytest_unconfigure(config):
+    _SESSION.close()
+
+
+def pytest_ignore_collect(collection_path, config):
+    """Without ROS, a module marked ros as a whole is left out (its imports would fail)."""
+    if collection_path.suffix == ".py" and not ros_importable() and ROS_MODULE in collection_path.read_text():
+        return True
+    return None
 
 
 @pytest.fixture(scope="session")
 def ros_domain_id() -> int:
-    return TEST_DOMAIN_ID
+    if "id" not in _DOMAIN:
+        pytest.fail("this test needs ROS 2: mark it pytest.mark.ros")
+    return _DOMAIN["id"]
 
 
 @pytest.fixture(scope="module")
-def node_launcher(tmp_path_factory) -> Iterator[Callable]:
+def node_launcher(tmp_path_factory, ros_domain_id) -> Iterator[Callable]:
     """Start node processes (each its own process group); all are stopped at module teardown."""
     from fts_control.bringup.graph import NodeProcess, graph_environment
 
@@ -34,7 +73,7 @@ def node_launcher(tmp_path_factory) -> Iterator[Callable]:
     started: list[NodeProcess] = []
 
     def launch(command) -> NodeProcess:
-        process = NodeProcess(command, graph_environment(TEST_DOMAIN_ID), log_dir)
+        process = NodeProcess(command, graph_environment(ros_domain_id), log_dir)
         started.append(process)
         return process
 

@@ -6,19 +6,16 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 #: Runs fts-control with every ROS Python package refused at import.
-WITHOUT_ROS = """
-import importlib.abc, sys
-ROS = {"rclpy", "rosidl_runtime_py", "rpyutils", "sensor_msgs", "std_msgs", "trajectory_msgs",
-       "builtin_interfaces", "rosgraph_msgs", "rcl_interfaces", "control_msgs"}
-class RefuseRos(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path, target=None):
-        if name.partition(".")[0] in ROS:
-            raise ImportError(f"{name}: ROS is not importable in this test")
-sys.meta_path.insert(0, RefuseRos())
+WITHOUT_ROS = f"""
+import sys
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from refuse_ros import refuse_ros
+refuse_ros()
 from fts_control.cli import main
 sys.exit(main(sys.argv[1:]))
 """
