@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fts_control.bringup.graph import write_parameter_file
+from fts_control.bringup.node_commands import write_parameter_file
 from fts_control.config_files import config_directory, scenario_file
 from fts_control.core.components import DisturbanceObserver, SaturatedController, TrajectoryGenerator
 from fts_control.core.parameters import SystemConfig, build, load_parameter_file

@@ -67,7 +67,7 @@ def ros_domain_id() -> int:
 @pytest.fixture(scope="module")
 def node_launcher(tmp_path_factory, ros_domain_id) -> Iterator[Callable]:
     """Start node processes (each its own process group); all are stopped at module teardown."""
-    from fts_control.bringup.graph import NodeProcess, graph_environment
+    from fts_control.bringup.processes import NodeProcess, graph_environment
 
     log_dir = Path(tmp_path_factory.mktemp("node_logs"))
     started: list[NodeProcess] = []

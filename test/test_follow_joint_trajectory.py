@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from fts_control.bringup.graph import node_command
+from fts_control.bringup.node_commands import node_command
 from fts_control.core.parameters import build
 
 from conftest import wait_for

@@ -20,7 +20,7 @@ import pytest
 pytest.importorskip("foxglove")
 websockets_client = pytest.importorskip("websockets.sync.client")
 
-from fts_control.bringup.graph import NodeCommand  # noqa: E402
+from fts_control.bringup.node_commands import NodeCommand  # noqa: E402
 from fts_control.core.parameters import build  # noqa: E402
 from fts_control.wire.codecs import StampedArrayCodec, step_time, step_time_ns
 from fts_control.wire.topics import DISTURBANCE_ESTIMATE, JOINT_STATES, STATUS, TOPICS

@@ -12,7 +12,9 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
-from fts_control.bringup.graph import CLEAN_EXITS, monitored_trace, run_graph, summarize
+from fts_control.bringup.processes import EXITS_WITHOUT_ERROR
+from fts_control.bringup.run import run_graph
+from fts_control.bringup.summary import monitored_trace, summarize
 from fts_control.config_files import scenario_file
 from fts_control.core.parameters import build, load_parameter_file
 from fts_control.wire.topics import TOPICS
@@ -111,7 +113,7 @@ def test_realtime_graph_applies_every_step_never_ahead_of_the_wall_clock(ros_dom
     plant = run.statuses["plant_node"]
     assert plant["done"] and plant["step"] == config.steps
     assert plant["elapsed_s"] >= (config.steps - 1) * config.control_period
-    assert all(code in CLEAN_EXITS for code in run.exit_codes.values()), run.exit_codes
+    assert all(code in EXITS_WITHOUT_ERROR for code in run.exit_codes.values()), run.exit_codes
     assert plant["outputs"] == config.steps, (plant["outputs"], plant["counters"])
 
 

@@ -229,7 +229,7 @@ class Probe:
 def running_node(domain_id: int, log_path, *ros_args: str):
     """mujoco_arm_node as a process with ``ros_args`` and a probe listening to it; the node and
     anything left in its process group are killed at the end."""
-    from fts_control.bringup.graph import graph_environment
+    from fts_control.bringup.processes import graph_environment
 
     command = [sys.executable, "-m", "fts_control.nodes.mujoco_arm_node", "--ros-args", *ros_args,
                "-p", f"driver.rate:={RATE}"]

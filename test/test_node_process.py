@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from fts_control.bringup.graph import graph_environment
+from fts_control.bringup.processes import graph_environment
 
 STARTED = {"controller_node": "realtime mode, joints ['joint1', 'joint2'], controller 1",
            "observer_node": "realtime mode, joints ['joint1', 'joint2'], torque from",

@@ -18,7 +18,7 @@ from trajectory_msgs.msg import JointTrajectory
 from fts_control.wire import codecs, topics
 from fts_control.nodes import ros_interfaces
 from fts_control.nodes.ros_interfaces import message_type, qos_profile
-from fts_control.bringup.graph import node_command
+from fts_control.bringup.node_commands import node_command
 from fts_control.core.parameters import build
 
 from conftest import wait_for
@@ -293,7 +293,7 @@ def test_invalid_parameter_file_makes_the_node_exit_with_one_line(tmp_path, ros_
     params.write_text("/**:\n  ros__parameters:\n    tau_max: [-1.0, 200.0]\n")
     command = node_command("plant_node", "lockstep", params)
     result = subprocess.run(command.argv, capture_output=True, text=True, timeout=120,
-                            env=__import__("fts_control.bringup.graph", fromlist=["x"]).graph_environment(ros_domain_id))
+                            env=__import__("fts_control.bringup.processes", fromlist=["x"]).graph_environment(ros_domain_id))
     assert result.returncode != 0
     lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
     assert len(lines) == 1, lines
@@ -338,10 +338,13 @@ sys.exit(7)  # not reached: the alarm ends the process
 """
 
 
-def test_a_hung_rclpy_teardown_is_cut_short_with_its_stacks_in_the_log_and_counts_as_clean(tmp_path, ros_domain_id):
+def test_a_hung_rclpy_teardown_is_cut_short_with_its_stacks_in_the_log_and_reported_as_no_node_error(tmp_path, ros_domain_id):
     import signal
     import sys
-    from fts_control.bringup.graph import CLEAN_EXITS, TEARDOWN_CUT_SHORT, NodeCommand, NodeProcess, graph_environment
+    from fts_control.bringup.node_commands import NodeCommand
+    from fts_control.bringup.processes import (
+        CLEAN_EXITS, TEARDOWN_CUT_SHORT, NodeProcess, exit_failures, graph_environment, teardowns_cut_short,
+    )
 
     process = NodeProcess(NodeCommand("hanging_node", (sys.executable, "-c", HUNG_TEARDOWN)),
                           graph_environment(ros_domain_id), tmp_path)
@@ -351,7 +354,9 @@ def test_a_hung_rclpy_teardown_is_cut_short_with_its_stacks_in_the_log_and_count
     process.stop()
     log = process.log_path.read_text()
     assert "most recent call first" in log and "destroy_node" in log, log  # where it hung
-    assert TEARDOWN_CUT_SHORT in CLEAN_EXITS
+    assert TEARDOWN_CUT_SHORT not in CLEAN_EXITS  # not clean: the run lists it apart, and not as a failure
+    exit_codes = {"hanging_node": process.process.returncode}
+    assert teardowns_cut_short(exit_codes) == ["hanging_node"] and exit_failures(exit_codes) == []
 
 
 IGNORES_SIGTERM = """
@@ -367,7 +372,8 @@ time.sleep(60)
 
 def test_a_node_that_ignores_sigterm_is_killed_after_writing_its_stacks_to_its_log(tmp_path, ros_domain_id):
     import sys
-    from fts_control.bringup.graph import NodeCommand, NodeProcess, graph_environment
+    from fts_control.bringup.node_commands import NodeCommand
+    from fts_control.bringup.processes import NodeProcess, graph_environment
 
     process = NodeProcess(NodeCommand("stuck_node", (sys.executable, "-c", IGNORES_SIGTERM)),
                           graph_environment(ros_domain_id), tmp_path)
@@ -379,7 +385,8 @@ def test_a_node_that_ignores_sigterm_is_killed_after_writing_its_stacks_to_its_l
 
 def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_path, ros_domain_id):
     import os
-    from fts_control.bringup.graph import CLEAN_EXITS, NodeProcess, graph_environment, write_parameter_file
+    from fts_control.bringup.node_commands import write_parameter_file
+    from fts_control.bringup.processes import EXITS_WITHOUT_ERROR, NodeProcess, graph_environment
 
     try:  # this process may not be allowed to (no CAP_SYS_NICE): then neither may the node
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
@@ -402,7 +409,7 @@ def test_priority_puts_the_node_and_its_middleware_threads_under_sched_fifo(tmp_
         assert set(policies.values()) == {(os.SCHED_FIFO, 7)}, policies
     finally:  # stopped while it may still be building the node: that too is a clean stop
         code = process.stop()
-        assert code in CLEAN_EXITS, process.log_tail(20)
+        assert code in EXITS_WITHOUT_ERROR, process.log_tail(20)
 
 
 @pytest.mark.parametrize("topic", [topics.DESIRED_TRAJECTORY, topics.DISTURBANCE_ESTIMATE, topics.COMMAND_STAMPED,
@@ -444,7 +451,7 @@ def test_lockstep_goals_wait_for_the_controller_and_not_for_any_subscriber(node_
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from fts_control.bringup.graph import write_parameter_file
+    from fts_control.bringup.node_commands import write_parameter_file
 
     config = build({})
     params = write_parameter_file(config, tmp_path / "parameters.yaml")

@@ -31,7 +31,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from fts_control.wire import codecs, topics
 from fts_control.nodes import ros_interfaces
-from fts_control.bringup.graph import CLEAN_EXITS, NodeCommand, NodeProcess, node_command
+from fts_control.bringup.node_commands import NodeCommand, node_command
+from fts_control.bringup.processes import EXITS_WITHOUT_ERROR, NodeProcess
 from fts_control.core.components import ManipulatorPlant
 from fts_control.core.functions import saturate
 from fts_control.core.models import nominal_terms
@@ -478,7 +479,7 @@ def test_without_the_observer_the_controller_runs_uncompensated_and_takes_estima
     run = driver.drive(250.0, None, seed=17)
     try:
         driver.wait_status(lambda s, t: run.time_s > 0.3 and s["estimate_available"])
-        assert graph.observer.stop() in CLEAN_EXITS  # SIGTERM
+        assert graph.observer.stop() in EXITS_WITHOUT_ERROR  # SIGTERM
         gone = driver.wait_status(lambda s, t: not s["estimate_available"])
         later = driver.wait_status(lambda s, t: s["counters"]["controlled"] > gone["counters"]["controlled"])
         assert not later["estimate_available"]  # controlled all along, without d_hat

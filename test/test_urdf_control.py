@@ -19,7 +19,8 @@ import sys
 import numpy as np
 import pytest
 
-from fts_control.bringup.graph import monitored_trace, run_graph
+from fts_control.bringup.run import run_graph
+from fts_control.bringup.summary import monitored_trace
 from fts_control.config_files import config_directory, scenario_file
 from fts_control.core.components import (
     DisturbanceObserver, ManipulatorPlant, SaturatedController, TrajectoryGenerator, scenario_disturbance,

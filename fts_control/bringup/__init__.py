@@ -1,1 +1,3 @@
-"""Bring-up without ros2cli or launch: node processes, a monitor, waits and the run's summary."""
+"""Bring-up without ros2cli or launch: the nodes' command lines (node_commands), their processes
+(processes), the in-process rclpy monitor (monitor), the waits (waits), one run (run) and its
+summary (summary)."""

@@ -23,7 +23,11 @@ import json
 import statistics
 from pathlib import Path
 
-from ..bringup.graph import PLANTS, BringupError, default_domain_id, run_graph, summarize
+from ..bringup.errors import BringupError
+from ..bringup.node_commands import CONTROLLER_NODE, OBSERVER_NODE, PLANTS
+from ..bringup.processes import default_domain_id
+from ..bringup.run import run_graph
+from ..bringup.summary import summarize
 from ..core.parameters import SystemConfig, build
 from ..nodes.executables import ARM_NODES
 from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
@@ -31,7 +35,7 @@ from ..process_cpu import cpu_per_state
 from .common import add_parameter_options, add_priority_option, configured
 
 
-PER_STATE_NODES = (*ARM_NODES.values(), "observer_node", "controller_node")  # one output per state
+PER_STATE_NODES = (*ARM_NODES.values(), OBSERVER_NODE, CONTROLLER_NODE)  # one output per state
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:

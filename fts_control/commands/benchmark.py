@@ -31,7 +31,10 @@ from pathlib import Path
 from ..analysis.plots import plot_run
 from ..core.parameters import build
 from ..analysis.benchmark_verdict import graph_vs_simulate, judge_realtime
-from ..bringup.graph import BringupError, default_domain_id, format_summary as format_graph_summary, run_graph, summarize
+from ..bringup.errors import BringupError
+from ..bringup.processes import default_domain_id
+from ..bringup.run import run_graph
+from ..bringup.summary import format_summary as format_graph_summary, summarize
 from ..recording.errors import LogError
 from ..recording.run_log import load_run
 from ..simulation.loop import simulate

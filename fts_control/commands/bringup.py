@@ -8,7 +8,11 @@ import os
 import sys
 from pathlib import Path
 
-from ..bringup.graph import PLANTS, BringupError, default_domain_id, format_summary, run_graph, summarize
+from ..bringup.errors import BringupError
+from ..bringup.node_commands import PLANTS
+from ..bringup.processes import default_domain_id
+from ..bringup.run import run_graph
+from ..bringup.summary import format_summary, summarize
 from ..wire.topics import MODES
 from .common import add_parameter_options, add_priority_option, configured
 from ..exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_PARAMETER_ERROR

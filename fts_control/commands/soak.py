@@ -19,7 +19,9 @@ from dataclasses import asdict
 from pathlib import Path
 
 from ..analysis.soak import format_minutes, read_statuses, soak_minutes, soak_problems
-from ..bringup.graph import BringupError, run_graph, summarize
+from ..bringup.errors import BringupError
+from ..bringup.run import run_graph
+from ..bringup.summary import summarize
 from ..core.parameters import build
 from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 from ..recording.errors import LogError

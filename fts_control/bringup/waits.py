@@ -1,0 +1,93 @@
+"""What bring-up waits for while the graph runs: every node's first status, the plant's last
+step (or a duration), the monitor's and the recorder's last samples; each wait raises
+:class:`~fts_control.bringup.errors.BringupError` when a node dies or the graph stalls."""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Sequence
+
+from ..core.parameters import SystemConfig
+from ..wire.topics import CONTROLLER_STATE, JOINT_STATES
+from .errors import BringupError
+from .node_commands import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+from .processes import NodeProcess
+
+if TYPE_CHECKING:  # the monitor imports rclpy; the waits only call it
+    from .monitor import GraphMonitor
+
+STALL_TIMEOUT = 10.0  # s without progress of the plant before the run is declared stalled
+
+
+def check_alive(processes: Sequence[NodeProcess]) -> None:
+    """BringupError, with the end of its log, if one of ``processes`` has exited."""
+    for process in processes:
+        code = process.poll()
+        if code is not None:
+            raise BringupError(f"{process.name} exited with status {code} before the run ended "
+                               f"(log {process.log_path}):\n{process.log_tail()}")
+
+
+def wait_started(monitor: GraphMonitor, processes: Sequence[NodeProcess], timeout: float) -> None:
+    """Until every node the processes run has sent a status (BringupError after ``timeout``)."""
+    deadline = time.monotonic() + timeout
+    names = [name for process in processes for name in process.command.reports]
+    while not monitor.all_reported(names):
+        check_alive(processes)
+        if time.monotonic() > deadline:
+            missing = [name for name in names if monitor.status(name) is None]
+            raise BringupError(f"no status from {missing} within {timeout:.0f} s")
+        time.sleep(0.05)
+
+
+def wait_duration(processes: Sequence[NodeProcess], duration: float) -> None:
+    """An arm that is not the package's plant runs until stopped: ``duration`` of wall time."""
+    deadline = time.monotonic() + duration
+    while time.monotonic() < deadline:
+        check_alive(processes)
+        time.sleep(0.05)
+
+
+def wait_done(monitor: GraphMonitor, processes: Sequence[NodeProcess], mode: str, config: SystemConfig) -> None:
+    """Until the package's plant reports its run done (BringupError if its step stalls)."""
+    progress, last_change = -2, time.monotonic()
+    while True:
+        check_alive(processes)
+        plant = monitor.status(PLANT_NODE) or {}
+        if plant.get("done"):
+            return
+        if plant.get("step", -1) != progress:
+            progress, last_change = plant.get("step", -1), time.monotonic()
+        elif time.monotonic() - last_change > STALL_TIMEOUT:
+            raise BringupError(f"the graph stalled at step {progress} of {config.steps} ({mode}): "
+                               f"no progress for {STALL_TIMEOUT:.0f} s")
+        time.sleep(0.05)
+
+
+def wait_drained(monitor: GraphMonitor, steps: int, timeout: float) -> None:
+    """Wait until the monitor holds every sample of steps 0..steps-1 (it lags on a loaded host);
+    what is still missing after ``timeout`` is reported by the summary's ``samples_missing``."""
+    deadline = time.monotonic() + timeout
+    while monitor.trace and monitor.missing_samples(steps) and time.monotonic() < deadline:
+        time.sleep(0.05)
+
+
+def wait_recorded(monitor: GraphMonitor, timeout: float) -> None:
+    """Wait until the recorder has written every state and every /controller/state block the
+    controller had published by now: its count of /joint_states is the same in two of its
+    statuses in a row (the arm, stopped, publishes no more) and its count of blocks reaches the
+    controller's newest ``state_blocks``. On a busy host a recorder under the default scheduler
+    lags the nodes by seconds, and SIGTERM closes its file at once; a recorder that has not
+    caught up by ``timeout`` is stopped as it is."""
+    deadline = time.monotonic() + timeout
+    blocks = (monitor.status(CONTROLLER_NODE) or {}).get("counters", {}).get("state_blocks", 0)
+    previous: tuple[int, int] | None = None  # (status number, states written) of its previous status
+    while time.monotonic() < deadline:
+        status = monitor.status(RECORDER_NODE) or {}
+        written = status.get("written", {})
+        current = (status.get("statuses", 0), written.get(JOINT_STATES.name, 0))
+        if current[0] and current != previous:  # a new status
+            if previous is not None and current[1] == previous[1] and written.get(CONTROLLER_STATE.name, 0) >= blocks:
+                return
+            previous = current
+        time.sleep(0.05)
