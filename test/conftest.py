@@ -52,7 +52,7 @@ def pytest_unconfigure(config):
 
 def pytest_ignore_collect(collection_path, config):
     """Without ROS, a module marked ros as a whole is left out (its imports would fail)."""
-    if collection_path.suffix == ".py" and not ros_importable() and ROS_MODULE in collection_path.read_text():
+    if collection_path.match("test_*.py") and not ros_importable() and ROS_MODULE in collection_path.read_text():
         return True
     return None
 

@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_share_directory
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 UPSTREAM_HASHES = {
     "control_msgs/action/FollowJointTrajectory": "RIHS01_738ebcb7a2d7cfa42f9f1001cc99ce3a4383d1cfe508015d9be8485e4b1c66f6",
     "control_msgs/action/FollowJointTrajectory_Goal": "RIHS01_8a9060704b269608f5a340934cc26e66869dd14bdac29e2e7fd9ec8b9882d205",

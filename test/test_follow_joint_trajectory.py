@@ -32,6 +32,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 JOINTS = build({}).joint_names
 ACTION = "/controller_node/follow_joint_trajectory"
 START_TIMEOUT = 90.0  # s for the three nodes to start and the server to appear (first starts compile)

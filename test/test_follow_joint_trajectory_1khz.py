@@ -10,6 +10,8 @@ from test_follow_joint_trajectory import (
     started_graph,
 )
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 
 @pytest.fixture(scope="module")
 def client(node_launcher, tmp_path_factory):

@@ -27,6 +27,8 @@ from fts_control.wire.topics import DISTURBANCE_ESTIMATE, JOINT_STATES, STATUS, 
 from fts_control.nodes import foxglove_node  # noqa: E402
 from fts_control.nodes.ros_interfaces import message_type, qos_profile
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 REPO = Path(__file__).resolve().parent.parent
 LAYOUT = REPO / "config" / "foxglove_layout.json"
 # foxglove-sdk's name for the Foxglove WebSocket protocol v1 (formerly foxglove.websocket.v1)

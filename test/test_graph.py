@@ -21,6 +21,8 @@ from fts_control.wire.topics import TOPICS
 from fts_control.recording.run_log import load_run
 from fts_control.simulation.loop import simulate
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 DURATION = 1.0  # s of simulated time: 1000 steps
 
 

@@ -19,7 +19,6 @@ from fts_control.core.models import forward_dynamics, manipulator_terms
 from fts_control.core.parameters import build
 from fts_control.core.plant import plant_step
 from fts_control.simulation.mujoco_arm import POINT_INERTIA, MujocoArm
-from fts_control.nodes.ros_interfaces import qos_profile
 
 TERMS_RTOL = 1e-9  # relative to max(|term|, 1 N m or kg m^2)
 STATE_TOL = 1e-8  # rad and rad/s after 0.1 s
@@ -275,6 +274,7 @@ def applied_once_matched(probe: Probe, command: list[float], expected: list[floa
     return wait_for(applied, 10.0)
 
 
+@pytest.mark.ros
 def test_node_publishes_wall_stamped_states_at_its_rate_and_applies_the_clamped_command(ros_domain_id, tmp_path):
     log_path = tmp_path / "mujoco_arm_node.log"
     with running_node(ros_domain_id, log_path) as (process, probe):
@@ -327,6 +327,7 @@ def test_the_urdf_driver_arm_is_the_true_arm_limited_to_tau_max():
     assert (arm.position.tolist(), arm.time) == before
 
 
+@pytest.mark.ros
 def test_node_with_the_ur5_config_simulates_its_6_joints_at_its_rate_and_clamps_to_its_limits(ros_domain_id, tmp_path):
     from fts_control.core.parameters import load_parameter_file
 
@@ -353,12 +354,14 @@ def test_node_with_the_ur5_config_simulates_its_6_joints_at_its_rate_and_clamps_
         assert f"MuJoCo arm: joints {UR5_JOINTS}, 250 Hz, model urdf" in log_path.read_text()
 
 
+@pytest.mark.ros
 def test_without_a_urdf_parameter_the_node_waits_for_the_robot_description_topic(ros_domain_id, tmp_path):
     """Model 'urdf' with neither urdf.path nor robot_description: the URDF comes from the latched
     robot_description topic (robot_state_publisher's), published here by a plain rclpy node."""
     from std_msgs.msg import String
 
     from fts_control.core.parameters import load_parameter_file
+    from fts_control.nodes.ros_interfaces import qos_profile
     from fts_control.core.urdf_model import read_urdf
     from fts_control.wire.topics import STATUS_QOS
 
@@ -378,6 +381,7 @@ def test_without_a_urdf_parameter_the_node_waits_for_the_robot_description_topic
         assert process.wait(15.0) == 0, log_path.read_text()
 
 
+@pytest.mark.ros
 def test_a_node_stopped_while_it_waits_for_the_robot_description_exits_0(ros_domain_id, tmp_path):
     log_path = tmp_path / "mujoco_arm_node.log"
     with running_node(ros_domain_id, log_path, "--params-file", UR5_CONFIG, "-p", "urdf.path:=''") as (process, _):

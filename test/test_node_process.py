@@ -12,6 +12,8 @@ import pytest
 
 from fts_control.bringup.processes import graph_environment
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 STARTED = {"controller_node": "realtime mode, joints ['joint1', 'joint2'], controller 1",
            "observer_node": "realtime mode, joints ['joint1', 'joint2'], torque from",
            "trajectory_node": "realtime mode, scenario 1, joints ['joint1', 'joint2']",

@@ -23,6 +23,8 @@ from fts_control.core.parameters import build
 
 from conftest import wait_for
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 JOINTS = ("joint1", "joint2")
 TIMEOUT = 60.0  # s; generous: node start-up loads numba kernels
 INPUT_TIMEOUT = 0.2  # s: safety.input_timeout of the controller under test

@@ -21,7 +21,6 @@ from fts_control.recording.replay import ReplaySchedule
 from fts_control.recording.run_log import METADATA_NAME, TRACE_TOPICS, lockstep_messages, write_lockstep_log
 from fts_control.simulation.loop import simulate
 from fts_control.analysis.summary import run_summary
-from fts_control.nodes.ros_interfaces import message_type
 
 DURATION = 1.0  # s simulated: 1000 steps
 STEPS = 1000
@@ -41,10 +40,13 @@ def run(tmp_path_factory):
     return path, config, trace
 
 
+@pytest.mark.ros
 def test_the_log_holds_exactly_the_bytes_a_raw_subscription_receives(run):
     """The fixture's CDR equals what rclpy delivers to a raw=True subscription (what the recorder writes)."""
     rclpy = pytest.importorskip("rclpy")
     from rclpy.qos import QoSProfile
+
+    from fts_control.nodes.ros_interfaces import message_type
     path, config, trace = run  # in the session's private domain (conftest.py)
     sample = {}
     for topic, cdr, _ in lockstep_messages(trace.truncated(2), config):
@@ -157,6 +159,7 @@ def _ros_env(domain: int) -> dict[str, str]:
     return env
 
 
+@pytest.mark.ros
 def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path, ros_domain_id):
     """A real recorder_node process records a replayed lockstep run and closes it on SIGTERM."""
     path, config, trace = run

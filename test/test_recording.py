@@ -41,6 +41,8 @@ from fts_control.recording import (
     recover,
 )
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"

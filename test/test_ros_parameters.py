@@ -32,6 +32,8 @@ from fts_control.nodes.ros_parameters import (
     descriptor,
 )
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 MAX = sys.float_info.max
 
 

@@ -99,6 +99,7 @@ def test_the_examples_have_the_urdf_joints_and_a_heavier_frictional_true_arm():
 
 # ---- the node graph is the in-process loop ------------------------------------------------------
 
+@pytest.mark.ros
 def test_the_lockstep_graph_equals_simulate_for_the_ur5_bit_for_bit(ros_domain_id, tmp_path):
     config = example("ur5", duration=GRAPH_DURATION)
     run = run_graph(config, "lockstep", ros_domain_id, log_dir=tmp_path)

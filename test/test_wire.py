@@ -14,6 +14,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayou
 
 from fts_control.wire import codecs, topics
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 JOINTS = ("joint1", "joint2")
 DT = 0.001
 
