@@ -1,13 +1,14 @@
-"""``McapLog``: opens a recording, checks it is a complete rosbag2 MCAP file, and reads it.
+"""``McapLog``: opens a recording, checks it is complete rosbag2 MCAP, and reads it.
 
-Messages are decoded with ``mcap_ros2`` from the ``ros2msg`` schemas stored in the file, so no
+A recording is one ``.mcap`` file or a split bag folder (:mod:`fts_control.recording.bag_layout`:
+the folder or its ``metadata.yaml``); a bag reads as its files one after the other. Messages are decoded with ``mcap_ros2`` from the ``ros2msg`` schemas stored in the file, so no
 ROS package needs to be installed to read a log.
 """
 
 from __future__ import annotations
 
 import io
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Iterator, Mapping, NamedTuple
 
@@ -18,6 +19,7 @@ from mcap.records import Statistics
 from mcap.summary import Summary
 from mcap_ros2.decoder import DecoderFactory
 
+from fts_control.recording.bag_layout import recording_files
 from fts_control.recording.closing import Closing
 from fts_control.recording.errors import (
     LogError,
@@ -73,8 +75,17 @@ class LoggedMessage(NamedTuple):
     message: Any
 
 
+class _File(NamedTuple):
+    """One MCAP file of a recording, open, checked, with its summary."""
+
+    path: Path
+    file: BinaryIO
+    reader: SeekingReader
+    summary: Summary
+
+
 class McapLog(Closing):
-    """A complete, indexed rosbag2 MCAP recording, opened for reading.
+    """A complete, indexed rosbag2 MCAP recording (one file or a split bag), opened for reading.
 
     Raises :class:`LogError` subclasses on open: :class:`NotMcapError` (not MCAP at all),
     :class:`TruncatedLogError` (cut off or without summary; recoverable),
@@ -84,24 +95,28 @@ class McapLog(Closing):
     def __init__(
         self, path: str | Path, *, required_topics: Mapping[str, str] | None = None
     ) -> None:
-        """Open ``path`` and check it; ``required_topics`` maps topic name to message type."""
+        """Open ``path`` (a file, a bag folder or its ``metadata.yaml``) and check every file;
+        ``required_topics`` maps topic name to message type."""
         self._path = Path(path)
+        self._files: list[_File] = []
         try:
-            self._file: BinaryIO = self._path.open("rb")
-        except OSError as err:
-            raise LogError(f"Cannot open the recording {self._path}: {err.strerror}.") from None
-        try:
-            self._reader, self._summary = self._open_checked()
-            self._topics = _topics(self._summary)
+            for file_path in recording_files(self._path):
+                self._files.append(_open_checked(file_path))
+            self._topics = _merged_topics([_topics(file.summary) for file in self._files])
             self.require(required_topics or {})
         except BaseException:
-            self._file.close()
+            self.close()
             raise
 
     @property
     def path(self) -> Path:
-        """The recording's file."""
+        """The recording as opened: its file or bag folder."""
         return self._path
+
+    @property
+    def files(self) -> list[Path]:
+        """Its MCAP files, in order (one for a bare file)."""
+        return [file.path for file in self._files]
 
     @property
     def topics(self) -> dict[str, TopicInfo]:
@@ -111,21 +126,24 @@ class McapLog(Closing):
     @property
     def message_count(self) -> int:
         """Messages on all topics."""
-        return self._statistics().message_count
+        return sum(statistics.message_count for statistics in self._statistics())
 
     @property
     def start_time_ns(self) -> int:
-        """Earliest log time, in ns since the epoch."""
-        return self._statistics().message_start_time
+        """Earliest log time, in ns since the epoch (0 without messages)."""
+        return min((item.message_start_time for item in self._statistics() if item.message_count),
+                   default=0)
 
     @property
     def end_time_ns(self) -> int:
-        """Latest log time, in ns since the epoch."""
-        return self._statistics().message_end_time
+        """Latest log time, in ns since the epoch (0 without messages)."""
+        return max((item.message_end_time for item in self._statistics() if item.message_count),
+                   default=0)
 
     @property
     def bag_metadata(self) -> dict[str, Any]:
-        """rosbag2's bag metadata (the last ``rosbag2`` record), or ``{}`` if there is none."""
+        """rosbag2's bag metadata (the last ``rosbag2`` record; of a bag, the whole bag's), or
+        ``{}`` if there is none."""
         records = [data for name, data in self._metadata_records() if name == METADATA_RECORD_NAME]
         if not records or METADATA_RECORD_KEY not in records[-1]:
             return {}
@@ -143,8 +161,10 @@ class McapLog(Closing):
 
     @property
     def metadata_names(self) -> list[str]:
-        """Names of the metadata records other than ``rosbag2``, in file order."""
-        return [name for name, _ in self._metadata_records() if name != METADATA_RECORD_NAME]
+        """Names of the metadata records other than ``rosbag2``, each once, in file order."""
+        return list(dict.fromkeys(
+            name for name, _ in self._metadata_records() if name != METADATA_RECORD_NAME
+        ))
 
     def metadata(self, name: str) -> dict[str, str]:
         """The last metadata record called ``name``.
@@ -164,7 +184,7 @@ class McapLog(Closing):
         return [
             Attachment(item.name, item.media_type, bytes(item.data), item.log_time,
                        item.create_time)
-            for item in self._reader.iter_attachments()
+            for file in self._files for item in file.reader.iter_attachments()
         ]
 
     def require(self, required_topics: Mapping[str, str]) -> None:
@@ -183,54 +203,31 @@ class McapLog(Closing):
                 )
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[LoggedMessage]:
-        """Decoded messages in log-time order, of all topics or only of ``topics``.
+        """Decoded messages in log-time order (of a bag: file by file), of all topics or only
+        of ``topics``.
 
         Raises:
             MissingTopicError: a topic in ``topics`` is not in the recording.
             LogError: a chunk cannot be read (the file is damaged).
         """
         selected = None if topics is None else [self._topic(name).name for name in topics]
-        try:
-            for _, channel, message, decoded in self._reader.iter_decoded_messages(
-                topics=selected
-            ):
-                yield LoggedMessage(channel.topic, message.log_time, message.publish_time, decoded)
-        except McapError as err:
-            raise LogError(f"{self._path} is damaged and cannot be read on: {err}.") from None
+        for file in self._files:
+            try:
+                for _, channel, message, decoded in file.reader.iter_decoded_messages(
+                    topics=selected
+                ):
+                    yield LoggedMessage(channel.topic, message.log_time, message.publish_time,
+                                        decoded)
+            except McapError as err:
+                raise LogError(f"{file.path} is damaged and cannot be read on: {err}.") from None
 
     def close(self) -> None:
-        """Close the file."""
-        self._file.close()
+        """Close every file."""
+        for file in self._files:
+            file.file.close()
 
-    def _open_checked(self) -> tuple[SeekingReader, Summary]:
-        _check_framing(self._file, self._path)
-        reader = make_reader(self._file, decoder_factories=[DecoderFactory()])
-        if not isinstance(reader, SeekingReader):
-            raise LogError(f"{self._path} cannot be read with seeks.")
-        try:
-            profile = reader.get_header().profile
-            summary = reader.get_summary()
-        except (McapError, EOFError, ValueError) as err:
-            raise TruncatedLogError(
-                f"{self._path} has a damaged header or summary ({err}); recover it with "
-                f"{recover_hint(self._path)}."
-            ) from None
-        if profile != PROFILE:
-            raise LogError(
-                f"{self._path} has the MCAP profile {profile!r}, not {PROFILE!r}: it is not a "
-                "ROS 2 recording."
-            )
-        if summary is None or summary.statistics is None:
-            raise TruncatedLogError(
-                f"{self._path} has no summary section (message index); rebuild it with "
-                f"{recover_hint(self._path)}."
-            )
-        return reader, summary
-
-    def _statistics(self) -> Statistics:
-        statistics = self._summary.statistics
-        assert statistics is not None, "checked when opened"
-        return statistics
+    def _statistics(self) -> list[Statistics]:
+        return [file.summary.statistics for file in self._files]  # each checked when opened
 
     def _topic(self, name: str) -> TopicInfo:
         try:
@@ -241,7 +238,43 @@ class McapLog(Closing):
             ) from None
 
     def _metadata_records(self) -> list[tuple[str, dict[str, str]]]:
-        return [(record.name, dict(record.metadata)) for record in self._reader.iter_metadata()]
+        return [(record.name, dict(record.metadata))
+                for file in self._files for record in file.reader.iter_metadata()]
+
+
+def _open_checked(path: Path) -> _File:
+    """Open ``path`` and check it is a complete ROS 2 MCAP file with a summary."""
+    try:
+        file: BinaryIO = path.open("rb")
+    except OSError as err:
+        raise LogError(f"Cannot open the recording {path}: {err.strerror}.") from None
+    try:
+        _check_framing(file, path)
+        reader = make_reader(file, decoder_factories=[DecoderFactory()])
+        if not isinstance(reader, SeekingReader):
+            raise LogError(f"{path} cannot be read with seeks.")
+        try:
+            profile = reader.get_header().profile
+            summary = reader.get_summary()
+        except (McapError, EOFError, ValueError) as err:
+            raise TruncatedLogError(
+                f"{path} has a damaged header or summary ({err}); recover it with "
+                f"{recover_hint(path)}."
+            ) from None
+        if profile != PROFILE:
+            raise LogError(
+                f"{path} has the MCAP profile {profile!r}, not {PROFILE!r}: it is not a "
+                "ROS 2 recording."
+            )
+        if summary is None or summary.statistics is None:
+            raise TruncatedLogError(
+                f"{path} has no summary section (message index); rebuild it with "
+                f"{recover_hint(path)}."
+            )
+    except BaseException:
+        file.close()
+        raise
+    return _File(path, file, reader, summary)
 
 
 def _check_framing(file: BinaryIO, path: Path) -> None:
@@ -263,6 +296,18 @@ def _check_framing(file: BinaryIO, path: Path) -> None:
             f"killed); recover it with {recover_hint(path)}."
         )
     file.seek(0)
+
+
+def _merged_topics(per_file: list[dict[str, TopicInfo]]) -> dict[str, TopicInfo]:
+    """The topics of a recording's files, their message counts summed."""
+    topics: dict[str, TopicInfo] = {}
+    for file_topics in per_file:
+        for name, info in file_topics.items():
+            known = topics.get(name)
+            topics[name] = info if known is None else replace(
+                known, message_count=known.message_count + info.message_count
+            )
+    return topics
 
 
 def _topics(summary: Summary) -> dict[str, TopicInfo]:

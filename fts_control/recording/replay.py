@@ -79,6 +79,7 @@ class ReplaySchedule:
         with McapLog(self.path) as log:
             recorded = log.topics
             first_ns = log.start_time_ns
+            files = log.files
         selected = list(recorded) if topics is None else list(topics)
         unknown = [name for name in selected if name not in recorded]
         if unknown:
@@ -86,16 +87,17 @@ class ReplaySchedule:
         self.types = {self.remaps.get(name, name): recorded[name].type_name for name in selected}
         begin_ns = first_ns + int(round(start * NANOSECONDS))
         self.messages: list[ScheduledMessage] = []
-        try:
-            with self.path.open("rb") as file:
-                for _, channel, message in make_reader(file).iter_messages(topics=selected, log_time_order=True):
-                    if message.log_time < begin_ns:
-                        continue
-                    due = (message.log_time - begin_ns) / NANOSECONDS / rate
-                    self.messages.append(ScheduledMessage(due, self.remaps.get(channel.topic, channel.topic),
-                                                          bytes(message.data), message.log_time))
-        except McapError as error:
-            raise LogError(f"{self.path} is damaged and cannot be read on: {error}.") from None
+        for file_path in files:  # a split bag's files in order
+            try:
+                with file_path.open("rb") as file:
+                    for _, channel, message in make_reader(file).iter_messages(topics=selected, log_time_order=True):
+                        if message.log_time < begin_ns:
+                            continue
+                        due = (message.log_time - begin_ns) / NANOSECONDS / rate
+                        self.messages.append(ScheduledMessage(due, self.remaps.get(channel.topic, channel.topic),
+                                                              bytes(message.data), message.log_time))
+            except McapError as error:
+                raise LogError(f"{file_path} is damaged and cannot be read on: {error}.") from None
         if not self.messages:
             raise ReplayError(f"{self.path} has no message of {selected} after {start} s")
         # One pass lasts until the last message plus one mean message interval, so a loop keeps the rhythm.

@@ -22,6 +22,8 @@ STORAGE_IDENTIFIER = "mcap"
 SERIALIZATION_FORMAT = "cdr"
 METADATA_RECORD_NAME = "rosbag2"
 METADATA_RECORD_KEY = "serialized_metadata"
+METADATA_FILE_KEY = "rosbag2_bagfile_information"
+"""The one key of a bag folder's ``metadata.yaml``; beneath it, the bag metadata."""
 
 _INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 """RMW_DURATION_INFINITE as rosbag2 writes it (what Fast DDS reports for an unset deadline)."""
@@ -73,48 +75,92 @@ class TopicRecord:
 
 
 @dataclass
-class BagMetadata:
-    """rosbag2's bag metadata of one recording (one MCAP file).
+class FileRecord:
+    """One MCAP file of a bag: its name beside ``metadata.yaml`` and the log times it holds (ns)."""
 
-    Times are nanoseconds: ``starting_time_ns`` since the epoch of the log times written,
-    ``duration_ns`` from the first to the last log time.
+    path: str
+    message_count: int = 0
+    first_log_time_ns: int | None = None
+    last_log_time_ns: int | None = None
+
+    def count(self, log_time_ns: int) -> None:
+        """One more message, logged at ``log_time_ns``."""
+        self.message_count += 1
+        if self.first_log_time_ns is None:
+            self.first_log_time_ns = self.last_log_time_ns = log_time_ns
+        else:
+            self.first_log_time_ns = min(self.first_log_time_ns, log_time_ns)
+            self.last_log_time_ns = max(self.last_log_time_ns, log_time_ns)
+
+    def to_yaml_dict(self) -> dict[str, Any]:
+        """This file's entry of ``files`` (``convert<FileInformation>::encode``)."""
+        duration, starting_time = _times(self.first_log_time_ns, self.last_log_time_ns)
+        return {"path": self.path, "starting_time": starting_time, "duration": duration,
+                "message_count": self.message_count}
+
+
+@dataclass
+class BagMetadata:
+    """rosbag2's bag metadata of one recording: one MCAP file, or the split files of a bag.
+
+    ``topics`` counts the messages of the whole bag; each of ``files`` those of one file, the
+    last being the one written now. Times are ns since the epoch of the log times written.
     """
 
-    file_name: str
     custom_data: dict[str, str] = field(default_factory=dict)
-    topics: list[TopicRecord] = field(default_factory=list)
-    starting_time_ns: int = 0
-    duration_ns: int = 0
+    topics: dict[str, TopicRecord] = field(default_factory=dict)
+    files: list[FileRecord] = field(default_factory=list)
 
     @property
     def message_count(self) -> int:
         """Messages written on all topics."""
-        return sum(topic.message_count for topic in self.topics)
+        return sum(topic.message_count for topic in self.topics.values())
 
-    def to_yaml(self) -> str:
-        """The ``serialized_metadata`` YAML text (the bag metadata node, without the
-        ``rosbag2_bagfile_information`` key that only ``metadata.yaml`` adds)."""
-        duration = {"nanoseconds": self.duration_ns}
-        starting_time = {"nanoseconds_since_epoch": self.starting_time_ns}
-        return _dump({
+    def add_file(self, path: str) -> None:
+        """Begin the next file, ``path`` (relative to the bag's folder)."""
+        self.files.append(FileRecord(path))
+
+    def count(self, topic: TopicRecord, log_time_ns: int) -> None:
+        """One more message on ``topic``, written into the newest file."""
+        topic.message_count += 1
+        self.files[-1].count(log_time_ns)
+
+    def to_yaml_dict(self) -> dict[str, Any]:
+        """The bag metadata node, keys in the order of ``convert<BagMetadata>::encode``."""
+        timed = [file for file in self.files if file.message_count]
+        first = min((file.first_log_time_ns for file in timed), default=None)
+        last = max((file.last_log_time_ns for file in timed), default=None)
+        duration, starting_time = _times(first, last)
+        return {
             "version": METADATA_VERSION,
             "storage_identifier": STORAGE_IDENTIFIER,
             "duration": duration,
             "starting_time": starting_time,
             "message_count": self.message_count,
-            "topics_with_message_count": [_topic_yaml_dict(topic) for topic in self.topics],
+            "topics_with_message_count": [_topic_yaml_dict(topic) for topic in self.topics.values()],
             "compression_format": "",
             "compression_mode": "",
-            "relative_file_paths": [self.file_name],
-            "files": [{
-                "path": self.file_name,
-                "starting_time": starting_time,
-                "duration": duration,
-                "message_count": self.message_count,
-            }],
+            "relative_file_paths": [file.path for file in self.files],
+            "files": [file.to_yaml_dict() for file in self.files],
             "custom_data": dict(self.custom_data),
             "ros_distro": ROS_DISTRO,
-        })
+        }
+
+    def to_yaml(self) -> str:
+        """The ``serialized_metadata`` YAML text (the bag metadata node, without the
+        ``rosbag2_bagfile_information`` key that only ``metadata.yaml`` adds)."""
+        return _dump(self.to_yaml_dict())
+
+    def to_metadata_file(self) -> str:
+        """The text of the bag folder's ``metadata.yaml`` (``MetadataIo::write_metadata``)."""
+        return _dump({METADATA_FILE_KEY: self.to_yaml_dict()})
+
+
+def _times(first_ns: int | None, last_ns: int | None) -> tuple[dict[str, int], dict[str, int]]:
+    """The ``duration`` and ``starting_time`` nodes of the log times from ``first_ns`` to
+    ``last_ns`` (0 and 0 without any)."""
+    first_ns = first_ns or 0
+    return {"nanoseconds": (last_ns or 0) - first_ns}, {"nanoseconds_since_epoch": first_ns}
 
 
 def parse_bag_metadata(text: str) -> dict[str, Any]:

@@ -56,7 +56,7 @@ from .columns import ControllerStateColumns, JointStateColumns, StampedColumns
 from .errors import LogError
 from .reader import McapLog
 from .rosbag2_metadata import OfferedQos, offered_qos_yaml
-from .writer import McapRecorder
+from .split_recorder import NO_SPLIT, SplitLimits, open_recorder
 
 METADATA_NAME = "fts_control"  # metadata record: parameters (JSON), version, mode
 RECORDER_METADATA_NAME = "fts_control_recorder"  # written at close: counts and drops (JSON)
@@ -154,7 +154,8 @@ def _first_per_step(steps: np.ndarray, keep: np.ndarray | None = None) -> tuple[
 
 
 def load_run(path: str | Path) -> RecordedRun:
-    """Read ``path`` (a recording of the graph) back into a trace; LogError subclasses on faults."""
+    """Read ``path`` (a recording of the graph: a file, or a split bag's folder or metadata.yaml)
+    back into a trace; LogError subclasses on faults."""
     path = Path(path)
     with McapLog(path, required_topics=TRACE_TOPICS) as log:
         config, record = load_config(log)
@@ -162,6 +163,7 @@ def load_run(path: str | Path) -> RecordedRun:
         recorder = {}
         if RECORDER_METADATA_NAME in log.metadata_names:
             recorder = json.loads(log.metadata(RECORDER_METADATA_NAME).get("report", "{}"))
+        files = log.files
     names, period = config.joint_names, config.control_period
     states = JointStateColumns(JointStateCodec(names, period), require_effort=False)  # the trace needs q, dq
     stamped = {topic.name: StampedColumns(StampedArrayCodec(topic, names, period))
@@ -170,12 +172,13 @@ def load_run(path: str | Path) -> RecordedRun:
     collectors: dict[str, JointStateColumns | StampedColumns | ControllerStateColumns] = {
         JOINT_STATES.name: states, **stamped, CONTROLLER_STATE.name: blocks}
     realtime = record.get("mode") == "realtime"
-    try:
-        with path.open("rb") as file:
-            for _, channel, message in make_reader(file).iter_messages(topics=list(collectors), log_time_order=False):
-                collectors[channel.topic].add(message.data)
-    except McapError as error:
-        raise LogError(f"{path} is damaged and cannot be read on: {error}.") from None
+    for file_path in files:  # a split bag's files in order: its messages in the order written
+        try:
+            with file_path.open("rb") as file:
+                for _, channel, message in make_reader(file).iter_messages(topics=list(collectors), log_time_order=False):
+                    collectors[channel.topic].add(message.data)
+        except McapError as error:
+            raise LogError(f"{file_path} is damaged and cannot be read on: {error}.") from None
 
     stamps, state_values = states.columns()
     state_keys = np.array([stamp_key(stamp) for stamp in stamps.tolist()] if realtime else
@@ -306,15 +309,17 @@ def lockstep_messages(trace: Trace, config: SystemConfig):
         previous_applied = applied
 
 
-def write_lockstep_log(path: str | Path, trace: Trace, config: SystemConfig, messages=None) -> dict[str, int]:
+def write_lockstep_log(path: str | Path, trace: Trace, config: SystemConfig, messages=None,
+                       split: SplitLimits = NO_SPLIT) -> dict[str, int]:
     """Write the recording of a lockstep run of ``config`` whose in-process trace is ``trace``:
-    ``messages`` (default: every one of :func:`lockstep_messages`; a test may leave some out).
+    ``messages`` (default: every one of :func:`lockstep_messages`; a test may leave some out),
+    into one file, or into the bag folder ``path`` split at ``split``.
 
     Every topic of the contract is declared (status gets no message); log and publish time are
     t_k. Returns the messages written per topic.
     """
     counts = {name: 0 for name in TOPICS}
-    with McapRecorder(path, metadata={"fts_control_mode": "lockstep"}) as recorder:
+    with open_recorder(path, split, metadata={"fts_control_mode": "lockstep"}) as recorder:
         for topic in TOPICS.values():
             recorder.add_topic(topic.name, topic.type_name, topic_qos_yaml(topic))
         recorder.add_metadata(METADATA_NAME, run_metadata(config.values, "lockstep"))

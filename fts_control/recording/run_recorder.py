@@ -1,4 +1,5 @@
-"""``RunRecorder``: one run of the graph into one MCAP file; what ``recorder_node`` drives.
+"""``RunRecorder``: one run of the graph into one MCAP file, or into a bag folder of split files
+(:mod:`fts_control.recording.split_recorder`); what ``recorder_node`` drives.
 
 It declares every topic of :data:`fts_control.wire.codecs.TOPICS`, stores the run's parameter
 set and the package version in the ``fts_control`` metadata record at once (so even a killed
@@ -29,21 +30,21 @@ from ..wire.codecs import JointStateCodec, MessageError, StampedArrayCodec, step
 from ..wire.topics import JOINT_STATES, MODES, TOPICS, Topic
 from .columns import StampedColumns
 from .run_log import METADATA_NAME, RECORDER_METADATA_NAME, run_metadata, topic_qos_yaml
-from .writer import McapRecorder
+from .split_recorder import NO_SPLIT, SplitLimits, open_recorder
 
 
 class RunRecorder:
     """Records the graph's topics of one run; use as a context manager or call :meth:`close`."""
 
     def __init__(self, path: str | Path, values: Mapping[str, Any], mode: str = "lockstep",
-                 topics: Mapping[str, Topic] = TOPICS):
+                 topics: Mapping[str, Topic] = TOPICS, split: SplitLimits = NO_SPLIT):
         if mode not in MODES:
             raise ValueError(f"mode {mode!r} is not one of {MODES}")
         self.mode = mode
         self.period = float(values["control_period"])
         self.topics = dict(topics)
-        self._recorder = McapRecorder(path, metadata={"fts_control_mode": mode},
-                                      compression=values["recording.compression"])
+        self._recorder = open_recorder(path, split, metadata={"fts_control_mode": mode},
+                                       compression=values["recording.compression"])
         for topic in self.topics.values():
             self._recorder.add_topic(topic.name, topic.type_name, topic_qos_yaml(topic))
         self._recorder.add_metadata(METADATA_NAME, run_metadata(values, mode))

@@ -92,6 +92,7 @@ class McapRecorder(Closing):
         metadata: Mapping[str, str] | None = None,
         definitions: MessageDefinitionSource | None = None,
         compression: str = "none",
+        bag: BagMetadata | None = None,
     ) -> None:
         """Create ``path`` and write the MCAP header and the opening ``rosbag2`` record.
 
@@ -102,6 +103,8 @@ class McapRecorder(Closing):
             metadata: The run's key/value data, stored as the bag's ``custom_data``.
             definitions: Where message definitions are looked up (default: installed packages).
             compression: How chunks are compressed: a name of :data:`COMPRESSIONS`.
+            bag: The metadata of the bag this file continues (a split recording: its topics
+                and earlier files); default: a bag of this one file, with ``metadata``.
 
         Raises:
             RecorderError: ``path`` exists, ``metadata`` holds a non-string key or value, or
@@ -115,20 +118,20 @@ class McapRecorder(Closing):
         if compression not in COMPRESSIONS:
             raise RecorderError(f"compression {compression!r} is not one of {list(COMPRESSIONS)}.")
         self._path = Path(path)
-        self._bag = BagMetadata(self._path.name, _string_map("metadata", metadata or {}))
+        self._bag = BagMetadata(string_map("metadata", metadata or {})) if bag is None else bag
         self._definitions = definitions or MessageDefinitionSource()
         self._flush_interval_s = flush_interval_s
         try:
             self._file = _FlushingFile(self._path.open("xb"))
         except FileExistsError:
             raise RecorderError(f"Refusing to overwrite the existing file {self._path}.") from None
+        self._bag.add_file(self._path.name)
         self._writer = Writer(
             self._file, chunk_size=chunk_size, compression=COMPRESSIONS[compression]
         )
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._schema_ids: dict[str, int] = {}
         self._channels: dict[str, tuple[int, TopicRecord]] = {}
-        self._log_time_range_ns: tuple[int, int] | None = None
         self._last_flush_s = time.monotonic()
         self._closed = False
         self._write_bag_metadata()
@@ -137,6 +140,12 @@ class McapRecorder(Closing):
     def path(self) -> Path:
         """The file being written."""
         return self._path
+
+    @property
+    def size_bytes(self) -> int:
+        """Bytes written into the file so far (not the chunk being filled), as rosbag2's MCAP
+        storage reports ``get_bagfile_size``."""
+        return self._file.tell()
 
     def add_topic(
         self,
@@ -171,9 +180,11 @@ class McapRecorder(Closing):
             schema_id=self._schema_id(definition),
             metadata={"offered_qos_profiles": qos, "topic_type_hash": definition.type_hash},
         )
-        topic = TopicRecord(name, definition.type_name, qos, definition.type_hash)
+        # A split file re-declares the bag's topics: their counts go on.
+        topic = self._bag.topics.setdefault(
+            name, TopicRecord(name, definition.type_name, qos, definition.type_hash)
+        )
         self._channels[name] = (channel_id, topic)
-        self._bag.topics.append(topic)
 
     def write(
         self, topic: str, serialized_cdr: bytes, log_time_ns: int, publish_time_ns: int
@@ -197,7 +208,7 @@ class McapRecorder(Closing):
                 f"Topic {topic!r} was not added with add_topic before writing to {self._path}."
             ) from None
         self._writer.add_message(channel_id, log_time_ns, serialized_cdr, publish_time_ns)
-        self._count(record, log_time_ns)
+        self._bag.count(record, log_time_ns)
         now_s = time.monotonic()
         if now_s - self._last_flush_s >= self._flush_interval_s:
             self._writer.flush()
@@ -215,7 +226,7 @@ class McapRecorder(Closing):
                 f"Metadata name {name!r} is reserved for the bag metadata; pass the run's data "
                 "as McapRecorder(metadata=...) instead."
             )
-        self._writer.add_metadata(name, _string_map(name, data))
+        self._writer.add_metadata(name, string_map(name, data))
 
     def add_attachment(
         self,
@@ -261,19 +272,7 @@ class McapRecorder(Closing):
             )
         return self._schema_ids[definition.type_name]
 
-    def _count(self, record: TopicRecord, log_time_ns: int) -> None:
-        record.message_count += 1
-        if self._log_time_range_ns is None:
-            self._log_time_range_ns = (log_time_ns, log_time_ns)
-        else:
-            first, last = self._log_time_range_ns
-            self._log_time_range_ns = (min(first, log_time_ns), max(last, log_time_ns))
-
     def _write_bag_metadata(self) -> None:
-        if self._log_time_range_ns is not None:
-            first, last = self._log_time_range_ns
-            self._bag.starting_time_ns = first
-            self._bag.duration_ns = last - first
         self._writer.add_metadata(
             METADATA_RECORD_NAME, {METADATA_RECORD_KEY: self._bag.to_yaml()}
         )
@@ -283,7 +282,7 @@ class McapRecorder(Closing):
             raise RecorderError(f"The recording {self._path} is already closed.")
 
 
-def _string_map(name: str, data: Mapping[str, str]) -> dict[str, str]:
+def string_map(name: str, data: Mapping[str, str]) -> dict[str, str]:
     """``data`` as a plain dict, after checking that every key and value is a string."""
     for key, value in data.items():
         if not isinstance(key, str) or not isinstance(value, str):
