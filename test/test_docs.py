@@ -4,8 +4,9 @@ neither the docs nor the package's comments read like a work diary.
 Checked files: README.md and docs/*.md (links and words), and the comments and docstrings of
 every module under fts_control/ (words).
 
-Links. A markdown link `[text](target)` and a bare `file.md#anchor` reference must name a file
-or directory of the repository, relative to the file that holds it, and an `#anchor` must be
+Links. A markdown link `[text](target)` must name a file or directory of the repository,
+relative to the file that holds it; a bare `file.md#anchor` reference in the text (not a link,
+so read as a path) may also be relative to the repository's root. An `#anchor` must be
 the GitHub anchor of one of that file's headings (lowercase, punctuation but `-` and `_`
 dropped, spaces to `-`, `-1`, `-2`, ... for repeats; headings inside code fences do not count).
 A target that leaves the repository's root (`../` too many times), an absolute path (`/work`,
@@ -91,13 +92,16 @@ def heading_anchors(path: Path) -> set[str]:
 
 
 def link_targets(path: Path) -> list[tuple[int, str]]:
-    """Every link target of a markdown file: markdown links and bare `file.md#anchor` references."""
-    targets = []
-    for number, line in prose_lines(path):
-        targets += [(number, match.group(1)) for match in MARKDOWN_LINK.finditer(line)]
-        text = MARKDOWN_LINK.sub(" ", line)
-        targets += [(number, match.group(1)) for match in BARE_ANCHOR_REFERENCE.finditer(text)]
-    return targets
+    """The targets of a markdown file's links `[text](target)`: (line number, target)."""
+    return [(number, match.group(1))
+            for number, line in prose_lines(path) for match in MARKDOWN_LINK.finditer(line)]
+
+
+def bare_references(path: Path) -> list[tuple[int, str]]:
+    """The `file.md#anchor` references of a markdown file's text outside its links."""
+    return [(number, match.group(1))
+            for number, line in prose_lines(path)
+            for match in BARE_ANCHOR_REFERENCE.finditer(MARKDOWN_LINK.sub(" ", line))]
 
 
 def link_problem(source: Path, target: str) -> str | None:
@@ -160,6 +164,9 @@ def test_every_link_resolves_inside_the_repository(doc):
     broken = [f"{relative(doc)}:{number}: {target}: {problem}"
               for number, target in link_targets(doc)
               if (problem := link_problem(doc, target))]
+    broken += [f"{relative(doc)}:{number}: {target}: {problem}"
+               for number, target in bare_references(doc)
+               if (problem := link_problem(doc, target)) and link_problem(ROOT / "README.md", target)]
     broken += [f"{relative(doc)}:{number}: mentions ../shared, outside the repository"
                for number, line in prose_lines(doc) if "../shared" in line]
     assert broken == []
@@ -212,5 +219,6 @@ def test_headings_anchor_as_on_github(tmp_path):
                    encoding="utf-8")
     assert heading_anchors(doc) == {"spinning-and-what-1-khz-costs-here", "fts-control-recover-amcap",
                                     "15-discretisation", "repeat", "repeat-1"}
-    doc.write_text("[a](x.md) and see y.md#top, `code` [b](z.md#h \"title\")\n", encoding="utf-8")
-    assert link_targets(doc) == [(1, "x.md"), (1, "z.md#h"), (1, "y.md#top")]
+    doc.write_text("[a](x.md) and see docs/y.md#top, `code` [b](z.md#h \"title\")\n", encoding="utf-8")
+    assert link_targets(doc) == [(1, "x.md"), (1, "z.md#h")]
+    assert bare_references(doc) == [(1, "docs/y.md#top")]
