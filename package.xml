@@ -7,24 +7,32 @@
   <maintainer email="fts-control@example.com">fts_control maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every ROS package that fts_control/ and launch/ import, or name as a message type
+       (test/test_package_manifest.py checks it). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>control_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>action_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <depend>control_msgs</depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+
+  <!-- Python dependencies by their rosdep keys (the pins are in requirements/python.txt). -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>launch</exec_depend>
-  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+  <!-- pip-only: mcap mcap-ros2-support rosbags mujoco foxglove-sdk pyarrow dask distributed
+       (no rosdep key that installs them from the system's packages): pip install -r requirements/python.txt -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-websockets</test_depend>
   <test_depend>domain_coordinator</test_depend>
 
   <export>
