@@ -1,6 +1,7 @@
 """recorder_node: every topic of the graph into one MCAP file (fts_control.recording.run_recorder).
 
     recorder_node --output RUN.mcap [--mode lockstep|realtime] --ros-args [--params-file F] [-p k:=v]
+    recorder_node --output BAG [--max-bag-duration S] [--max-bag-size BYTES] ...   (a split bag folder)
 
 (or ``-p output:=RUN.mcap``). The schema parameters are declared like every node's, so the file
 stores the run's full parameter set. SIGINT/SIGTERM close the file (summary and index written).
@@ -15,6 +16,7 @@ import json
 import sys
 import time
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.utilities import remove_ros_args
 
@@ -23,6 +25,7 @@ from ..wire.topics import DEFAULT_MODE, JOINT_STATES, MODES, STATUS, TOPICS, lis
 from ..process_cpu import resident_kib
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
+from ..recording.split_recorder import SplitLimits
 from .graph_node import STATUS_PERIOD, load_config
 from .process import run_process
 from ..exit_codes import EXIT_BAD_INPUT
@@ -35,13 +38,16 @@ MATCH_CHECK_PERIOD = 0.01  # s between two checks that every other topic is matc
 class RecorderNode(Node):
     """Raw subscriptions to every topic of the contract, handed to a RunRecorder."""
 
-    def __init__(self, output: str | None, mode: str):
+    def __init__(self, output: str | None, mode: str, max_bag_duration: float = 0.0,
+                 max_bag_size: int = 0):
         super().__init__(NAME)
         config = load_config(self)
         output = self.declare_parameter("output", output or "").value
         if not output:
             raise ParameterError("recorder_node needs the output file: --output RUN.mcap or -p output:=RUN.mcap")
-        self.recorder = RunRecorder(output, config.values, mode)
+        split = SplitLimits(float(self._declare_split("max_bag_duration", max_bag_duration)),
+                            int(self._declare_split("max_bag_size", max_bag_size)))
+        self.recorder = RunRecorder(output, config.values, mode, split=split)
         # /joint_states last: the plant starts the run once every listener subscribes to it, so
         # by then every other subscription of the recorder is matched to its publisher (DDS
         # matches each topic on its own; a late match would lose the run's first samples).
@@ -54,6 +60,12 @@ class RecorderNode(Node):
         self.statuses = 0
         self.create_timer(STATUS_PERIOD, self.publish_status)
         self.get_logger().info(f"recording {len(TOPICS)} topics ({mode}) to {output}")
+
+    def _declare_split(self, name: str, flag: float | int):
+        """A split limit: the flag's value unless ``-p NAME:=...`` sets it (0: no split)."""
+        descriptor = ParameterDescriptor(dynamic_typing=True, read_only=True,
+                                         description=f"--{name.replace('_', '-')}; docs/recording.md")
+        return self.declare_parameter(name, flag, descriptor).value
 
     def _subscribe(self, topic):
         # Drops are counted as missing steps (run_recorder); no message_lost event callbacks.
@@ -84,6 +96,10 @@ class RecorderNode(Node):
 def parse_arguments(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
     parser.add_argument("--output", metavar="RUN.mcap", help="the file to create (it must not exist)")
+    parser.add_argument("--max-bag-duration", type=float, default=0.0, metavar="S",
+                        help="split: a new file of the bag folder --output every S seconds of log time (0: none)")
+    parser.add_argument("--max-bag-size", type=int, default=0, metavar="BYTES",
+                        help="split: a new file of the bag folder --output every BYTES bytes (0: none; else >= 1024)")
     parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
                         help="lockstep: log simulation time t_k; realtime: log receive time")
     return parser.parse_args(remove_ros_args(argv)[1:])
@@ -92,7 +108,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     options = parse_arguments(argv)
-    return run_process(lambda: RecorderNode(options.output, options.mode), NAME, argv,
+    return run_process(lambda: RecorderNode(options.output, options.mode, options.max_bag_duration,
+                                            options.max_bag_size), NAME, argv,
                        refused=(ParameterError, RecorderError), refused_status=EXIT_BAD_INPUT)
 
 
