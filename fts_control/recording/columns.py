@@ -44,6 +44,57 @@ class _Rejections:
             self.first_error = str(error)
 
 
+class _LayoutColumns(_Rejections):
+    """Messages collected per layout (each with its ``gather`` index, ``raws`` and stream
+    ``order``), turned into columns once: the one ``columns`` of both collectors below."""
+
+    def __init__(self, value_shape: tuple[int, ...]) -> None:
+        super().__init__()
+        self._layouts: dict = {}
+        self._value_shape = value_shape  # of one row of values
+        self._count = 0
+        self._columns: tuple[np.ndarray, np.ndarray] | None = None
+
+    def columns(self) -> tuple[np.ndarray, np.ndarray]:
+        """Keys (count,) and values (count, *value shape) of every accepted message (every step
+        of it), in stream order; what a key and a row are, the collector's class says."""
+        if self._columns is None:
+            parts = [self._gather(layout) for layout in self._layouts.values()
+                     if layout.gather is not None and layout.raws]
+            parts += self._decoded_alone()
+            if not parts:
+                self._columns = np.zeros(0, dtype=np.int64), np.zeros((0, *self._value_shape))
+            else:
+                keys, values, order = zip(*parts)
+                rows = np.argsort(np.concatenate(order), kind="stable")
+                self._columns = np.concatenate(keys)[rows], np.concatenate(values)[rows]
+        return self._columns
+
+    def _accepted(self, valid: np.ndarray, raws: list[bytes]) -> np.ndarray:
+        """``valid`` (the bulk check of each message's values), plus the messages the bulk
+        check refused but the codec accepts; the codec's refusals are counted."""
+        for i in np.flatnonzero(~valid):
+            try:
+                self._decode(raws[i])
+            except MessageError as error:
+                self._reject(error)
+            else:
+                valid[i] = True
+        return valid
+
+    def _gather(self, layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Keys, values and stream order of the accepted messages of one layout."""
+        raise NotImplementedError
+
+    def _decode(self, raw: bytes) -> None:
+        """Decode one message with the codec (MessageError if it refuses it)."""
+        raise NotImplementedError
+
+    def _decoded_alone(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Keys, values and order of messages decoded one by one, outside any layout."""
+        return []
+
+
 @dataclass
 class _StampedLayout:
     """One message layout of a step-stamped topic and the messages collected in it."""
@@ -56,19 +107,20 @@ class _StampedLayout:
     order: list[int] = field(default_factory=list)  # each message's position in the stream
 
 
-class StampedColumns(_Rejections):
-    """The messages of one step-stamped Float64MultiArray topic, decoded by ``codec``."""
+class StampedColumns(_LayoutColumns):
+    """The messages of one step-stamped Float64MultiArray topic, decoded by ``codec``.
+
+    ``columns()``: step keys (count,) and values (count, fields, n), fields in the topic's order
+    and joints in the configured order: every step of every accepted message, in stream order.
+    """
 
     def __init__(self, codec: StampedArrayCodec):
-        super().__init__()
+        super().__init__((len(codec.topic.fields), len(codec.joints)))
         self.codec = codec
         self._reader = Float64MultiArrayReader()
-        self._layouts: dict[tuple, _StampedLayout] = {}
         self._template = None  # the reader's layout of the previous message, and its entry
         self._layout: _StampedLayout | None = None
         self._zeros = np.zeros(0)
-        self._count = 0
-        self._columns: tuple[np.ndarray, np.ndarray] | None = None
 
     def _read(self, raw: bytes) -> tuple[_StampedLayout, np.ndarray]:
         """The layout of ``raw`` and its data; MessageError if it is not CDR or the codec
@@ -120,36 +172,18 @@ class StampedColumns(_Rejections):
         layout.raws.append(raw)
         layout.order.append(order)
 
-    def columns(self) -> tuple[np.ndarray, np.ndarray]:
-        """Step keys (count,) and values (count, fields, n), fields in the topic's order and
-        joints in the configured order: every step of every accepted message, in stream order."""
-        if self._columns is not None:
-            return self._columns
-        keys, values, order = [], [], []
-        for layout in self._layouts.values():
-            if layout.gather is None or not layout.data:
-                continue
-            data = np.stack(layout.data)
-            first = data[:, 0]
-            accepted = np.isfinite(data).all(axis=1) & (first >= 0) & (first == np.floor(first))
-            for i in np.flatnonzero(~accepted):
-                try:
-                    self.codec.decode_steps(layout.raws[i])
-                except MessageError as error:
-                    self._reject(error)
-                else:
-                    accepted[i] = True
-            data = data[accepted]
-            keys.append((data[:, :1].astype(np.int64) + layout.offsets).ravel())
-            values.append(data[:, layout.gather].reshape(-1, *layout.gather.shape[1:]))
-            order.append(np.repeat(np.asarray(layout.order)[accepted], layout.offsets.size))
-        if not keys:
-            shape = (0, len(self.codec.topic.fields), len(self.codec.joints))
-            self._columns = np.zeros(0, dtype=np.int64), np.zeros(shape)
-        else:
-            rows = np.argsort(np.concatenate(order), kind="stable")
-            self._columns = np.concatenate(keys)[rows], np.concatenate(values)[rows]
-        return self._columns
+    def _decode(self, raw: bytes) -> None:
+        self.codec.decode_steps(raw)
+
+    def _gather(self, layout: _StampedLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        data = np.stack(layout.data)
+        first = data[:, 0]
+        valid = np.isfinite(data).all(axis=1) & (first >= 0) & (first == np.floor(first))
+        accepted = self._accepted(valid, layout.raws)
+        data = data[accepted]
+        keys = (data[:, :1].astype(np.int64) + layout.offsets).ravel()
+        values = data[:, layout.gather].reshape(-1, *layout.gather.shape[1:])
+        return keys, values, np.repeat(np.asarray(layout.order)[accepted], layout.offsets.size)
 
 
 @dataclass
@@ -164,21 +198,22 @@ class _StateLayout:
     order: list[int] = field(default_factory=list)
 
 
-class JointStateColumns(_Rejections):
+class JointStateColumns(_LayoutColumns):
     """The messages of /joint_states, decoded by ``codec`` (effort: zeros where a message has none,
-    which ``require_effort`` refuses)."""
+    which ``require_effort`` refuses).
+
+    ``columns()``: stamps (count,) in ns and values (count, 3, n): position, velocity and effort
+    in the configured joint order, every accepted message in stream order.
+    """
 
     def __init__(self, codec: JointStateCodec, require_effort: bool = True):
-        super().__init__()
+        super().__init__((3, len(codec.joints)))
         self.codec = codec
         self.require_effort = require_effort
         self._reader = JointStateReader()
-        self._layouts: dict[tuple[str, ...], _StateLayout] = {}
         self._names: tuple[str, ...] | None = None  # the joint list of the previous message, and its entry
         self._layout: _StateLayout | None = None
         self._singles: list[tuple[int, int, np.ndarray]] = []  # (order, stamp, (3, n)) decoded one by one
-        self._count = 0
-        self._columns: tuple[np.ndarray, np.ndarray] | None = None
 
     def _probe(self, names: tuple[str, ...]) -> _StateLayout:
         """The codec's reading of a joint list, from a message whose values are 0, 1, 2, ..."""
@@ -228,38 +263,22 @@ class JointStateColumns(_Rejections):
             return
         self._singles.append((order, sample.stamp_ns, np.stack((sample.position, sample.velocity, sample.effort))))
 
-    def columns(self) -> tuple[np.ndarray, np.ndarray]:
-        """Stamps (count,) in ns and values (count, 3, n): position, velocity and effort in the
-        configured joint order, every accepted message in stream order."""
-        if self._columns is not None:
-            return self._columns
-        stamps, values, order = [], [], []
-        for layout in self._layouts.values():
-            if layout.gather is None or not layout.stamps:
-                continue
-            table = np.stack([np.stack(arrays) for arrays in layout.arrays], axis=1)  # (messages, 3, joints)
-            accepted = np.isfinite(table).all(axis=(1, 2))
-            for i in np.flatnonzero(~accepted):
-                try:
-                    self.codec.decode(layout.raws[i], require_effort=self.require_effort)
-                except MessageError as error:
-                    self._reject(error)
-                else:
-                    accepted[i] = True
-            table = table[accepted]
-            stamps.append(np.asarray(layout.stamps, dtype=np.int64)[accepted])
-            values.append(table.reshape(table.shape[0], -1)[:, layout.gather])
-            order.append(np.asarray(layout.order)[accepted])
-        if self._singles:
-            stamps.append(np.array([stamp for _, stamp, _ in self._singles], dtype=np.int64))
-            values.append(np.array([value for _, _, value in self._singles]))
-            order.append(np.array([order_ for order_, _, _ in self._singles]))
-        if not stamps:
-            self._columns = np.zeros(0, dtype=np.int64), np.zeros((0, 3, len(self.codec.joints)))
-        else:
-            rows = np.argsort(np.concatenate(order), kind="stable")
-            self._columns = np.concatenate(stamps)[rows], np.concatenate(values)[rows]
-        return self._columns
+    def _decode(self, raw: bytes) -> None:
+        self.codec.decode(raw, require_effort=self.require_effort)
+
+    def _gather(self, layout: _StateLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        table = np.stack([np.stack(arrays) for arrays in layout.arrays], axis=1)  # (messages, 3, joints)
+        accepted = self._accepted(np.isfinite(table).all(axis=(1, 2)), layout.raws)
+        table = table[accepted]
+        return (np.asarray(layout.stamps, dtype=np.int64)[accepted],
+                table.reshape(table.shape[0], -1)[:, layout.gather], np.asarray(layout.order)[accepted])
+
+    def _decoded_alone(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        if not self._singles:
+            return []
+        return [(np.array([stamp for _, stamp, _ in self._singles], dtype=np.int64),
+                 np.array([value for _, _, value in self._singles]),
+                 np.array([order for order, _, _ in self._singles]))]
 
 
 class ControllerStateColumns(_Rejections):
