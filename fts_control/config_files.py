@@ -1,23 +1,19 @@
-"""Where the packaged parameter files are: the source tree, a pip prefix, or a ROS share dir."""
+"""Where the packaged parameter files are: the source tree, or fts_control's share directory (a
+colcon install on AMENT_PREFIX_PATH, a pip prefix)."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
+
+from .core.share_directories import share_directories
 
 
 def config_directory() -> Path:
     """The directory holding scenario1.yaml, scenario2.yaml, ... for this installation."""
     candidates = [
         Path(__file__).resolve().parent.parent / "config",  # source checkout / editable install
-        Path(sys.prefix) / "share" / "fts_control" / "config",  # pip install
+        *(share / "config" for share in share_directories("fts_control")),  # colcon or pip install
     ]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        candidates.append(Path(get_package_share_directory("fts_control")) / "config")
-    except Exception:  # not a ROS install, or the package is not in the ament index
-        pass
     for candidate in candidates:
         if (candidate / "scenario1.yaml").is_file():
             return candidate

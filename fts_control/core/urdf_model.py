@@ -36,6 +36,8 @@ from typing import Union
 import numpy as np
 import pinocchio
 
+from .share_directories import install_prefixes, share_directories
+
 UrdfSource = Union[str, os.PathLike]
 
 MOVABLE_TYPES = ("revolute", "continuous", "prismatic")
@@ -56,31 +58,28 @@ def _fail(message: str) -> UrdfError:
 PACKAGE_SCHEME = "package://"
 
 
-def share_directories(package: str) -> list[Path]:
-    """Where ``package://PACKAGE/...`` may point, in this order: PACKAGE's share directory under
-    each prefix of AMENT_PREFIX_PATH (a ROS install), under this Python's prefix (pip), and under
-    the cmeel prefix of its site-packages (Pinocchio's and example-robot-data's wheels)."""
-    import sysconfig
-
-    prefixes = [Path(prefix) for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if prefix]
-    prefixes += [Path(sysconfig.get_paths()["data"]), Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"]
-    return [prefix / "share" / package for prefix in prefixes]
+def _listed(paths: Sequence[Path]) -> str:
+    """The first three of ``paths`` for a message, then '...' if there are more."""
+    return ", ".join(str(path) for path in paths[:3]) + (", ..." if len(paths) > 3 else "")
 
 
 def resolve_path(source: UrdfSource) -> Path:
-    """A URDF file's path: ``package://PACKAGE/REST`` resolved by :func:`share_directories` (the
-    first that holds REST), anything else as a path. Raises UrdfError if no share directory holds
-    it."""
+    """A URDF file's path: ``package://PACKAGE/REST`` resolved in PACKAGE's share directories
+    (:func:`fts_control.core.share_directories.share_directories`, the first that holds REST),
+    anything else as a path. Raises UrdfError if no share directory holds it."""
     text = os.fspath(source)
     if not text.startswith(PACKAGE_SCHEME):
         return Path(text)
     package, _, rest = text[len(PACKAGE_SCHEME):].partition("/")
-    candidates = [directory / rest for directory in share_directories(package)]
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
+    directories = share_directories(package)
+    for directory in directories:
+        if (directory / rest).is_file():
+            return directory / rest
+    if not directories:
+        raise _fail(f"cannot find '{text}': package {package!r} has no share directory"
+                    f" (looked under {_listed(install_prefixes())})")
     raise _fail(f"cannot find '{text}': no share directory of package {package!r} holds {rest!r}"
-                f" (looked in {', '.join(str(c.parent) for c in candidates[:3])}{', ...' if len(candidates) > 3 else ''})")
+                f" (looked in {_listed(directories)})")
 
 
 def read_urdf(source: UrdfSource) -> str:
@@ -195,6 +194,154 @@ def _positive_factor(value: float, what: str) -> float:
     return value
 
 
+class _UrdfJoints:
+    """The URDF's joints by name, its movable ones in tree order and its robot's name; refuses
+    floating and planar joints and a URDF without a movable joint."""
+
+    def __init__(self, root: ET.Element):
+        self.robot = root.get("name", "")
+        self.by_name = {joint.name: joint for joint in map(_Joint, root.findall("joint"))}
+        self.movable = [name for name, joint in self.by_name.items() if joint.type in MOVABLE_TYPES]
+        for joint in self.by_name.values():
+            if joint.type in ("floating", "planar"):
+                raise _fail(f"joint {joint.name!r} of URDF robot {self.robot!r} is {joint.type}; only revolute,"
+                            " continuous, prismatic and fixed joints are supported")
+        if not self.movable:
+            raise _fail(f"URDF robot {self.robot!r} has no revolute, continuous or prismatic joint")
+        self.followers = {name: self.by_name[name].mimics for name in self.movable if self.by_name[name].mimics}
+
+    def check_movable(self, name: str, role: str) -> None:
+        """UrdfError unless ``name`` (given as a ``role`` joint) is a movable joint of the URDF."""
+        if name in self.movable:
+            return
+        if name in self.by_name:
+            raise _fail(f"{role} joint {name!r} is a {self.by_name[name].type} joint of URDF robot {self.robot!r},"
+                        " not a movable one")
+        raise _fail(f"{role} joint {name!r} is not in URDF robot {self.robot!r} (its movable joints:"
+                    f" {', '.join(self.movable)})")
+
+
+def _controlled_joints(joints: _UrdfJoints, controlled_joints: Sequence[str] | None) -> list[str]:
+    """The joints the controller drives: ``controlled_joints`` checked (movable, each once), or by
+    default every movable joint outside a mimic pair; a mimic joint and the joint it mimics are
+    never controlled."""
+    robot = joints.robot
+    if controlled_joints is None:
+        mimic_group = set(joints.followers) | set(joints.followers.values())
+        controlled = [name for name in joints.movable if name not in mimic_group]
+    else:
+        if isinstance(controlled_joints, str):
+            raise TypeError("controlled_joints must be a sequence of joint names, not one string")
+        controlled = list(controlled_joints)
+        for name in controlled:
+            joints.check_movable(name, "controlled")
+        duplicates = sorted({name for name in controlled if controlled.count(name) > 1})
+        if duplicates:
+            raise _fail(f"controlled_joints names {', '.join(map(repr, duplicates))} more than once")
+    if not controlled:
+        raise _fail(f"no joint of URDF robot {robot!r} is controlled")
+    for follower, leader in joints.followers.items():
+        if leader not in joints.by_name:
+            raise _fail(f"joint {follower!r} mimics {leader!r}, which is not in URDF robot {robot!r}")
+        if follower in controlled:
+            raise _fail(f"joint {follower!r} mimics {leader!r}: a mimic joint cannot be controlled;"
+                        " leave it out of controlled_joints (it is then locked)")
+        if leader in controlled:
+            raise _fail(f"joint {leader!r} is mimicked by {follower!r}: control neither or lock both"
+                        " (leave both out of controlled_joints)")
+    return controlled
+
+
+def _locked_positions(joints: _UrdfJoints, controlled: list[str],
+                      fixed_positions: Mapping[str, float] | None) -> tuple[dict[str, float], dict[str, float]]:
+    """(the given fixed positions, checked; where every movable joint that is not controlled is
+    locked): its given position, else multiplier * q + offset of the joint it mimics, else 0, each
+    within the joint's limits."""
+    given = dict(fixed_positions or {})
+    for name, value in given.items():
+        joints.check_movable(name, "fixed_positions")
+        if name in controlled:
+            raise _fail(f"joint {name!r} is both controlled and in fixed_positions")
+        if not math.isfinite(float(value)):
+            raise _fail(f"fixed_positions[{name!r}] is {value!r}; it must be finite")
+    locked: dict[str, float] = {}
+
+    def lock_position(name: str) -> float:
+        if name not in locked:
+            joint = joints.by_name[name]
+            if name in given:
+                locked[name] = float(given[name])
+            elif joint.mimics is not None:
+                locked[name] = joint.multiplier * lock_position(joint.mimics) + joint.offset
+            else:
+                locked[name] = 0.0
+            if joint.lower is not None and not joint.lower <= locked[name] <= joint.upper:
+                raise _fail(f"joint {name!r} would be locked at {locked[name]!r}, outside its limits"
+                            f" [{joint.lower!r}, {joint.upper!r}]: give its position in fixed_positions")
+        return locked[name]
+
+    for name in joints.movable:
+        if name not in controlled:
+            lock_position(name)
+    return given, locked
+
+
+def _reduced_model(root: ET.Element, robot: str, locked: Mapping[str, float], controlled: list[str]) -> pinocchio.Model:
+    """Pinocchio's model of the URDF with the ``locked`` joints locked at their positions
+    (``pinocchio.buildReducedModel``): the controlled joints remain."""
+    try:
+        full = pinocchio.buildModelFromXML(_pinocchio_text(root))
+    except (ValueError, RuntimeError) as error:
+        raise _fail(f"Pinocchio cannot build URDF robot {robot!r}: {error}") from None
+    if full.nq != full.nv:
+        raise _fail(f"URDF robot {robot!r} has a joint with more coordinates than velocities")
+    reference = pinocchio.neutral(full)
+    for name, value in locked.items():
+        reference[full.joints[full.getJointId(name)].idx_q] = value
+    lock_ids = [full.getJointId(name) for name in locked]
+    model = pinocchio.buildReducedModel(full, lock_ids, reference) if lock_ids else full
+    names = tuple(model.names[1:])
+    if sorted(names) != sorted(controlled):
+        raise _fail(f"Pinocchio's reduced model of {robot!r} has joints {names}, expected {controlled}")
+    return model
+
+
+def _effort_limits(model: pinocchio.Model, joints: _UrdfJoints) -> np.ndarray:
+    """tau_max per joint of ``model`` (eq 11): the URDF's ``<limit effort>``, which must be > 0; inf
+    for a continuous joint without one."""
+    effort = model.effortLimit.copy()
+    for i, name in enumerate(model.names[1:]):
+        declared = joints.by_name[name].effort
+        if declared is None and joints.by_name[name].type == "continuous":
+            effort[i] = math.inf
+        elif declared is None:
+            raise _fail(f"joint {name!r} has no <limit effort=...>: tau_max is unknown")
+        elif not declared > 0.0:
+            raise _fail(f"joint {name!r} has effort limit {declared!r}; tau_max must be > 0"
+                        " (fix the URDF's <limit effort>)")
+    return effort
+
+
+def _per_joint(values, names: Sequence[str], what: str) -> np.ndarray:
+    """``values`` (one number, or one per joint of ``names``) as a finite float64 vector."""
+    n = len(names)
+    if np.ndim(values) == 0:
+        vector = np.full(n, float(values))
+    else:
+        vector = np.array(values, dtype=np.float64)
+    if vector.shape != (n,) or not np.isfinite(vector).all():
+        raise ValueError(f"{what} {values!r} must be one finite value or one per joint {list(names)}")
+    return vector
+
+
+def _gravity_vector(gravity: Sequence[float]) -> np.ndarray:
+    """The world's gravity [m/s^2] as a finite float64 3-vector."""
+    vector = np.asarray(gravity, dtype=np.float64).copy()
+    if vector.shape != (3,) or not np.isfinite(vector).all():
+        raise ValueError(f"gravity {gravity!r} must be a finite 3-vector [m/s^2]")
+    return vector
+
+
 class UrdfArm:
     """An n-joint arm from a URDF: M, C, G of eq 16 (Pinocchio), friction, forward dynamics.
 
@@ -240,123 +387,33 @@ class UrdfArm:
     @classmethod
     def _build(cls, root, controlled_joints, fixed_positions, armature, gravity, scale,
                viscous, coulomb) -> UrdfArm:
-        robot = root.get("name", "")
-        joints = {joint.name: joint for joint in map(_Joint, root.findall("joint"))}
-        movable = [name for name, joint in joints.items() if joint.type in MOVABLE_TYPES]
-        for joint in joints.values():
-            if joint.type in ("floating", "planar"):
-                raise _fail(f"joint {joint.name!r} of URDF robot {robot!r} is {joint.type}; only revolute,"
-                            " continuous, prismatic and fixed joints are supported")
-        if not movable:
-            raise _fail(f"URDF robot {robot!r} has no revolute, continuous or prismatic joint")
-
-        def check_movable(name: str, role: str) -> None:
-            if name in movable:
-                return
-            if name in joints:
-                raise _fail(f"{role} joint {name!r} is a {joints[name].type} joint of URDF robot {robot!r},"
-                            " not a movable one")
-            raise _fail(f"{role} joint {name!r} is not in URDF robot {robot!r} (its movable joints:"
-                        f" {', '.join(movable)})")
-
-        followers = {name: joints[name].mimics for name in movable if joints[name].mimics}
-        if controlled_joints is None:
-            mimic_group = set(followers) | set(followers.values())
-            controlled = [name for name in movable if name not in mimic_group]
-        else:
-            if isinstance(controlled_joints, str):
-                raise TypeError("controlled_joints must be a sequence of joint names, not one string")
-            controlled = list(controlled_joints)
-            for name in controlled:
-                check_movable(name, "controlled")
-            duplicates = sorted({name for name in controlled if controlled.count(name) > 1})
-            if duplicates:
-                raise _fail(f"controlled_joints names {', '.join(map(repr, duplicates))} more than once")
-        if not controlled:
-            raise _fail(f"no joint of URDF robot {robot!r} is controlled")
-        for follower, leader in followers.items():
-            if leader not in joints:
-                raise _fail(f"joint {follower!r} mimics {leader!r}, which is not in URDF robot {robot!r}")
-            if follower in controlled:
-                raise _fail(f"joint {follower!r} mimics {leader!r}: a mimic joint cannot be controlled;"
-                            " leave it out of controlled_joints (it is then locked)")
-            if leader in controlled:
-                raise _fail(f"joint {leader!r} is mimicked by {follower!r}: control neither or lock both"
-                            " (leave both out of controlled_joints)")
-
-        given = dict(fixed_positions or {})
-        for name, value in given.items():
-            check_movable(name, "fixed_positions")
-            if name in controlled:
-                raise _fail(f"joint {name!r} is both controlled and in fixed_positions")
-            if not math.isfinite(float(value)):
-                raise _fail(f"fixed_positions[{name!r}] is {value!r}; it must be finite")
-        locked: dict[str, float] = {}
-
-        def lock_position(name: str) -> float:
-            if name not in locked:
-                joint = joints[name]
-                if name in given:
-                    locked[name] = float(given[name])
-                elif joint.mimics is not None:
-                    locked[name] = joint.multiplier * lock_position(joint.mimics) + joint.offset
-                else:
-                    locked[name] = 0.0
-                if joint.lower is not None and not joint.lower <= locked[name] <= joint.upper:
-                    raise _fail(f"joint {name!r} would be locked at {locked[name]!r}, outside its limits"
-                                f" [{joint.lower!r}, {joint.upper!r}]: give its position in fixed_positions")
-            return locked[name]
-
-        for name in movable:
-            if name not in controlled:
-                lock_position(name)
-
-        try:
-            full = pinocchio.buildModelFromXML(_pinocchio_text(root))
-        except (ValueError, RuntimeError) as error:
-            raise _fail(f"Pinocchio cannot build URDF robot {robot!r}: {error}") from None
-        if full.nq != full.nv:
-            raise _fail(f"URDF robot {robot!r} has a joint with more coordinates than velocities")
-        reference = pinocchio.neutral(full)
-        for name, value in locked.items():
-            reference[full.joints[full.getJointId(name)].idx_q] = value
-        lock_ids = [full.getJointId(name) for name in locked]
-        model = pinocchio.buildReducedModel(full, lock_ids, reference) if lock_ids else full
+        """The arm of ``root`` (meshes dropped; each link's mass and inertia already ``scale`` times
+        the URDF's): its joints read and selected, the others locked, Pinocchio's reduced model
+        with tau_max, then armature, gravity and friction."""
+        joints = _UrdfJoints(root)
+        controlled = _controlled_joints(joints, controlled_joints)
+        given, locked = _locked_positions(joints, controlled, fixed_positions)
+        model = _reduced_model(root, joints.robot, locked, controlled)
         names = tuple(model.names[1:])
-        if sorted(names) != sorted(controlled):
-            raise _fail(f"Pinocchio's reduced model of {robot!r} has joints {names}, expected {controlled}")
-        n = model.nv
-
-        effort = model.effortLimit.copy()
-        for i, name in enumerate(names):
-            declared = joints[name].effort
-            if declared is None and joints[name].type == "continuous":
-                effort[i] = math.inf
-            elif declared is None:
-                raise _fail(f"joint {name!r} has no <limit effort=...>: tau_max is unknown")
-            elif not declared > 0.0:
-                raise _fail(f"joint {name!r} has effort limit {declared!r}; tau_max must be > 0"
-                            " (fix the URDF's <limit effort>)")
+        effort = _effort_limits(model, joints)
 
         arm = object.__new__(cls)
         arm.model = model
         arm.data = model.createData()
         arm.joint_names = names
-        arm.joint_types = tuple(joints[name].type for name in names)
+        arm.joint_types = tuple(joints.by_name[name].type for name in names)
         arm.effort_limit = effort
         arm.locked_positions = dict(locked)
         arm.link_names = tuple(link.get("name") for link in root.findall("link"))
         arm.mass_scale = {name: scale.get(name, 1.0) for name in arm.link_names}
-        arm.armature = cls._per_joint(armature, n, "armature", names)
+        arm.armature = _per_joint(armature, names, "armature")
         if np.any(arm.armature < 0.0):
             raise ValueError(f"armature {arm.armature.tolist()} must be >= 0")
         model.armature[:] = arm.armature
-        arm.gravity = np.asarray(gravity, dtype=np.float64).copy()
-        if arm.gravity.shape != (3,) or not np.isfinite(arm.gravity).all():
-            raise ValueError(f"gravity {gravity!r} must be a finite 3-vector [m/s^2]")
+        arm.gravity = _gravity_vector(gravity)
         model.gravity = pinocchio.Motion(arm.gravity, np.zeros(3))
-        arm.viscous = cls._per_joint(viscous, n, "viscous", names)
-        arm.coulomb = cls._per_joint(coulomb, n, "coulomb", names)
+        arm.viscous = _per_joint(viscous, names, "viscous")
+        arm.coulomb = _per_joint(coulomb, names, "coulomb")
         if np.any(arm.viscous < 0.0) or np.any(arm.coulomb < 0.0):
             raise ValueError("friction coefficients must be >= 0")
         arm._frictional = bool(np.any(arm.viscous > 0.0) or np.any(arm.coulomb > 0.0))
@@ -364,16 +421,6 @@ class UrdfArm:
         arm._root = root
         arm._selection = (list(controlled), dict(given))
         return arm
-
-    @staticmethod
-    def _per_joint(values, n: int, what: str, names) -> np.ndarray:
-        if np.ndim(values) == 0:
-            vector = np.full(n, float(values))
-        else:
-            vector = np.array(values, dtype=np.float64)
-        if vector.shape != (n,) or not np.isfinite(vector).all():
-            raise ValueError(f"{what} {values!r} must be one finite value or one per joint {list(names)}")
-        return vector
 
     def scaled(self, mass_scale: float = DEFAULT_MASS_SCALE, per_link: Mapping[str, float] | None = None, *,
                viscous: float | Sequence[float] = 0.0, coulomb: float | Sequence[float] = 0.0) -> UrdfArm:

@@ -17,6 +17,7 @@ from functools import cache
 from pathlib import Path
 from typing import Sequence
 
+from fts_control.core.share_directories import share_directories
 from fts_control.recording.errors import MessageDefinitionError
 
 SCHEMA_ENCODING = "ros2msg"
@@ -137,14 +138,14 @@ class MessageDefinitionSource:
         )
 
     def _share_directory(self, type_name: _TypeName) -> Path:
-        for prefix in self._prefixes:
-            marker = prefix / "share" / "ament_index" / "resource_index" / "packages"
-            if (marker / type_name.package).is_file():
-                return prefix / "share" / type_name.package
+        """The first share directory of the type's package under the prefixes."""
+        directories = share_directories(type_name.package, self._prefixes)
+        if directories:
+            return directories[0]
         searched = ", ".join(str(prefix) for prefix in self._prefixes)
         raise MessageDefinitionError(
-            f"Package {type_name.package!r} of message type {type_name.full!r} is not in the "
-            f"ament index of {searched}; install it or set AMENT_PREFIX_PATH."
+            f"Package {type_name.package!r} of message type {type_name.full!r} has no share "
+            f"directory under {searched}; install it or set AMENT_PREFIX_PATH."
         )
 
 
