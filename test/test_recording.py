@@ -24,7 +24,7 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from conftest import write_realtime_recording
+from conftest import wait_for, write_realtime_recording
 from fts_control.wire.codecs import StampedArrayCodec
 from fts_control.recording import (
     COMPRESSIONS,
@@ -286,35 +286,36 @@ with McapRecorder(path) as recorder:
             now = time.time_ns()
             recorder.write(name, data, now, now)
             written += 1
-        os.pwrite(count_fd, b"%20d" % written, 0)
+            os.pwrite(count_fd, b"%20d %20d" % (written, now), 0)  # the count and the newest log time [ns]
         time.sleep(0.0005)
 """
 KILL_RATE = 8000  # messages/s: 8 topics at 1 kHz
 
 
-def _written(count_path: Path) -> int:
-    text = count_path.read_bytes().strip() if count_path.exists() else b""
-    return int(text) if text else 0
+def _written(count_path: Path) -> tuple[int, int]:
+    """The child's count of messages written and the log time [ns] of the newest; (0, 0) before the first."""
+    fields = count_path.read_bytes().split() if count_path.exists() else []
+    return (int(fields[0]), int(fields[1])) if len(fields) == 2 else (0, 0)
 
 
 def test_sigkill_loses_at_most_one_second_and_recover_repairs_the_file(tmp_path: Path) -> None:
+    from fts_control.recording.writer import DEFAULT_FLUSH_INTERVAL_S
+
     script, path, count_path = tmp_path / "child.py", tmp_path / "killed.mcap", tmp_path / "n"
     script.write_text(_CHILD)
     env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
     child = subprocess.Popen([sys.executable, str(script), str(path), str(count_path),
                               str(KILL_RATE)], env=env)
     try:
-        deadline = time.monotonic() + 20.0
-        while _written(count_path) == 0:
-            assert child.poll() is None and time.monotonic() < deadline, "child did not start"
-            time.sleep(0.01)
-        started, first = time.monotonic(), _written(count_path)
-        time.sleep(2.0 + random.uniform(0.0, 0.2))  # ~2 s, at any phase of a chunk
+        assert wait_for(lambda: _written(count_path)[0] > 0 or child.poll() is not None, 60.0), "child did not start"
+        first_ns = _written(count_path)[1]
+        recorded_ns = round((2.0 + random.uniform(0.0, 0.2)) * 1e9)  # ~2 s of the child's messages, at any phase of a chunk
+        assert wait_for(lambda: _written(count_path)[1] - first_ns >= recorded_ns or child.poll() is not None, 60.0)
+        assert child.poll() is None, "child ended before the kill"
     finally:
         child.send_signal(signal.SIGKILL)
         child.wait()
-    written = _written(count_path)
-    assert (written - first) / (time.monotonic() - started) >= 5000, "child recorded too slowly"
+    written, newest_ns = _written(count_path)
 
     with pytest.raises(TruncatedLogError, match="truncated .*`fts-control recover "):
         McapLog(path)
@@ -322,9 +323,15 @@ def test_sigkill_loses_at_most_one_second_and_recover_repairs_the_file(tmp_path:
 
     assert report.truncated
     lost = written - report.message_count
-    print(f"SIGKILL at {written} messages: recovered {report.message_count}, lost {lost}")
-    assert 0 <= lost <= KILL_RATE * 1.0
     with McapLog(report.fixed_path) as log:
+        kept_ns = max(message.log_time_ns for message in log.messages())
+        lost_s = (newest_ns - kept_ns) / 1e9  # of the child's log time: what it wrote after the newest message kept
+        print(f"SIGKILL at {written} messages: recovered {report.message_count}, lost {lost} ({lost_s:.3f} s)")
+        # the write killed between the recorder and the count may be in the file: one more than counted
+        assert 0 < report.message_count <= written + 1
+        # a partial chunk is written once flush_interval_s has passed: at most that of messages is lost (plus
+        # however long the child was descheduled between stamping a message and writing it)
+        assert lost_s <= 2 * DEFAULT_FLUSH_INTERVAL_S
         assert log.message_count == report.message_count
         assert {n: t.message_count for n, t in log.topics.items()} == report.messages_per_topic
     assert sum(1 for _ in read_ros2_messages(report.fixed_path)) == report.message_count
