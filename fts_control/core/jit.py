@@ -8,12 +8,20 @@ numba's cache is keyed by each function's own source file, not by the files of t
 calls and inlines: after an edit of ``two_link.py`` a cached simulator loop would still run the
 old dynamics. So the cache lives in a directory named by a hash of every kernel source (the core and
 the simulator loop), and any edit starts a fresh one.
+
+Two of numba's options used here are private: the ``_nrt=False`` option of an allocation-free
+kernel and a dispatcher's ``overloads[...].entry_point``. They are used only with the numba
+releases they were verified with, :data:`VERIFIED_NUMBA` (requirements/python.txt pins 0.68.1);
+with any other release the kernels compile with numba's runtime and are called through their
+dispatchers (the same numbers, a slower call), after one warning at import.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
+import warnings
 from pathlib import Path
 
 try:
@@ -42,6 +50,23 @@ def _cache_directory() -> Path:
 if numba is not None and not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(_cache_directory())
 
+VERIFIED_NUMBA = ((0, 68), (0, 69))  # numba releases [0.68, 0.69): where _nrt and entry_point were verified
+
+
+def verified_numba(version: str) -> bool:
+    """Whether numba ``version`` (e.g. '0.68.1') is within :data:`VERIFIED_NUMBA`."""
+    match = re.match(r"(\d+)\.(\d+)", version)
+    return match is not None and VERIFIED_NUMBA[0] <= (int(match[1]), int(match[2])) < VERIFIED_NUMBA[1]
+
+
+# Whether kernel() and entry_point() use numba's private options (else its public path).
+PRIVATE_OPTIONS = numba is not None and verified_numba(numba.__version__)
+if numba is not None and not PRIVATE_OPTIONS:
+    verified = "(>= {}.{}, < {}.{})".format(*VERIFIED_NUMBA[0], *VERIFIED_NUMBA[1])
+    warnings.warn(f"numba {numba.__version__} is outside the releases fts_control's kernels were verified with "
+                  f"{verified}: they compile with numba's runtime and are called through their dispatchers (the "
+                  "same results, slower calls)", RuntimeWarning, stacklevel=2)
+
 
 def kernel(function=None, *, inline=False, allocation_free=False, nogil=False):
     """Compile ``function`` with numba (no fast-math: IEEE results, identical in every caller).
@@ -51,14 +76,14 @@ def kernel(function=None, *, inline=False, allocation_free=False, nogil=False):
     runtime (numba's ``_nrt=False``): it may not allocate an array, and the arrays it handles
     (and those of the kernels inlined into it) are passed without reference counting, whose
     atomic increments and decrements would otherwise cost more than the arithmetic of a control
-    period. For the loops over periods, which work in arrays their caller allocated.
-    ``nogil=True`` releases Python's GIL while it runs, so that threads run it in parallel.
+    period. For the loops over periods, which work in arrays their caller allocated. (With a
+    numba outside :data:`VERIFIED_NUMBA` it keeps the runtime.) ``nogil=True`` releases Python's GIL while it runs, so that threads run it in parallel.
     """
     if function is None:
         return lambda f: kernel(f, inline=inline, allocation_free=allocation_free, nogil=nogil)
     if numba is None:
         return function
-    options = {"_nrt": False} if allocation_free else {}
+    options = {"_nrt": False} if allocation_free and PRIVATE_OPTIONS else {}
     return numba.njit(cache=True, fastmath=False, error_model="numpy", inline="always" if inline else "never",
                       nogil=nogil, **options)(function)
 
@@ -69,10 +94,13 @@ def entry_point(compiled, *example_args):
     A numba dispatcher types every argument on every call; for the nested parameter tuples of
     the kernels that costs about as much as the kernel (bench/bench_callbacks.py). The entry point converts its arguments by the types it was compiled for, so its
     caller must pass exactly those types (float64 C-contiguous vectors of the joint count, the
-    same parameter tuples): the components below see to that. Without numba: ``compiled``.
+    same parameter tuples): the components below see to that. Without numba: ``compiled``; with
+    a numba outside :data:`VERIFIED_NUMBA`: ``compiled``, compiled for ``example_args``.
     """
     overloads = getattr(compiled, "overloads", None)
     if numba is None or overloads is None:
         return compiled
     compiled(*example_args)  # compile, or load from the cache
+    if not PRIVATE_OPTIONS:
+        return compiled
     return overloads[tuple(numba.typeof(argument) for argument in example_args)].entry_point
