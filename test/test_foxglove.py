@@ -317,8 +317,15 @@ def test_at_most_one_message_per_forward_period_per_topic_is_forwarded(client, r
     stamps = [stamp for stamp in stamps if stamp >= step_time_ns(burst[0], PERIOD)]
     assert stamps, "no message of the burst arrived"
     assert stamps == sorted(stamps)
-    assert len(stamps) <= window / foxglove_node.FORWARD_PERIOD + 1, (len(stamps), window)
-    assert len(stamps) < len(burst) / 2, (len(stamps), published)
+    # the node forwarded them within this window, at least FORWARD_PERIOD apart (a bound a loaded host cannot break)
+    assert len(stamps) <= window / foxglove_node.FORWARD_PERIOD + 1, (len(stamps), window, published)
+
+
+def test_the_throttle_lets_an_event_through_once_its_period_has_passed_since_the_last_it_let_through():
+    throttle = foxglove_node.Throttle(0.25)
+    times = [10.0, 10.125, 10.2499, 10.25, 10.375, 10.5, 12.0]  # s
+    assert [throttle(t) for t in times] == [True, False, False, True, False, True, True]
+    assert all(foxglove_node.Throttle(0.0)(t) for t in times)  # the unthrottled status
 
 
 # --------------------------------------------------------------------------------------------
