@@ -244,3 +244,13 @@ def test_killing_the_recorder_leaves_complete_files_and_a_recoverable_open_one(
     # the open file's flushed chunks continue the closed files' steps without a gap
     assert recovered_steps and \
         recovered_steps == list(range(closed_steps[-1] + 1, closed_steps[-1] + 1 + len(recovered_steps)))
+
+    fixed_bag = tmp_path / "fixed"  # the whole bag recovered: the closed files and the open one, one bag again
+    assert cli(["recover", str(bag), str(fixed_bag)]) == 0
+    assert _listed_files(fixed_bag) == [f"fixed_{index}.mcap" for index in range(len(closed) + 1)]
+    with McapLog(fixed_bag) as log:
+        assert _state_steps(log) == closed_steps + recovered_steps
+    with AnyReader([fixed_bag]) as reader:
+        assert sum(1 for c, _, _ in reader.messages() if c.topic == JOINT_STATES.name) == \
+            len(closed_steps) + len(recovered_steps)
+    assert closed_steps[-1] < load_run(fixed_bag).steps_recorded[-1] <= recovered_steps[-1]

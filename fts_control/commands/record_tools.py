@@ -8,7 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..recording import LogError, RecoveryError, recover
+from ..recording import LogError, RecoveryError, recover, recover_bag
+from ..recording.bag_layout import split_file_path
 from ..recording.errors import RecorderError
 from ..exit_codes import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_MISMATCH, EXIT_OK
 
@@ -19,23 +20,24 @@ def add_parser(subparsers) -> None:
     analyze = subparsers.add_parser(
         "analyze", help="metrics, settling times and plots of a recorded run",
         description="Rebuild the run's trace from RUN.mcap alone and print the summary of `fts-control simulate`.")
-    analyze.add_argument("log", metavar="RUN.mcap")
+    analyze.add_argument("log", metavar="RUN.mcap", help="a recording: one .mcap file, or a split bag's folder or metadata.yaml")
     analyze.add_argument("--json", metavar="PATH", help="write the summary as JSON")
     analyze.add_argument("--plots", metavar="DIR", help="write PNG figures into DIR")
     analyze.set_defaults(handler=run_analyze)
 
     fix = subparsers.add_parser(
         "recover", help="rewrite the readable part of a cut-off recording into a valid file",
-        description="Copy every complete record of BROKEN.mcap into a new, indexed FIXED.mcap.")
-    fix.add_argument("broken", metavar="BROKEN.mcap")
-    fix.add_argument("fixed", metavar="FIXED.mcap")
+        description="Copy every complete record of BROKEN.mcap into a new, indexed FIXED.mcap; of a split "
+                    "bag's folder, every file into the new bag folder FIXED.")
+    fix.add_argument("broken", metavar="BROKEN.mcap", help="a cut-off .mcap file, or a split bag's folder")
+    fix.add_argument("fixed", metavar="FIXED.mcap", help="the file (or, for a bag, the folder) to create")
     fix.set_defaults(handler=run_recover)
 
     replay = subparsers.add_parser(
         "replay", help="republish a recorded run, or check a controller against it",
         description="Republish RUN.mcap's topics with their recorded timing (a replay_node in this "
                     "process), or with --check-controller recompute its torques in-process.")
-    replay.add_argument("log", metavar="RUN.mcap")
+    replay.add_argument("log", metavar="RUN.mcap", help="a recording: one .mcap file, or a split bag's folder or metadata.yaml")
     replay.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     replay.add_argument("--start", type=float, default=0.0, metavar="S", help="skip the first S seconds of the log")
     replay.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (default: all)")
@@ -86,13 +88,18 @@ def run_analyze(args: argparse.Namespace) -> int:
 
 def run_recover(args: argparse.Namespace) -> int:
     try:
-        report = recover(args.broken, args.fixed)
+        if Path(args.broken).is_dir():
+            reports = recover_bag(args.broken, args.fixed)
+            inputs = [split_file_path(Path(args.broken), index) for index in range(len(reports))]
+        else:
+            reports, inputs = [recover(args.broken, args.fixed)], [args.broken]
     except (RecoveryError, RecorderError, LogError, OSError) as error:
         return _fail(error)
-    state = f"was cut off ({report.stop_reason})" if report.truncated else "was complete"
-    print(f"{args.broken} {state}; wrote {report.message_count} messages to {args.fixed}")
-    for topic, count in sorted(report.messages_per_topic.items()):
-        print(f"  {topic}: {count}")
+    for broken, report in zip(inputs, reports):
+        state = f"was cut off ({report.stop_reason})" if report.truncated else "was complete"
+        print(f"{broken} {state}; wrote {report.message_count} messages to {report.fixed_path}")
+        for topic, count in sorted(report.messages_per_topic.items()):
+            print(f"  {topic}: {count}")
     return 0
 
 

@@ -16,8 +16,9 @@ from fts_control.recording.errors import (
 )
 from fts_control.recording.message_definitions import MessageDefinition, MessageDefinitionSource
 from fts_control.recording.reader import Attachment, LoggedMessage, McapLog, TopicInfo
-from fts_control.recording.recover import RecoveryReport, recover
+from fts_control.recording.recover import RecoveryReport, recover, recover_bag
 from fts_control.recording.rosbag2_metadata import OfferedQos, offered_qos_yaml
+from fts_control.recording.split_recorder import SplitLimits, SplitRecorder
 from fts_control.recording.writer import COMPRESSIONS, McapRecorder
 
 __all__ = [
@@ -37,8 +38,11 @@ __all__ = [
     "RecorderError",
     "RecordingError",
     "recover",
+    "recover_bag",
     "RecoveryError",
     "RecoveryReport",
+    "SplitLimits",
+    "SplitRecorder",
     "TopicInfo",
     "TruncatedLogError",
     "WrongTypeError",

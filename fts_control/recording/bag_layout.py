@@ -9,12 +9,13 @@ folder ``NAME/`` holds ``NAME_0.mcap``, ``NAME_1.mcap``, ... and one ``metadata.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import yaml
 
 from fts_control.recording.errors import LogError, TruncatedLogError
-from fts_control.recording.rosbag2_metadata import METADATA_FILE_KEY
+from fts_control.recording.rosbag2_metadata import METADATA_FILE_KEY, BagMetadata
 
 METADATA_FILE = "metadata.yaml"
 FILE_EXTENSION = ".mcap"
@@ -23,6 +24,24 @@ FILE_EXTENSION = ".mcap"
 def split_file_path(folder: Path, index: int) -> Path:
     """The ``index``-th file of the bag ``folder``: ``folder/<folder name>_<index>.mcap``."""
     return folder / f"{folder.name}_{index}{FILE_EXTENSION}"
+
+
+def write_metadata_file(folder: Path, bag: BagMetadata) -> None:
+    """Write ``folder/metadata.yaml`` of ``bag``, replacing the old one in one step (a reader
+    never sees it half written)."""
+    target = folder / METADATA_FILE
+    partial = folder / f".{METADATA_FILE}.partial"
+    partial.write_text(bag.to_metadata_file())
+    os.replace(partial, target)
+
+
+def files_on_disk(folder: Path) -> list[Path]:
+    """The split files present in ``folder``, by index from 0 up to the first one missing
+    (``metadata.yaml`` lists only the closed ones; a killed recorder leaves one more)."""
+    files = []
+    while (path := split_file_path(folder, len(files))).exists():
+        files.append(path)
+    return files
 
 
 def recording_files(path: str | Path) -> list[Path]:

@@ -4,6 +4,10 @@ The input is read record by record (``mcap.stream_reader.StreamReader``); every 
 whole, and every chunk whose CRC matches, is re-written through :class:`McapRecorder`. Reading
 stops at the first incomplete or damaged record: with the recorder's per-chunk flushing that is
 the chunk that was being filled when the process died.
+
+:func:`recover_bag` does it for every file of a split bag folder (the closed files come out
+complete as they were, the one open when the recorder died as far as it was flushed) and writes
+the new folder's ``metadata.yaml``.
 """
 
 from __future__ import annotations
@@ -18,12 +22,16 @@ from mcap.exceptions import EndOfFile, McapError
 from mcap.records import Attachment, Channel, Footer, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
+from fts_control.recording.bag_layout import files_on_disk, split_file_path, write_metadata_file
 from fts_control.recording.errors import RecorderError, RecoveryError
 from fts_control.recording.message_definitions import SCHEMA_ENCODING, MessageDefinition
-from fts_control.recording.reader import MCAP_MAGIC
+from fts_control.recording.reader import MCAP_MAGIC, McapLog
 from fts_control.recording.rosbag2_metadata import (
     METADATA_RECORD_KEY,
     METADATA_RECORD_NAME,
+    BagMetadata,
+    FileRecord,
+    TopicRecord,
     parse_bag_metadata,
 )
 from fts_control.recording.writer import McapRecorder
@@ -156,6 +164,44 @@ def recover(broken_path: str | Path, fixed_path: str | Path) -> RecoveryReport:
         finally:
             rewriter.close()
     return RecoveryReport(fixed, bool(stop_reason), stop_reason, rewriter.messages_per_topic)
+
+
+def recover_bag(broken_folder: str | Path, fixed_folder: str | Path) -> list[RecoveryReport]:
+    """Recover every split file of the bag ``broken_folder`` into the new bag ``fixed_folder``
+    (``<fixed name>_<i>.mcap`` and its ``metadata.yaml``); one report per file, in order.
+
+    Raises:
+        RecoveryError: ``fixed_folder`` exists, ``broken_folder`` holds no split file, or a
+            file cannot be recovered.
+    """
+    broken, fixed = Path(broken_folder), Path(fixed_folder)
+    inputs = files_on_disk(broken)
+    if not inputs:
+        raise RecoveryError(f"{broken} holds no {split_file_path(broken, 0).name}: it is not a split bag.")
+    try:
+        fixed.mkdir(parents=True)
+    except FileExistsError:
+        raise RecoveryError(f"Refusing to overwrite the existing {fixed}.") from None
+    reports = [recover(path, split_file_path(fixed, index)) for index, path in enumerate(inputs)]
+    write_metadata_file(fixed, _bag_of([report.fixed_path for report in reports]))
+    return reports
+
+
+def _bag_of(files: list[Path]) -> BagMetadata:
+    """The bag metadata of complete ``files`` in one folder, from their summaries."""
+    bag = BagMetadata()
+    for path in files:
+        with McapLog(path) as log:
+            bag.custom_data = bag.custom_data or log.custom_data
+            for name, info in log.topics.items():
+                topic = bag.topics.setdefault(name, TopicRecord(
+                    name, info.type_name, info.offered_qos_profiles, info.type_hash))
+                topic.message_count += info.message_count
+            timed = log.message_count > 0
+            bag.files.append(FileRecord(path.name, log.message_count,
+                                        log.start_time_ns if timed else None,
+                                        log.end_time_ns if timed else None))
+    return bag
 
 
 def _copy_records(file: BinaryIO, rewriter: _Rewriter) -> str:

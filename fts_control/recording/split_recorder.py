@@ -20,12 +20,11 @@ in memory only until the file is closed, so a recorder's memory stays bounded ov
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
-from fts_control.recording.bag_layout import FILE_EXTENSION, METADATA_FILE, split_file_path
+from fts_control.recording.bag_layout import FILE_EXTENSION, split_file_path, write_metadata_file
 from fts_control.recording.closing import Closing
 from fts_control.recording.errors import RecorderError
 from fts_control.recording.message_definitions import MessageDefinition, MessageDefinitionSource
@@ -177,7 +176,7 @@ class SplitRecorder(Closing):
             return
         self._file.close()
         self._file = None
-        self._write_metadata_file()
+        write_metadata_file(self._folder, self._bag)
 
     def _reached_limit(self, log_time_ns: int) -> bool:
         """rosbag2's ``should_split_bagfile``, for a file that holds at least one message."""
@@ -190,7 +189,7 @@ class SplitRecorder(Closing):
 
     def _split(self) -> None:
         self._file.close()
-        self._write_metadata_file()
+        write_metadata_file(self._folder, self._bag)
         self._file = self._open_file()
 
     def _open_file(self) -> McapRecorder:
@@ -202,13 +201,6 @@ class SplitRecorder(Closing):
         for name, data in self._metadata:
             recorder.add_metadata(name, data)
         return recorder
-
-    def _write_metadata_file(self) -> None:
-        """``metadata.yaml`` of the closed files, replaced in one step (never half written)."""
-        target = self._folder / METADATA_FILE
-        partial = target.with_name(f".{METADATA_FILE}.partial")
-        partial.write_text(self._bag.to_metadata_file())
-        os.replace(partial, target)
 
 
 def open_recorder(path: str | Path, limits: SplitLimits = NO_SPLIT,
