@@ -14,10 +14,11 @@ from fts_control.analysis.montecarlo_report import wilson_interval
 from fts_control.cli import main
 from fts_control.core.models import manipulator_terms, nominal_terms
 from fts_control.core.parameters import build
-from fts_control.analysis.montecarlo import (
-    Sample, available_cores, check_runs, load_spec, parse_spec, read_table, run_chunk, run_config, run_local, run_montecarlo, sample_run,
-    table, tables_equal,
-)
+from fts_control.analysis.montecarlo import run_montecarlo
+from fts_control.analysis.montecarlo_backends import available_cores, run_chunk, run_local
+from fts_control.analysis.montecarlo_sampling import Sample, check_runs, run_config, sample_run
+from fts_control.analysis.montecarlo_spec import load_spec, parse_spec
+from fts_control.analysis.montecarlo_table import read_table, table, tables_equal
 from fts_control.simulation.loop import simulate
 from fts_control.analysis.summary import run_summary
 

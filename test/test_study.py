@@ -11,24 +11,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fts_control.analysis.study import (
-    CHATTERING_OPTION,
+from fts_control.analysis.study_cases import CHATTERING_OPTION, DEFAULT_TAU_MAX, SATURATION_OPTION, study_cases
+from fts_control.analysis.study_claims import (
     CHATTERING_TARGETS,
-    DEFAULT_TAU_MAX,
     PAPER_CLAIMS,
     PAPER_SCHEME_CASES,
-    SATURATION_OPTION,
     SETTLING_TOLERANCE,
     VERDICT_WORDS,
     Check,
     Claim,
     FixedTimeBound,
-    Run,
-    StudyResult,
     evaluate_claims,
-    run_case,
-    study_cases,
 )
+from fts_control.analysis.study_runs import Run, StudyResult, run_case
 from fts_control.config_files import scenario_file
 from fts_control.core.parameters import PARAMETERS, build, load_parameter_file
 from fts_control.analysis.metrics import settling_time

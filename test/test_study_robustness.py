@@ -22,7 +22,10 @@ from fts_control.analysis.robustness import (
     section,
     torque_limits,
 )
-from fts_control.analysis.montecarlo import SpecError, load_spec, parse_spec, run_montecarlo, sample_run, tables_equal
+from fts_control.analysis.montecarlo import run_montecarlo
+from fts_control.analysis.montecarlo_sampling import sample_run
+from fts_control.analysis.montecarlo_spec import SpecError, load_spec, parse_spec
+from fts_control.analysis.montecarlo_table import tables_equal
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = 1.5  # [s] long enough for controllers 1-3 to settle from [1, 2] rad, so the counts are not all zero
@@ -163,7 +166,7 @@ def test_the_study_on_the_ur5_compares_controllers_1_to_4_by_joint_name_and_skip
 def test_the_arm_figures_have_one_panel_per_joint_labelled_by_its_name(tmp_path, monkeypatch):
     from fts_control.analysis import figures
     from fts_control.analysis.arm_study import Arm, ArmResult
-    from fts_control.analysis.study import Run
+    from fts_control.analysis.study_runs import Run
 
     names = ("shoulder", "elbow", "wrist")
     time = np.linspace(0.0, 1.0, 11)

@@ -13,7 +13,9 @@ from fts_control.core.components import DisturbanceObserver
 from fts_control.core.models import forward_dynamics, manipulator_terms, nominal_terms
 from fts_control.core.parameters import build
 from fts_control.core.references import DisturbanceShape, external_disturbance, shaped_disturbance
-from fts_control.analysis.montecarlo import SpecError, parse_spec, run_config, run_montecarlo, sample_run
+from fts_control.analysis.montecarlo import run_montecarlo
+from fts_control.analysis.montecarlo_sampling import run_config, sample_run
+from fts_control.analysis.montecarlo_spec import SpecError, parse_spec
 from fts_control.simulation.loop import TRACE_NAMES, measurement_noise, simulate, simulate_stepwise
 
 REPO = Path(__file__).resolve().parent.parent

@@ -26,7 +26,8 @@ from ..simulation.loop import simulate
 from .robustness import CONTROLLER_LABELS, VARIANTS, RobustnessPlan, RobustnessResult, SpecDocument, run_robustness
 from .robustness import section as robustness_section
 from .pool import pool_map
-from .study import ROBUSTNESS_FIGURE, Run, measure
+from .study_report import ROBUSTNESS_FIGURE
+from .study_runs import Run, measure
 
 FRACTIONS = (0.5, 0.75, 1.0)  # tau_max / the file's tau_max
 QUICK_FRACTIONS = (0.5, 1.0)

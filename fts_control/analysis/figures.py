@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from .robustness import CONTROLLER_LABELS, RobustnessResult, settling_cdf_data
-from .study import DEFAULT_TAU_MAX, GROUPS, ROBUSTNESS_FIGURE, StudyResult
+from .study_cases import DEFAULT_TAU_MAX, GROUPS
+from .study_report import ROBUSTNESS_FIGURE
+from .study_runs import StudyResult
 
 QUANTITIES = {
     "position": ("position [rad]", lambda trace: trace["position"]),

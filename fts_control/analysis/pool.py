@@ -9,7 +9,7 @@ from functools import partial
 from typing import Any
 
 #: What the forkserver imports once, so that each worker forked from it starts with them loaded.
-PRELOAD = ("numpy", "fts_control.simulation.loop", "fts_control.analysis.montecarlo", "fts_control.analysis.study",
+PRELOAD = ("numpy", "fts_control.simulation.loop", "fts_control.analysis.montecarlo", "fts_control.analysis.study_runs",
            "fts_control.analysis.robustness", "fts_control.analysis.arm_study")
 
 

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from ..config_files import config_directory
-from .montecarlo import Spec, SpecError, parse_spec, read_spec_file, run_montecarlo
+from .montecarlo import run_montecarlo
+from .montecarlo_spec import Spec, SpecError, parse_spec, read_spec_file
 from .montecarlo_report import FailureRate, wilson_interval
 from .pool import pool_map
 

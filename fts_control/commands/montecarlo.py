@@ -14,7 +14,10 @@ import yaml
 
 from ..analysis.montecarlo_report import failure_rate, write_report
 from ..exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_PARAMETER_ERROR
-from ..analysis.montecarlo import DEFAULT_SPEC, Spec, SpecError, available_cores, load_spec, run_montecarlo, write_table
+from ..analysis.montecarlo import run_montecarlo
+from ..analysis.montecarlo_backends import available_cores
+from ..analysis.montecarlo_spec import DEFAULT_SPEC, Spec, SpecError, load_spec
+from ..analysis.montecarlo_table import write_table
 
 OUTPUTS = ("runs.parquet", "runs.csv", "report.md", "spec.yaml")
 

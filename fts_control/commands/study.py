@@ -23,20 +23,13 @@ from ..analysis import arm_study
 from ..analysis.figures import draw_arm_figures, draw_figures
 from ..analysis.robustness import DEFAULT_SEED, answer, plan, read_spec
 from ..analysis.sampling_study import sampling_rows, sampling_section
-from ..analysis.study import (
-    DEFAULT_TAU_MAX,
-    QUICK_DURATION,
-    QUICK_ROBUSTNESS_RUNS,
-    QUICK_SWEEP,
-    ROBUSTNESS_RUNS,
-    evaluate_claims,
-    progress_bar,
-    run_study,
-    write_report,
-)
+from ..analysis.study_cases import DEFAULT_TAU_MAX, QUICK_DURATION, QUICK_ROBUSTNESS_RUNS, QUICK_SWEEP, ROBUSTNESS_RUNS
+from ..analysis.study_claims import evaluate_claims
+from ..analysis.study_report import write_report
+from ..analysis.study_runs import progress_bar, run_study
 from ..config_files import scenario_file
 from ..core.parameters import ParameterError, build, load_parameter_file
-from ..analysis.montecarlo import SpecError
+from ..analysis.montecarlo_spec import SpecError
 from ..analysis.theory import fixed_time_bounds
 
 EXIT_WRITTEN = 0
