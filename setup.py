@@ -22,14 +22,15 @@ setup(
     # ROS packages (rclpy, sensor_msgs, std_msgs) come from the ROS install or from the pinned
     # wheels in requirements/; they are deliberately not install_requires (see README).
     install_requires=["numpy", "PyYAML"],
-    zip_safe=True,
+    zip_safe=False,  # core/jit.py reads the package's source files
     maintainer="fts_control maintainers",
     maintainer_email="fts-control@example.com",
     description="Fixed-time sliding-mode control of saturated uncertain manipulators (Nie et al. 2023) for ROS 2.",
     license="Apache-2.0",
     extras_require={"test": ["pytest"]},
     entry_points={
-        "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES]
+        # one entry for every node: it runs the node its script is named for (nodes/entry_point.py)
+        "console_scripts": [f"{node} = {PACKAGE}.nodes.entry_point:main" for node in NODES]
         + ["fts-control = fts_control.cli:main"],
     },
 )

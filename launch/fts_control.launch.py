@@ -9,11 +9,16 @@
         # observer and controller as two nodes of one process (observer_controller_node)
 
 With the package's plant (plant:=sim) the launch ends when the plant's run is done; the recorder
-closes its file on that shutdown. Any other arm runs until Ctrl-C.
+closes its file on that shutdown. Any other arm runs until Ctrl-C. A node that exits with a
+non-zero status (a recorder that cannot create its file, a parameter error) shuts the whole
+launch down with one line naming it and its status: the graph cannot go on without it (the
+plant would wait for its listeners for ever). ``ros2 launch`` itself then exits 0, as launch
+does for any shutdown it was asked for; the node's status is in that line and in launch's own
+"process has died [pid ..., exit code N]".
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, LogInfo, RegisterEventHandler
 from launch.conditions import IfCondition, UnlessCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -22,6 +27,19 @@ from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
 from fts_control.nodes.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
+
+
+def shut_down_on_exit(node: Node, name: str, finished: str | None = None) -> RegisterEventHandler:
+    """Shut the launch down when ``name`` exits with a non-zero status, or with ``finished``
+    (the reason) when it exits at all; an exit during the launch's own shutdown changes nothing."""
+    def on_exit(event, context):
+        if context.is_shutdown or (event.returncode == 0 and finished is None):
+            return None
+        reason = finished if event.returncode == 0 else (
+            f"{name} exited with status {event.returncode}: shutting down the launch (its log above says why)")
+        return [LogInfo(msg=reason), EmitEvent(event=Shutdown(reason=reason))]
+
+    return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -49,15 +67,15 @@ def generate_launch_description() -> LaunchDescription:
     # the trajectory node; and the recorder) subscribe to /joint_states.
     subscribers = PythonExpression(["str(2 + ('", mode, "' == 'realtime') + ('", record, "' != ''))"])
     (executable, together), = COMBINED_NODES.items()
-    control = [
-        Node(package="fts_control", executable=name, name=name, output="screen", parameters=[params],
-             arguments=["--mode", mode, "--priority", priority],
-             condition=UnlessCondition(combined) if name in together else None)
+    control = {
+        name: Node(package="fts_control", executable=name, name=name, output="screen", parameters=[params],
+                   arguments=["--mode", mode, "--priority", priority],
+                   condition=UnlessCondition(combined) if name in together else None)
         for name in CONTROL_NODES
-    ] + [  # no name: a node-name remapping would rename both of its nodes
-        Node(package="fts_control", executable=executable, output="screen", parameters=[params],
-             arguments=["--mode", mode, "--priority", priority], condition=IfCondition(combined))
-    ]
+    }
+    # no name: a node-name remapping would rename both of its nodes
+    control[executable] = Node(package="fts_control", executable=executable, output="screen", parameters=[params],
+                               arguments=["--mode", mode, "--priority", priority], condition=IfCondition(combined))
     arms = {
         key: Node(package="fts_control", executable=executable, name=executable, output="screen", parameters=[params],
                   arguments=["--mode", mode, "--priority", priority]
@@ -65,8 +83,9 @@ def generate_launch_description() -> LaunchDescription:
                   condition=IfCondition(PythonExpression(["'", plant, f"' == '{key}'"])))
         for key, executable in ARM_NODES.items()
     }
-    end_with_the_run = RegisterEventHandler(OnProcessExit(
-        target_action=arms["sim"], on_exit=[EmitEvent(event=Shutdown(reason="plant_node finished its run"))]))
     recorder = Node(package="fts_control", executable="recorder_node", name="recorder_node", output="screen",
                     parameters=[params], arguments=["--output", record, "--mode", mode], condition=recording)
-    return LaunchDescription(arguments + control + list(arms.values()) + [recorder, end_with_the_run])
+    needed = {**control, **{ARM_NODES[key]: node for key, node in arms.items()}, "recorder_node": recorder}
+    exits = [shut_down_on_exit(node, name, f"{name} finished its run" if node is arms["sim"] else None)
+             for name, node in needed.items()]
+    return LaunchDescription(arguments + list(needed.values()) + exits)

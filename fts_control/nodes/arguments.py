@@ -1,4 +1,5 @@
-"""A node's own command-line arguments (those outside ``--ros-args``)."""
+"""A node's own command-line arguments (those outside ``--ros-args``), and the ``--mode`` flag
+that every node takes."""
 
 from __future__ import annotations
 
@@ -8,26 +9,44 @@ from typing import Sequence
 
 from rclpy.utilities import remove_ros_args
 
-from ..wire.topics import DEFAULT_MODE, MODES
+from ..wire.topics import MODES
 
 
-@dataclass(frozen=True)
+@dataclass
 class NodeOptions:
-    """The node's own command-line arguments (those outside ``--ros-args``)."""
+    """The node's own command-line arguments (those outside ``--ros-args``).
 
-    mode: str = DEFAULT_MODE
+    ``mode`` is the ``--mode`` flag (None: not given) until the node declares its ``mode``
+    parameter: :class:`~fts_control.nodes.graph_node.GraphNode` then sets it to the
+    parameter's value, which the node's constructor reads.
+    """
+
+    mode: str | None = None
     subscribers: int = 2
     priority: int = 0
     exit_when_done: bool = False
     ros_args: tuple[str, ...] = ()
 
 
+def add_mode_flag(parser: argparse.ArgumentParser) -> None:
+    """``--mode``, every node's shorthand for its read-only ``mode`` parameter."""
+    parser.add_argument("--mode", choices=MODES, default=None,
+                        help="shorthand for --ros-args -p mode:=MODE (the node's read-only 'mode' parameter; "
+                             "both given and different: an error). realtime (the default, for hardware): time is "
+                             "each state's header.stamp on the node's clock; lockstep: the deterministic "
+                             "simulation, every sample numbered by its step")
+
+
+def own_arguments(argv: Sequence[str]) -> list[str]:
+    """``argv`` without the program name and the ROS arguments (rclpy.init takes those)."""
+    return remove_ros_args(list(argv))[1:]
+
+
 def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
-    """``[--mode realtime|lockstep]`` before ``--ros-args``; the full argv goes to rclpy."""
+    """``[--mode realtime|lockstep]`` and the graph nodes' options before ``--ros-args``; the
+    full argv goes to rclpy."""
     parser = argparse.ArgumentParser(add_help=True)
-    parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
-                        help="realtime (default, for hardware): time is each state's header.stamp on the "
-                             "node's clock; lockstep: the deterministic simulation, every sample numbered by its step")
+    add_mode_flag(parser)
     parser.add_argument("--subscribers", type=int, default=2,
                         help="plant_node: start once /joint_states has this many subscribers "
                              "(observer and controller plus any listener such as a monitor or recorder)")
@@ -36,6 +55,5 @@ def parse_node_arguments(argv: Sequence[str]) -> NodeOptions:
                              "with this priority, as a realtime control loop; 0: the default scheduler")
     parser.add_argument("--exit-when-done", action="store_true",
                         help="plant_node: end the process once its run is done (the launch file then ends)")
-    own = remove_ros_args(list(argv))[1:]
-    arguments = parser.parse_args(own)
+    arguments = parser.parse_args(own_arguments(argv))
     return NodeOptions(arguments.mode, arguments.subscribers, arguments.priority, arguments.exit_when_done, tuple(argv))

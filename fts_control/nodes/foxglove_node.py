@@ -35,16 +35,17 @@ import foxglove
 from foxglove.websocket import Capability
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError, SystemConfig
 from ..wire.codecs import ControllerStateCodec, JointStateCodec, MessageError, NANOSECONDS, StampedArrayCodec
 from ..wire.topics import (
-    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DEFAULT_MODE, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, MODES, STATUS, Topic, listener_qos,
+    COMMAND_STAMPED, CONTROLLER_INTERNALS, CONTROLLER_STATE, CONTROLLER_STATE_PARTS, DESIRED_TRAJECTORY, DISTURBANCE_ESTIMATE, JOINT_STATES, STATUS, Topic, listener_qos,
 )
+from .arguments import add_mode_flag, own_arguments
 from .graph_node import WARNING_THROTTLE, load_config
 from .process import run_process
 from .ros_interfaces import message_type, qos_profile
+from .ros_parameters import declare_mode
 
 NAME = "foxglove_node"
 HOST = "127.0.0.1"
@@ -208,9 +209,10 @@ class Throttle:
 class FoxgloveNode(Node):
     """Raw subscriptions to the graph's topics, each forwarded to its channel on the server."""
 
-    def __init__(self, port: int, mode: str):
+    def __init__(self, port: int, mode_flag: str | None):
         super().__init__(NAME)
         config = load_config(self)
+        mode = declare_mode(self, mode_flag)
         self.lockstep = mode == "lockstep"
         self.context_foxglove = foxglove.Context()
         try:
@@ -282,10 +284,8 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog=NAME, description=__doc__.splitlines()[0])
     parser.add_argument("--port", type=int, default=DEFAULT_PORT,
                         help=f"TCP port of the WebSocket server on {HOST} (default {DEFAULT_PORT}; 0: any free port)")
-    parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
-                        help="the graph's mode: realtime, the client keeps the wall clock; lockstep, the server's "
-                             "clock is the plant's stamps (simulation time)")
-    arguments = parser.parse_args(remove_ros_args(list(argv))[1:])
+    add_mode_flag(parser)  # realtime: the client keeps the wall clock; lockstep: the server's clock is the plant's stamps
+    arguments = parser.parse_args(own_arguments(argv))
     if not 0 <= arguments.port <= 65535:
         parser.error(f"--port {arguments.port} is not a TCP port (0-65535)")
     return arguments

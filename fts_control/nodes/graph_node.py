@@ -25,7 +25,7 @@ from ..wire.codecs import JointSample, JointStateCodec, MessageError, StampedArr
 from ..wire.topics import JOINT_STATES, STATUS, STATUS_QOS, Topic
 from ..logic.rates import RateMeter
 from .arguments import NodeOptions
-from .ros_parameters import LiveParameters, declare_schema_parameters
+from .ros_parameters import LiveParameters, declare_mode, declare_schema_parameters
 from .process import fifo_priority
 from .ros_interfaces import message_type, qos_profile
 
@@ -76,6 +76,9 @@ class GraphNode(Node):
 
     def __init__(self, name: str, options: NodeOptions):
         super().__init__(name)
+        # From here on options.mode is the parameter's value, which the node's constructor reads
+        # (the nodes of observer_controller_node share options: the second must have the first's mode).
+        options.mode = declare_mode(self, options.mode)
         self.options = options
         self.fifo_priority = fifo_priority()
         self.config = load_config(self)
@@ -122,15 +125,16 @@ class GraphNode(Node):
                 "rss_kib": resident_kib()}
 
     def create_timer(self, timer_period_sec: float, callback: Callable[[], None], *args, **kwargs):
-        """Node.create_timer, for a callback that may publish as the node stops: SIGTERM can shut
-        the context down between the timer firing and its publish, which then raises; the
-        callback's work is dropped then, since the node is stopping."""
+        """Node.create_timer, for a callback that may publish as the node stops: SIGINT/SIGTERM
+        can shut the context down between the timer firing and its publish, which then raises
+        rclpy's RuntimeError; the callback's work is dropped then, since the node is stopping."""
         def tolerating_stop() -> None:
             try:
                 callback()
-            except Exception:
+            except RuntimeError as error:
                 if self.context.ok():
                     raise
+                self.get_logger().debug(f"timer callback dropped while stopping: {error}")
 
         return super().create_timer(timer_period_sec, tolerating_stop, *args, **kwargs)
 

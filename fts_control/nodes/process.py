@@ -36,9 +36,12 @@ def run_process(build: Callable[[], Node | Sequence[Node]], name: str, argv: Seq
     has one (the recorder's file is complete from there on), tear down.
 
     Exits ``refused_status`` with the one-line message when building raises one of ``refused``;
-    0 on SIGINT/SIGTERM.
+    0 on SIGINT/SIGTERM, at any moment from init on, without a traceback.
     """
-    init(argv, priority)
+    try:
+        init(argv, priority)
+    except KeyboardInterrupt:  # Ctrl-C before rclpy took SIGINT over
+        return 0
     nodes: list[Node] = []
     try:
         try:
@@ -49,12 +52,13 @@ def run_process(build: Callable[[], Node | Sequence[Node]], name: str, argv: Seq
             return refused_status
         gc.freeze()  # what start-up built is never collected: later collections scan only the run's objects
         spin(nodes)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
-    except Exception:
+    except RuntimeError as error:  # rclpy's error for an entity of a context that was shut down
         if rclpy.ok():
             raise
-        # SIGTERM while the node was still being built invalidated the context: a normal stop
+        # SIGINT/SIGTERM while the node was still being built invalidated the context: a normal stop
+        rclpy.logging.get_logger(name).debug(f"stopped while starting: {error}")
     finally:
         for node in nodes:
             close = getattr(node, "close", None)
@@ -64,9 +68,18 @@ def run_process(build: Callable[[], Node | Sequence[Node]], name: str, argv: Seq
     return 0
 
 
+def stopped_by_rclpy(signum, frame) -> None:
+    """SIGINT's Python handler once rclpy runs: it does nothing. rclpy's own handler has shut the
+    context down by then (the spin loop ends, the node tears down, status 0) and calls this one
+    after it; raising here, as Python's default KeyboardInterrupt does, would raise inside
+    whatever callback is running, which rclpy logs as FATAL with a traceback. After rclpy's
+    shutdown it is the only handler left: a Ctrl-C during the teardown changes nothing."""
+
+
 def init(argv: Sequence[str] | None, priority: int = 0) -> None:
-    """rclpy.init, and SIGUSR1 dumps the process's Python stacks to its log (bring-up sends it
-    to a node that has not exited 5 s after SIGTERM, before it SIGKILLs it).
+    """rclpy.init with SIGINT left to rclpy (:func:`stopped_by_rclpy`), and SIGUSR1 dumps the
+    process's Python stacks to its log (bring-up sends it to a node that has not exited 5 s
+    after SIGTERM, before it SIGKILLs it).
 
     ``priority`` > 0: SCHED_FIFO for every thread so far (numpy's BLAS starts some at import)
     and, set before rclpy.init, inherited by the middleware threads it starts; where that is not
@@ -81,7 +94,14 @@ def init(argv: Sequence[str] | None, priority: int = 0) -> None:
                 os.sched_setscheduler(int(thread), os.SCHED_FIFO, os.sched_param(priority))
         except OSError as error:
             refused = error
-    rclpy.init(args=argv)
+    # rclpy's SIGINT handler chains to the one it finds: that must not raise (see
+    # stopped_by_rclpy). SIGINT stays blocked until rclpy's handler is in, so none is lost.
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        signal.signal(signal.SIGINT, stopped_by_rclpy)
+        rclpy.init(args=argv)
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if refused is not None:
         rclpy.logging.get_logger("fts_control").warning(
             f"--priority {priority}: SCHED_FIFO refused ({refused.strerror}); running under the default scheduler")
@@ -109,10 +129,11 @@ def spin(nodes: Sequence[Node], timeout_sec: float = 0.1) -> None:
             executor.spin_once(timeout_sec=timeout_sec)
     except ExternalShutdownException:
         pass
-    except Exception:
+    except RuntimeError as error:  # rclpy's error for publishing on a context that was shut down
         if context.ok():
             raise
-        # a callback published while SIGTERM was shutting the context down: a normal stop
+        # a callback published while SIGINT/SIGTERM was shutting the context down: a normal stop
+        rclpy.logging.get_logger("fts_control").debug(f"stopped during a callback: {error}")
     finally:
         executor.shutdown()
 

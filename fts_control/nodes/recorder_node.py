@@ -3,8 +3,9 @@
     recorder_node --output RUN.mcap [--mode lockstep|realtime] --ros-args [--params-file F] [-p k:=v]
     recorder_node --output BAG [--max-bag-duration S] [--max-bag-size BYTES] ...   (a split bag folder)
 
-(or ``-p output:=RUN.mcap``). The schema parameters are declared like every node's, so the file
-stores the run's full parameter set. SIGINT/SIGTERM close the file (summary and index written).
+(or ``-p output:=RUN.mcap``, ``-p mode:=lockstep``); missing folders on the way to it are
+created. The schema parameters are declared like every node's, so the file stores the run's
+full parameter set. SIGINT/SIGTERM close the file (summary and index written).
 Its status on /fts_control/status says how many messages of each topic it has written, so a
 bring-up can wait for a recorder that lags to catch up before it stops it.
 """
@@ -15,21 +16,23 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from ..core.parameters import ParameterError
-from ..wire.topics import DEFAULT_MODE, JOINT_STATES, MODES, STATUS, TOPICS, listener_qos
+from ..wire.topics import JOINT_STATES, STATUS, TOPICS, listener_qos
 from ..process_cpu import resident_kib
 from ..recording.errors import RecorderError
 from ..recording.run_recorder import RunRecorder
 from ..recording.split_recorder import SplitLimits
+from .arguments import add_mode_flag, own_arguments
 from .graph_node import STATUS_PERIOD, load_config
 from .process import run_process
 from ..exit_codes import EXIT_BAD_INPUT
 from .ros_interfaces import message_type, qos_profile
+from .ros_parameters import declare_mode
 
 NAME = "recorder_node"
 MATCH_CHECK_PERIOD = 0.01  # s between two checks that every other topic is matched
@@ -38,16 +41,21 @@ MATCH_CHECK_PERIOD = 0.01  # s between two checks that every other topic is matc
 class RecorderNode(Node):
     """Raw subscriptions to every topic of the contract, handed to a RunRecorder."""
 
-    def __init__(self, output: str | None, mode: str, max_bag_duration: float = 0.0,
+    def __init__(self, output: str | None, mode_flag: str | None, max_bag_duration: float = 0.0,
                  max_bag_size: int = 0):
         super().__init__(NAME)
         config = load_config(self)
+        mode = declare_mode(self, mode_flag)
         output = self.declare_parameter("output", output or "").value
         if not output:
             raise ParameterError("recorder_node needs the output file: --output RUN.mcap or -p output:=RUN.mcap")
         split = SplitLimits(float(self._declare_split("max_bag_duration", max_bag_duration)),
                             int(self._declare_split("max_bag_size", max_bag_size)))
-        self.recorder = RunRecorder(output, config.values, mode, split=split)
+        try:
+            Path(output).parent.mkdir(parents=True, exist_ok=True)
+            self.recorder = RunRecorder(output, config.values, mode, split=split)
+        except OSError as error:  # a folder that cannot be created, a read-only one
+            raise RecorderError(f"cannot create {output}: {error.strerror} ({error.filename})") from None
         # /joint_states last: the plant starts the run once every listener subscribes to it, so
         # by then every other subscription of the recorder is matched to its publisher (DDS
         # matches each topic on its own; a late match would lose the run's first samples).
@@ -100,9 +108,8 @@ def parse_arguments(argv: list[str]) -> argparse.Namespace:
                         help="split: a new file of the bag folder --output every S seconds of log time (0: none)")
     parser.add_argument("--max-bag-size", type=int, default=0, metavar="BYTES",
                         help="split: a new file of the bag folder --output every BYTES bytes (0: none; else >= 1024)")
-    parser.add_argument("--mode", choices=MODES, default=DEFAULT_MODE,
-                        help="lockstep: log simulation time t_k; realtime: log receive time")
-    return parser.parse_args(remove_ros_args(argv)[1:])
+    add_mode_flag(parser)
+    return parser.parse_args(own_arguments(argv))
 
 
 def main(args: list[str] | None = None) -> int:

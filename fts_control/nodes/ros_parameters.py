@@ -1,4 +1,5 @@
-"""The parameter schema as ROS 2 parameters: descriptors, declaration and live changes.
+"""The parameter schema as ROS 2 parameters: descriptors, declaration and live changes; and
+every node's read-only ``mode`` parameter beside it.
 
 A descriptor carries what ``ros2 param describe`` shows: type, description, read-only, and the
 schema's range as a ``FloatingPointRange`` or ``IntegerRange``. rclpy enforces those ranges on
@@ -36,6 +37,7 @@ from ..core.parameters import (
     Range,
     validate,
 )
+from ..wire.topics import DEFAULT_MODE, MODES
 
 PARAMETER_TYPES = {
     "double": ParameterType.PARAMETER_DOUBLE,
@@ -168,6 +170,42 @@ def declare_schema_parameters(node: Node) -> dict[str, Any]:
             ) from error
         values[parameter.name] = [] if declared.value is None else _plain(declared.value)
     return values
+
+
+MODE = "mode"  # every node's parameter beside the schema: realtime or lockstep, fixed at start
+
+
+def mode_descriptor() -> ParameterDescriptor:
+    """``mode``'s descriptor: a read-only string, one of MODES."""
+    return ParameterDescriptor(
+        name=MODE,
+        type=ParameterType.PARAMETER_STRING,
+        description="realtime (the default, for hardware): time is each state's header.stamp on the node's clock; "
+                    "lockstep: the deterministic simulation, every sample numbered by its step. Fixed at start "
+                    "(-p mode:=lockstep, a params file, or the --mode shorthand).",
+        read_only=True,
+        additional_constraints="one of: " + ", ".join(MODES),
+    )
+
+
+def declare_mode(node: Node, flag: str | None) -> str:
+    """Declare ``node``'s read-only ``mode`` parameter; its value.
+
+    ``flag`` (the ``--mode`` shorthand, None if not given) is the default that an override
+    (``-p mode:=...``, a params file) may only repeat. Raises ParameterError, one line naming
+    the parameter, for a value that is not a string of MODES or that differs from ``flag``.
+    rclpy refuses any later change (``ros2 param set``): a node cannot switch modes live.
+    """
+    choices = ", ".join(MODES)
+    try:
+        value = node.declare_parameter(MODE, flag or DEFAULT_MODE, mode_descriptor()).value
+    except InvalidParameterTypeException as error:
+        raise ParameterError(f"parameter '{MODE}' must be a string, one of: {choices} ({error.args[0] if error.args else error})") from error
+    if value not in MODES:
+        raise ParameterError(f"parameter '{MODE}' = {value!r} is not one of: {choices}")
+    if flag is not None and value != flag:
+        raise ParameterError(f"--mode {flag} and parameter '{MODE}' = {value!r} differ: give the mode once")
+    return value
 
 
 class LiveParameters:
