@@ -19,6 +19,7 @@ from .montecarlo_spec import Spec
 from .montecarlo_table import METRIC_NAMES
 from .summary import simulate_outcome
 
+
 def is_failure(settling_time_s: float, diverged: bool, settle_within: float) -> bool:
     """Failed: diverged, never settled (NaN), or settled later than ``settle_within``."""
     return bool(diverged or not settling_time_s <= settle_within)

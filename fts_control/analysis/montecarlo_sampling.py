@@ -68,7 +68,6 @@ def _draw(target: Target, rng: np.random.Generator, grid_position: int | None) -
     return np.broadcast_to(draw, (target.width,)).tolist()
 
 
-
 def run_config(sample: Sample) -> SystemConfig:
     """The SystemConfig of a sampled run (raises ParameterError outside the schema's ranges)."""
     if sample.true_arm_scale is None or sample.true_arm_scale == 1.0:

@@ -37,7 +37,6 @@ DRAIN_TIME = 1.0  # s to collect the last statuses after the plant is done
 DRAIN_TIMEOUT = 30.0  # s the monitor may take to receive every sample of a finished run (loaded host)
 
 
-
 @dataclass
 class GraphRun:
     """What one bring-up produced."""
