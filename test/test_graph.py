@@ -21,6 +21,8 @@ from fts_control.wire.topics import TOPICS
 from fts_control.recording.run_log import load_run
 from fts_control.simulation.loop import simulate
 
+from conftest import wait_for
+
 pytestmark = pytest.mark.ros  # every test here needs ROS 2
 
 DURATION = 1.0  # s of simulated time: 1000 steps
@@ -48,11 +50,11 @@ def test_lockstep_graph_equals_simulate_in_every_sample(lockstep_run):
     steps = run.config.steps
     monitor = run.monitor
     assert monitor.missing_samples(steps) == 0
-    assert np.max(np.abs(monitor.position[:steps] - trace.position)) <= 1e-9
-    assert np.max(np.abs(monitor.velocity[:steps] - trace.velocity)) <= 1e-9
-    assert np.max(np.abs(monitor.command[:steps] - trace.applied_torque)) <= 1e-9
-    assert np.max(np.abs(monitor.disturbance_estimate[:steps] - trace.disturbance_estimate)) <= 1e-9
-    assert np.max(np.abs(monitor.desired_position[:steps] - trace.desired_position)) <= 1e-9
+    assert np.array_equal(monitor.position[:steps], trace.position)
+    assert np.array_equal(monitor.velocity[:steps], trace.velocity)
+    assert np.array_equal(monitor.command[:steps], trace.applied_torque)
+    assert np.array_equal(monitor.disturbance_estimate[:steps], trace.disturbance_estimate)
+    assert np.array_equal(monitor.desired_position[:steps], trace.desired_position)
 
 
 def test_no_published_torque_exceeds_tau_max(lockstep_run):
@@ -86,7 +88,7 @@ def test_the_recorded_run_analyses_to_the_simulation(lockstep_run):
     run, trace = lockstep_run
     recorded = load_run(run.log_dir / "run.mcap")
     for name in ("position", "velocity", "applied_torque", "disturbance_estimate"):
-        assert np.max(np.abs(getattr(recorded.trace, name) - getattr(trace, name))) <= 1e-9, name
+        assert np.array_equal(getattr(recorded.trace, name), getattr(trace, name)), name
 
 
 def test_the_main_job_records_analyses_and_proves_equality(ros_domain_id, tmp_path):
@@ -101,7 +103,7 @@ def test_the_main_job_records_analyses_and_proves_equality(ros_domain_id, tmp_pa
                              "--duration", "0.5", "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=300)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     report = json.loads((tmp_path / "benchmark.json").read_text())
-    assert max(report["lockstep"]["graph_vs_simulate_max_abs_difference"].values()) <= 1e-9
+    assert set(report["lockstep"]["graph_vs_simulate_max_abs_difference"].values()) == {0.0}
     assert report["lockstep"]["from_recording"]["steps"] == 500
     assert (tmp_path / "lockstep.mcap").stat().st_size > 0
     assert (tmp_path / "lockstep" / "plots" / "torque.png").is_file()
@@ -162,8 +164,6 @@ def test_a_finished_run_leaves_no_listener_of_the_joint_states_in_the_domain(loc
     """The next plant counts /joint_states subscribers before step 0: a monitor still listening
     would count as one of the next run's listeners, which then missed its first states. A probe's
     writer sees its own control subscriber appear (discovery works) and nothing else."""
-    import time
-
     import rclpy
     from rclpy.context import Context
     from sensor_msgs.msg import JointState
@@ -176,10 +176,9 @@ def test_a_finished_run_leaves_no_listener_of_the_joint_states_in_the_domain(loc
     try:
         writer = probe.create_publisher(JointState, TOPICS["/joint_states"].local, 10)
         control.create_subscription(JointState, TOPICS["/joint_states"].local, lambda message: None, 10)
-        deadline = time.monotonic() + 10.0
-        while writer.get_subscription_count() < 1 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(1.0)  # a lingering listener on this host is discovered well within this
+        assert wait_for(lambda: writer.get_subscription_count() >= 1, 10.0)
+        # a lingering listener on this host would be discovered well within a second of the control one
+        assert not wait_for(lambda: writer.get_subscription_count() > 1, 1.0)
         assert writer.get_subscription_count() == 1
     finally:
         for node, context in zip((probe, control), contexts):

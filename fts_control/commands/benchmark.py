@@ -12,7 +12,7 @@
    ``OUT/lockstep/`` and ``OUT/realtime/``; ``OUT/benchmark.json`` gathers everything.
 
 Exit status 0 only if both runs completed, no node died, the lockstep graph equals the
-simulation (<= 1e-9 rad), and the realtime controller tracked and stayed safe: a command for
+simulation bit for bit (every compared sample identical), and the realtime controller tracked and stayed safe: a command for
 at least 99.9 % of the arm's states from its first command on, no safe-command episode but
 after a pause of the arm longer than the input timeout (where it must come), |e| <=
 0.01 rad on every joint for 99 % of the states from 1 s on and never above 0.05 rad outside the
@@ -42,7 +42,7 @@ from ..analysis.summary import format_summary, run_summary
 from .common import add_parameter_options, add_priority_option, configured
 from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 
-EQUALITY_TOLERANCE = 1e-9  # rad: the graph is the simulation
+EQUALITY_TOLERANCE = 0.0  # the graph is the simulation: the same kernels on the same float64 inputs, sample by sample
 DEFAULT_REALTIME_DURATION = 10.0  # s
 DEFAULT_DRIVER_RATE = 1000.0  # Hz of mujoco_arm_node in the realtime part: the controller's design rate
 #: mujoco_arm_node's SCHED_FIFO priority in the realtime part: ros2_control's controller manager
