@@ -10,6 +10,7 @@ import sys
 import time
 
 import pytest
+from conftest import wait_for
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
@@ -159,6 +160,38 @@ def _ros_env(domain: int) -> dict[str, str]:
     return env
 
 
+def recorder_written(domain: int, condition, timeout: float = 60.0) -> dict[str, int] | None:
+    """The messages per topic of the first recorder_node status for which ``condition`` holds
+    (None if none came within ``timeout`` s), heard by a plain rclpy node of its own."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    from fts_control.nodes.ros_interfaces import message_type, qos_profile
+    from fts_control.wire.topics import STATUS
+
+    found: list[dict[str, int]] = []
+
+    def on_status(message) -> None:
+        status = json.loads(message.data)
+        if status["node"] == "recorder_node" and condition(status["written"]):
+            found.append(status["written"])
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    try:
+        node = rclpy.create_node("recorder_status_listener", context=context)
+        node.create_subscription(message_type(STATUS), STATUS.name, on_status, qos_profile(STATUS.qos))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        wait_for(lambda: bool(found), timeout, step=lambda: executor.spin_once(timeout_sec=0.05))
+        executor.shutdown()
+        node.destroy_node()
+    finally:
+        context.try_shutdown()
+    return found[0] if found else None
+
+
 @pytest.mark.ros
 def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path, ros_domain_id):
     """A real recorder_node process records a replayed lockstep run and closes it on SIGTERM."""
@@ -175,7 +208,9 @@ def test_recorder_node_closes_a_valid_file_on_sigterm(run, tmp_path, ros_domain_
              "--wait-subscribers", "20"],
             env=env, capture_output=True, text=True, timeout=60)
         assert replay.returncode == 0, replay.stderr
-        time.sleep(1.0)
+        written = recorder_written(ros_domain_id, lambda counts: all(counts.get(name, 0) >= count
+                                                                      for name, count in EXPECTED_COUNTS.items()))
+        assert written is not None, "the recorder's status never counted every replayed message"
         recorder.send_signal(signal.SIGTERM)
         output_text = recorder.communicate(timeout=15)[0].decode()
     finally:
