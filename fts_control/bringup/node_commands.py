@@ -13,14 +13,11 @@ from pathlib import Path
 import yaml
 
 from ..core.parameters import SystemConfig
-from ..nodes.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES, TOOL_NODES
+from ..nodes.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES, FOXGLOVE_NODE, PLANT_NODE, RECORDER_NODE
 
 #: The arms bring-up can start (``--plant``): the package's simulated plant, the MuJoCo arm, or
 #: none (a driver already publishes /joint_states).
 PLANTS = {**ARM_NODES, "none": None}
-PLANT_NODE = ARM_NODES["sim"]
-TRAJECTORY_NODE, OBSERVER_NODE, CONTROLLER_NODE = CONTROL_NODES  # in the order executables.py lists them
-RECORDER_NODE, _, FOXGLOVE_NODE = TOOL_NODES  # recorder, replay, foxglove
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,9 @@ import numpy as np
 from ..analysis.benchmark_verdict import TRACKING_FROM
 from ..analysis.metrics import tracking_error_after
 from ..analysis.summary import format_bounds, run_summary
-from ..nodes.executables import CONTROL_NODES
+from ..nodes.executables import CONTROL_NODES, CONTROLLER_NODE
 from ..simulation.loop import TRACE_NAMES, Trace
-from .node_commands import CONTROLLER_NODE, PLANTS
+from .node_commands import PLANTS
 
 if TYPE_CHECKING:
     from .run import GraphRun

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Sequence
 from ..core.parameters import SystemConfig
 from ..wire.topics import CONTROLLER_STATE, JOINT_STATES
 from .errors import BringupError
-from .node_commands import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
+from ..nodes.executables import CONTROLLER_NODE, PLANT_NODE, RECORDER_NODE
 from .processes import NodeProcess
 
 if TYPE_CHECKING:  # the monitor imports rclpy; the waits only call it

@@ -24,12 +24,12 @@ import statistics
 from pathlib import Path
 
 from ..bringup.errors import BringupError
-from ..bringup.node_commands import CONTROLLER_NODE, OBSERVER_NODE, PLANTS
+from ..bringup.node_commands import PLANTS
 from ..bringup.processes import default_domain_id
 from ..bringup.run import run_graph
 from ..bringup.summary import summarize
 from ..core.parameters import SystemConfig, build
-from ..nodes.executables import ARM_NODES
+from ..nodes.executables import ARM_NODES, CONTROLLER_NODE, OBSERVER_NODE
 from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 from ..process_cpu import cpu_per_state
 from .common import add_parameter_options, add_priority_option, configured
