@@ -17,6 +17,8 @@ from fts_control.logic.joint_trajectory import (
     TrajectoryFollower,
 )
 
+pytestmark = pytest.mark.ros  # every test here needs ROS 2
+
 JOINTS = ("shoulder", "elbow")
 S = 1_000_000_000  # ns per s
 NOW = 100 * S

@@ -22,6 +22,8 @@ from fts_control.analysis.montecarlo_table import read_table, table, tables_equa
 from fts_control.simulation.loop import simulate
 from fts_control.analysis.summary import run_summary
 
+pytestmark = pytest.mark.slow  # studies, sweeps or a package build: seconds to minutes each
+
 REPO = Path(__file__).resolve().parent.parent
 
 # Short runs: every kind of target, a grid of two controllers.

@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 from fts_control.nodes.executables import NODES
 
+pytestmark = pytest.mark.slow  # studies, sweeps or a package build: seconds to minutes each
+
 REPO = Path(__file__).resolve().parent.parent
 EXECUTABLES = (*NODES, "fts-control")
 

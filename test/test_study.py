@@ -30,6 +30,8 @@ from fts_control.analysis.metrics import settling_time
 from fts_control.simulation.loop import simulate
 from fts_control.analysis.theory import fixed_time_bounds
 
+pytestmark = pytest.mark.slow  # studies, sweeps or a package build: seconds to minutes each
+
 BAND = 0.01
 ROOT = Path(__file__).resolve().parent.parent
 TAU = DEFAULT_TAU_MAX

@@ -27,6 +27,8 @@ from fts_control.analysis.montecarlo_sampling import sample_run
 from fts_control.analysis.montecarlo_spec import SpecError, load_spec, parse_spec
 from fts_control.analysis.montecarlo_table import tables_equal
 
+pytestmark = pytest.mark.slow  # studies, sweeps or a package build: seconds to minutes each
+
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = 1.5  # [s] long enough for controllers 1-3 to settle from [1, 2] rad, so the counts are not all zero
 
