@@ -126,7 +126,7 @@ class SplitRecorder(Closing):
             self._folder.mkdir(parents=True)
         except FileExistsError:
             raise RecorderError(f"Refusing to overwrite the existing {self._folder}.") from None
-        self._file = self._open_file()
+        self._file: McapRecorder | None = self._open_file()
 
     @property
     def path(self) -> Path:
@@ -148,7 +148,7 @@ class SplitRecorder(Closing):
     ) -> None:
         """Declare a topic in the open file and in every later one (see McapRecorder.add_topic)."""
         definition = definition or self._definitions.definition(type_name)
-        self._file.add_topic(name, type_name, qos_profiles_yaml, definition=definition)
+        self._open().add_topic(name, type_name, qos_profiles_yaml, definition=definition)
         self._topics[name] = (type_name, qos_profiles_yaml, definition)
 
     def write(
@@ -157,17 +157,17 @@ class SplitRecorder(Closing):
         """Write one message, into the next file if the open one has reached a limit."""
         if topic in self._topics and self._reached_limit(log_time_ns):
             self._split()
-        self._file.write(topic, serialized_cdr, log_time_ns, publish_time_ns)
+        self._open().write(topic, serialized_cdr, log_time_ns, publish_time_ns)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a metadata record into the open file and into every later one."""
-        self._file.add_metadata(name, data)
+        self._open().add_metadata(name, data)
         self._metadata.append((name, dict(data)))
 
     def add_attachment(self, name: str, media_type: str, data: bytes, *,
                        log_time_ns: int | None = None, create_time_ns: int | None = None) -> None:
         """Attach a file to the open file only (see McapRecorder.add_attachment)."""
-        self._file.add_attachment(name, media_type, data, log_time_ns=log_time_ns,
+        self._open().add_attachment(name, media_type, data, log_time_ns=log_time_ns,
                                   create_time_ns=create_time_ns)
 
     def close(self) -> None:
@@ -178,10 +178,16 @@ class SplitRecorder(Closing):
         self._file = None
         write_metadata_file(self._folder, self._bag)
 
+    def _open(self) -> McapRecorder:
+        """The file being written; RecorderError once the bag is closed."""
+        if self._file is None:
+            raise RecorderError(f"The recording {self._folder} is already closed.")
+        return self._file
+
     def _reached_limit(self, log_time_ns: int) -> bool:
         """rosbag2's ``should_split_bagfile``, for a file that holds at least one message."""
         open_file = self._bag.files[-1]
-        if open_file.first_log_time_ns is None:
+        if self._file is None or open_file.first_log_time_ns is None:
             return False
         size, duration = self._limits.max_size_bytes, self._limits.max_duration_s
         return ((size > 0 and self._file.size_bytes >= size)
