@@ -123,6 +123,9 @@ def test_split_limits_and_the_folder_are_checked(tmp_path: Path) -> None:
     (tmp_path / "taken").mkdir()
     with pytest.raises(RecorderError, match="Refusing to overwrite the existing .*taken"):
         SplitRecorder(tmp_path / "taken", SplitLimits(max_duration_s=1.0))
+    with pytest.raises(RecorderError, match="compression 'brotli' is not one of"):
+        SplitRecorder(tmp_path / "bad", SplitLimits(max_duration_s=1.0), compression="brotli")
+    assert not (tmp_path / "bad").exists()
     with pytest.raises(RecorderError, match="needs max_bag_duration or max_bag_size"):
         SplitRecorder(tmp_path / "unlimited", SplitLimits())
     with SplitRecorder(tmp_path / "closed", SplitLimits(max_duration_s=1.0)) as recorder:

@@ -126,7 +126,11 @@ class SplitRecorder(Closing):
             self._folder.mkdir(parents=True)
         except FileExistsError:
             raise RecorderError(f"Refusing to overwrite the existing {self._folder}.") from None
-        self._file: McapRecorder | None = self._open_file()
+        try:
+            self._file: McapRecorder | None = self._open_file()
+        except RecorderError:  # an invalid option, refused before any file was created
+            self._folder.rmdir()
+            raise
 
     @property
     def path(self) -> Path:
