@@ -88,9 +88,19 @@ class Client:
     def on_feedback(self, message) -> None:
         self.feedback.setdefault(bytes(message.goal_id.uuid), []).append(message.feedback)
 
-    def judged_position(self, handle) -> np.ndarray:
-        """The position of the last feedback of a goal: the state its end was judged on."""
-        return np.array(self.feedback[bytes(handle.goal_id.uuid)][-1].actual.positions)
+    def judged_position(self, handle, point: np.ndarray) -> np.ndarray:
+        """The position of the last feedback of a goal that succeeded at ``point``: the state its end
+        was judged on. That feedback and the result travel apart and the result may come first, so
+        this waits (up to RESULT_TIMEOUT) for the newest feedback to be one at the held last point."""
+        feedback = self.feedback.setdefault(bytes(handle.goal_id.uuid), [])
+
+        def judged() -> bool:
+            newest = feedback[-1] if feedback else None
+            return (newest is not None and np.allclose(newest.desired.positions, point, rtol=0.0, atol=1e-12)
+                    and np.abs(np.array(newest.actual.positions) - point).max() <= HELD)
+
+        wait_for(judged, RESULT_TIMEOUT, self.spin)
+        return np.array(feedback[-1].actual.positions)
 
     def result(self, handle):
         """(status, error_code, error_string) of an accepted goal, once it has ended."""
@@ -170,10 +180,10 @@ def check_a_two_point_goal_succeeds_at_its_last_point(client):
     message = goal([0.3, -0.2], start=client.position)
     handle = client.send(message)
     assert client.result(handle) == (GoalStatus.STATUS_SUCCEEDED, FollowJointTrajectory.Result.SUCCESSFUL, "")
+    assert np.abs(client.judged_position(handle, last_point(message)) - last_point(message)).max() <= HELD
     feedback = client.feedback[bytes(handle.goal_id.uuid)]
     assert feedback and all(list(f.joint_names) == list(JOINTS) for f in feedback)
     final = feedback[-1]
-    assert np.abs(client.judged_position(handle) - last_point(message)).max() <= HELD
     assert np.allclose(np.subtract(final.desired.positions, final.actual.positions), final.error.positions)
 
 
@@ -210,7 +220,7 @@ def test_bad_goals_are_refused_with_their_code_and_the_running_goal_goes_on(clie
         assert (status, error_code) == (GoalStatus.STATUS_ABORTED, code), (kind, error_string)
         assert says in error_string, (kind, error_string)
     assert client.result(running_handle) == (GoalStatus.STATUS_SUCCEEDED, FollowJointTrajectory.Result.SUCCESSFUL, "")
-    assert np.abs(client.judged_position(running_handle) - last_point(running)).max() <= HELD
+    assert np.abs(client.judged_position(running_handle, last_point(running)) - last_point(running)).max() <= HELD
 
 
 def test_a_path_tolerance_the_arm_cannot_keep_aborts_the_goal_and_the_arm_holds(client):
@@ -246,7 +256,7 @@ def test_a_new_goal_preempts_the_running_one_which_says_so(client):
     assert (status, error_code) == (GoalStatus.STATUS_ABORTED, FollowJointTrajectory.Result.INVALID_GOAL)
     assert error_string.startswith("preempted: a new goal")
     assert client.result(second) == (GoalStatus.STATUS_SUCCEEDED, FollowJointTrajectory.Result.SUCCESSFUL, "")
-    assert np.abs(client.judged_position(second) - last_point(second_goal)).max() <= HELD
+    assert np.abs(client.judged_position(second, last_point(second_goal)) - last_point(second_goal)).max() <= HELD
 
 
 def test_a_goal_on_the_topic_preempts_the_running_goal(client):
