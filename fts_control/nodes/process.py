@@ -65,6 +65,10 @@ def run_process(build: Callable[[], Node | Sequence[Node]], name: str, argv: Seq
             if close is not None:
                 close()
         tear_down(nodes)
+        # The process only exits from here. Python's finalization gives SIGINT its default action
+        # back (the process killed, status -2) unless it is ignored, and ending the middleware
+        # after it takes tens of milliseconds: a second Ctrl-C then changes nothing.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     return 0
 
 
