@@ -263,3 +263,23 @@ def test_killing_the_recorder_leaves_complete_files_and_a_recoverable_open_one(
         assert sum(1 for c, _, _ in reader.messages() if c.topic == JOINT_STATES.name) == \
             len(closed_steps) + len(recovered_steps)
     assert closed_steps[-1] < load_run(fixed_bag).steps_recorded[-1] <= recovered_steps[-1]
+
+
+@pytest.mark.ros
+def test_a_bring_up_recorded_as_a_split_bag_reads_back_as_its_simulation(tmp_path: Path, ros_domain_id) -> None:
+    """`fts-control bringup --record BAG --max-bag-duration S` (what `fts-control soak` does every
+    minute): the lockstep graph's bag has a file per S of log time and reads back, as a whole,
+    to the simulation bit for bit."""
+    from fts_control.bringup.run import run_graph
+    from fts_control.recording.bag_layout import recording_files
+    from fts_control.simulation.loop import simulate
+
+    config = build({"duration": 0.5})
+    bag = tmp_path / "run"
+    run = run_graph(config, "lockstep", ros_domain_id, record=bag, log_dir=tmp_path / "logs", max_bag_duration=0.1)
+    assert run.ok, run.failures
+    assert len(recording_files(bag)) >= 5
+    recorded, reference = load_run(bag), simulate(config)
+    assert recorded.steps == config.steps
+    for name in ("position", "velocity", "applied_torque", "disturbance_estimate"):
+        assert np.array_equal(getattr(recorded.trace, name), getattr(reference, name)), name

@@ -71,10 +71,13 @@ def namespace_arguments(namespace: str) -> tuple[str, ...]:
     return ("-r", f"__ns:={namespace}") if namespace else ()
 
 
-def recorder_command(path: str | Path, mode: str, params_file: str | Path, namespace: str = "") -> NodeCommand:
+def recorder_command(path: str | Path, mode: str, params_file: str | Path, namespace: str = "",
+                     max_bag_duration: float = 0.0) -> NodeCommand:
     """The recorder node for ``--record PATH``, started beside the graph (the plant waits for
-    its /joint_states subscription before step 0)."""
-    argv = (sys.executable, "-m", f"fts_control.nodes.{RECORDER_NODE}", "--output", str(path), "--mode", mode,
+    its /joint_states subscription before step 0); with ``max_bag_duration`` [s] > 0, PATH is a
+    bag folder of files of that length (docs/recording.md, "Splitting a long recording")."""
+    split = ("--max-bag-duration", repr(float(max_bag_duration))) if max_bag_duration > 0 else ()
+    argv = (sys.executable, "-m", f"fts_control.nodes.{RECORDER_NODE}", "--output", str(path), *split, "--mode", mode,
             "--ros-args", "--params-file", str(params_file), *namespace_arguments(namespace))
     return NodeCommand(RECORDER_NODE, argv, listens=True)
 

@@ -63,13 +63,14 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
               record: str | Path | None = None, trace: bool | None = None, log_dir: str | Path | None = None,
               start_timeout: float = START_TIMEOUT, priority: int = 0, plant: str = "sim",
               namespace: str = "", foxglove_port: int | None = None, arm_priority: int | None = None,
-              sample_cpu: bool = False, combined_control: bool = False) -> GraphRun:
+              sample_cpu: bool = False, combined_control: bool = False, max_bag_duration: float = 0.0) -> GraphRun:
     """Start the graph (and, with ``record``, the recorder) on ``config`` with the arm ``plant``
     (:data:`PLANTS`), run ``config.steps`` steps of the package's plant or ``duration`` seconds
     of any other arm, stop it; ``namespace`` (e.g. ``/arm1``) puts every node and topic in it.
     ``priority``: the nodes' SCHED_FIFO priority (0: normal scheduling); ``arm_priority``, the
     arm's, if it differs (default: ``priority``). ``combined_control``: the observer and the
-    controller as two nodes of one process (:func:`control_executables`).
+    controller as two nodes of one process (:func:`control_executables`). ``max_bag_duration``
+    [s] > 0: the recording is a bag folder split into files of that length.
     ``trace`` (default: in lockstep only): the monitor takes every
     sample; in realtime it would load the loop it measures, so it listens to the statuses and
     the recording holds the run. ``sample_cpu`` (with an arm): every process's CPU time from
@@ -94,7 +95,7 @@ def run_graph(config: SystemConfig, mode: str = "lockstep", domain_id: int | Non
     monitor = GraphMonitor(config, domain_id, trace=trace, namespace=namespace, localhost=localhost)
     if record is None and not trace:
         record = log_path / "run.mcap"  # the run's samples, when the monitor does not take them
-    extra = [recorder_command(record, mode, params_file, namespace)] if record is not None else []
+    extra = [recorder_command(record, mode, params_file, namespace, max_bag_duration)] if record is not None else []
     if foxglove_port is not None:
         extra.append(foxglove_command(foxglove_port, mode, params_file, namespace))
     listeners = monitor.listeners + sum(command.listens for command in extra)

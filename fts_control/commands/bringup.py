@@ -37,6 +37,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--namespace", default="", help="run every node (and so every topic) in this namespace, e.g. /arm1")
     parser.add_argument("--json", type=Path, help="write the summary as JSON here")
     parser.add_argument("--record", type=Path, help="also run recorder_node writing this MCAP file")
+    parser.add_argument("--max-bag-duration", type=float, default=0.0, metavar="S",
+                        help="with --record: a bag folder split into files of S seconds (as ros2 bag record's option)")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the children (default: from the pid, 1..100)")
     parser.add_argument("--log-dir", type=Path, help="directory for the nodes' logs and parameter file (default: a temporary one)")
     add_priority_option(parser)
@@ -56,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = run_graph(config, args.mode, domain_id, record=args.record, log_dir=args.log_dir,
                            priority=args.priority, plant=args.plant, namespace=args.namespace,
-                           foxglove_port=args.foxglove, combined_control=args.combined_control)
+                           foxglove_port=args.foxglove, combined_control=args.combined_control,
+                           max_bag_duration=args.max_bag_duration)
     except BringupError as error:
         print(f"fts-control bringup: {error}", file=sys.stderr)
         return EXIT_FAILED
