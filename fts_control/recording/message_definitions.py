@@ -9,16 +9,14 @@ a line of 80 ``=``, ``MSG: pkg/Type`` and that type's own text.
 from __future__ import annotations
 
 import json
-import os
 import re
-import sys
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Sequence
 
-from fts_control.core.share_directories import share_directories
-from fts_control.recording.errors import MessageDefinitionError
+from ..core.share_directories import install_prefixes, share_directories
+from .errors import MessageDefinitionError
 
 SCHEMA_ENCODING = "ros2msg"
 """MCAP schema encoding of a ``.msg`` definition (rosbag2 and mcap_ros2 name it so)."""
@@ -73,23 +71,12 @@ class _TypeName:
         return f"{self.package}/{self.folder}/{self.name}"
 
 
-def default_prefixes() -> list[Path]:
-    """Install prefixes searched for packages: ``AMENT_PREFIX_PATH``, then this Python's prefix.
-
-    The PyPI ROS wheels install ``share/PKG`` under ``sys.prefix`` without setting
-    ``AMENT_PREFIX_PATH``, so the interpreter's own prefix is always searched last.
-    """
-    from_env = os.environ.get("AMENT_PREFIX_PATH", "")
-    prefixes = [Path(entry) for entry in from_env.split(os.pathsep) if entry]
-    return [*prefixes, Path(sys.prefix)]
-
-
 class MessageDefinitionSource:
     """Looks up message definitions in the ament index of the given install prefixes."""
 
     def __init__(self, prefixes: Sequence[Path] | None = None) -> None:
-        """Search ``prefixes`` (default :func:`default_prefixes`) in order."""
-        self._prefixes = list(prefixes) if prefixes is not None else default_prefixes()
+        """Search ``prefixes`` (default :func:`~fts_control.core.share_directories.install_prefixes`) in order."""
+        self._prefixes = list(prefixes) if prefixes is not None else install_prefixes()
         self._own_text = cache(self._read_own_text)
 
     def definition(self, type_name: str) -> MessageDefinition:
