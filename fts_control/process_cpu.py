@@ -4,15 +4,17 @@ A :class:`CpuSampler` reads each process's utime + stime (``/proc/<pid>/stat``, 
 whenever the arm's count of published states moves (its status, every 0.5 s), and keeps the
 samples. :func:`cpu_per_state` takes the middle of the sampled span (start-up and shutdown left
 out), and gives per process the CPU µs per state the arm published in that window and the share
-of one core. Linux only (``/proc``).
+of one core (:func:`cpu_between`, which a benchmark also applies to two samples of its own, with
+the CPU of each of a process's thread groups: :func:`thread_cpu_ticks`). Linux only (``/proc``).
 """
 
 from __future__ import annotations
 
 import os
+import re
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
@@ -43,23 +45,54 @@ def cpu_ticks(pid: int) -> int:
     return stat_cpu_ticks(Path(f"/proc/{pid}/stat").read_text())
 
 
+MAIN_THREAD = "main"  # the process's first thread: the Python interpreter's, where every rclpy callback runs
+
+
+def thread_group(comm: str) -> str:
+    """A thread's name without its trailing instance numbers, so that threads of one job add up:
+    Fast DDS names its threads ``dds.<job>.<numbers>`` (``dds.udp.7412``, ``dds.shm.7413``,
+    ``dds.asyn.0.1``)."""
+    return re.sub(r"([.\-_]?\d+)+$", "", comm.strip()) or comm.strip()
+
+
+def thread_cpu_ticks(pid: int) -> dict[str, int]:
+    """utime + stime of each thread group (:func:`thread_group` of the thread's ``comm``; the
+    first thread is :data:`MAIN_THREAD`) of process ``pid`` in clock ticks, from
+    ``/proc/<pid>/task/<tid>/stat``. A thread that has exited is absent (its time stays in the
+    process's); OSError once the process is gone."""
+    groups: dict[str, int] = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+        except OSError:  # the thread exited meanwhile
+            continue
+        name = MAIN_THREAD if int(tid) == pid else thread_group(stat[stat.index("(") + 1:stat.rindex(")")])
+        groups[name] = groups.get(name, 0) + stat_cpu_ticks(stat)
+    return groups
+
+
 @dataclass(frozen=True)
 class CpuSample:
     """At ``time`` [s, monotonic] the arm had published ``states`` states, and each process
-    (by name) had used ``ticks`` clock ticks of CPU (a process that is gone is absent)."""
+    (by name) had used ``ticks`` clock ticks of CPU (a process that is gone is absent);
+    ``threads``, if read, the ticks of each of a process's thread groups
+    (:func:`thread_cpu_ticks`)."""
 
     time: float
     states: int
     ticks: Mapping[str, int]
+    threads: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
 class ProcessCpu:
     """One process over the window: CPU µs per state the arm published, and CPU seconds per
-    second of wall time (1.0: one core busy throughout)."""
+    second of wall time (1.0: one core busy throughout); ``threads``: the CPU µs per state of
+    each thread group sampled at both ends (a thread that exited in between is absent)."""
 
     cpu_us_per_state: float
     core_share: float
+    threads: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -93,14 +126,26 @@ def cpu_per_state(samples: Sequence[CpuSample], ticks_per_s: float = CLOCK_TICKS
     window = mid_run_window(samples, skip)
     if window is None:
         return None
-    start, end = window
+    return cpu_between(*window, ticks_per_s, origin=samples[0].time)
+
+
+def cpu_between(start: CpuSample, end: CpuSample, ticks_per_s: float = CLOCK_TICKS_PER_S,
+                origin: float | None = None) -> CpuPerState:
+    """Per process sampled at both ``start`` and ``end`` (which must hold new states and
+    time): its CPU between them divided by the states published between them [µs per state],
+    and by the wall time [share of a core]; likewise per thread group. The window is given in
+    s from ``origin`` (default: ``start.time``)."""
     states, seconds = end.states - start.states, end.time - start.time
+    to_us_per_state = 1e6 / ticks_per_s / states
     processes = {}
     for name in start.ticks.keys() & end.ticks.keys():
         cpu_s = (end.ticks[name] - start.ticks[name]) / ticks_per_s
-        processes[name] = ProcessCpu(cpu_s / states * 1e6, cpu_s / seconds)
-    return CpuPerState((start.time - samples[0].time, end.time - samples[0].time), states,
-                       dict(sorted(processes.items())))
+        before, after = start.threads.get(name, {}), end.threads.get(name, {})
+        threads = {group: (after[group] - before[group]) * to_us_per_state for group in before.keys() & after.keys()}
+        processes[name] = ProcessCpu(cpu_s / states * 1e6, cpu_s / seconds,
+                                     dict(sorted(threads.items(), key=lambda item: -item[1])))
+    origin = start.time if origin is None else origin
+    return CpuPerState((start.time - origin, end.time - origin), states, dict(sorted(processes.items())))
 
 
 class CpuSampler:

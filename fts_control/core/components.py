@@ -260,6 +260,36 @@ class ManipulatorPlant:
         return self._urdf.acceleration(time, q, dq, torque) - self._nominal.forward_dynamics(q, dq, torque)
 
 
+@kernel
+def checked_observer_update(model, gains, estimate, epsilon3, previous_q, previous_dq, applied_torque, q, dq, dt,
+                            torque_limit, estimate_limit):
+    """One period of the eq 53 arm's observer (:func:`~fts_control.core.observers.observer_update`)
+    and, in the same call, the check of its estimate at the new state
+    (:func:`~fts_control.core.observers.implausible_estimate_joint` with M0(q)); then q and dq,
+    if finite, are written into ``previous_q``, ``previous_dq`` as the next interval's start.
+    Returns (d_hat, eps3_hat, s1, the first implausible joint or -1, whether q and dq were
+    finite)."""
+    new_estimate, new_epsilon3, s1 = observer_update(model, gains, estimate, epsilon3, previous_q, previous_dq,
+                                                     applied_torque, dq, dt)
+    joint = implausible_estimate_joint(nominal_terms(model, q, dq)[0], new_estimate, torque_limit, estimate_limit)
+    finite = store_finite_state(q, dq, previous_q, previous_dq)
+    return new_estimate, new_epsilon3, s1, joint, finite
+
+
+@kernel
+def store_finite_state(q, dq, stored_q, stored_dq):
+    """Copy q and dq into ``stored_q``, ``stored_dq`` if every value is finite (True), else
+    leave them (False)."""
+    n = q.shape[0]
+    for j in range(n):
+        if not (np.isfinite(q[j]) and np.isfinite(dq[j])):
+            return False
+    for j in range(n):
+        stored_q[j] = q[j]
+        stored_dq[j] = dq[j]
+    return True
+
+
 class DisturbanceObserver:
     """AFSMDO (eq 19-23): feed each period's measured q, dq and the torque applied before it.
 
@@ -277,60 +307,64 @@ class DisturbanceObserver:
         self.sliding_variable = np.zeros(n)
         self.restarts = 0
         self.fault: str | None = None
-        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        # the interval's start: the previous state, once one with finite values came
+        self._previous_q, self._previous_dq, self._has_previous = np.zeros(n), np.zeros(n), False
         self._n = n
         zeros = np.zeros(n)
         self._arm = None if config.arm is None else config.arm.copy()
         if self._arm is None:
-            self._observer_update = entry_point(observer_update, config.model, config.observer, zeros, zeros,
-                                                zeros, zeros, zeros, zeros, config.control_period)
-            self._nominal_terms = entry_point(nominal_terms, config.model, zeros, zeros)
+            self._checked_update = entry_point(checked_observer_update, config.model, config.observer, zeros, zeros,
+                                               zeros.copy(), zeros.copy(), zeros, zeros, zeros, config.control_period,
+                                               config.torque_limit, config.observer.estimate_limit)
         else:
             self._observer_update_with = entry_point(observer_update_with_acceleration, config.observer, zeros,
                                                      zeros, zeros, zeros, zeros, config.control_period)
-        self._implausible = entry_point(implausible_estimate_joint, np.zeros((n, n)), zeros, config.torque_limit,
-                                        config.observer.estimate_limit)
+            self._implausible = entry_point(implausible_estimate_joint, np.zeros((n, n)), zeros, config.torque_limit,
+                                            config.observer.estimate_limit)
+        self._store_finite = entry_point(store_finite_state, zeros, zeros, zeros.copy(), zeros.copy())
 
     def update(self, position: np.ndarray, velocity: np.ndarray, applied_torque: np.ndarray,
                interval: float | None = None) -> np.ndarray:
         """d_hat at this state; ``applied_torque`` was held over the ``interval`` [s] (default:
         the control period) since the previous state."""
-        n = self._n
+        n, config = self._n, self.config
         position, velocity = joint_vector(position, n), joint_vector(velocity, n)
         self.fault = None
-        if self._previous is not None:
-            previous_q, previous_dq = self._previous
-            dt = self.config.control_period if interval is None else interval
-            torque = joint_vector(applied_torque, n)
-            if self._arm is None:
-                self.estimate, self.epsilon3, self.sliding_variable = self._observer_update(
-                    self.config.model, self.config.observer, self.estimate, self.epsilon3,
-                    previous_q, previous_dq, torque, velocity, dt,
-                )
-                inertia = self._nominal_terms(self.config.model, position, velocity)[0]
-            else:  # M0^-1 (tau - C0 dq - G0) of the URDF by ABA
-                free = np.ascontiguousarray(self._arm.forward_dynamics(previous_q, previous_dq, torque))
-                self.estimate, self.epsilon3, self.sliding_variable = self._observer_update_with(
-                    self.config.observer, self.estimate, self.epsilon3, free, previous_dq, velocity, dt,
-                )
-                inertia = np.ascontiguousarray(self._arm.mass_matrix(position))
-            joint = self._implausible(inertia, self.estimate, self.config.torque_limit,
-                                      self.config.observer.estimate_limit)
-            if joint >= 0:
-                self.fault = self._describe_fault(joint, inertia)
-                self.restarts += 1
-                self.estimate, self.sliding_variable = np.zeros(n), np.zeros(n)
-                self.epsilon3 = np.full(n, self.config.epsilon3_initial)
-        # a non-finite state is no start for the next interval: the next state is a first one
-        finite = np.all(np.isfinite(position)) and np.all(np.isfinite(velocity))
-        self._previous = (position.copy(), velocity.copy()) if finite else None
+        if not self._has_previous:  # a first state: the start of the next interval
+            self._has_previous = self._store_finite(position, velocity, self._previous_q, self._previous_dq)
+            return self.estimate
+        dt = config.control_period if interval is None else interval
+        torque = joint_vector(applied_torque, n)
+        if self._arm is None:  # one compiled call: the update, its check, the next interval's start
+            self.estimate, self.epsilon3, self.sliding_variable, joint, self._has_previous = self._checked_update(
+                config.model, config.observer, self.estimate, self.epsilon3, self._previous_q, self._previous_dq,
+                torque, position, velocity, dt, config.torque_limit, config.observer.estimate_limit)
+        else:  # M0^-1 (tau - C0 dq - G0) of the URDF by ABA, M0(q) by CRBA
+            free = np.ascontiguousarray(self._arm.forward_dynamics(self._previous_q, self._previous_dq, torque))
+            self.estimate, self.epsilon3, self.sliding_variable = self._observer_update_with(
+                config.observer, self.estimate, self.epsilon3, free, self._previous_dq, velocity, dt)
+            joint = self._implausible(np.ascontiguousarray(self._arm.mass_matrix(position)), self.estimate,
+                                      config.torque_limit, config.observer.estimate_limit)
+            self._has_previous = self._store_finite(position, velocity, self._previous_q, self._previous_dq)
+        # a non-finite state is no start for the next interval (_has_previous False): the next state is a first one
+        if joint >= 0:
+            self.fault = self._describe_fault(joint, position)
+            self.restarts += 1
+            self.estimate, self.sliding_variable = np.zeros(n), np.zeros(n)
+            self.epsilon3 = np.full(n, config.epsilon3_initial)
         return self.estimate
 
-    def _describe_fault(self, joint: int, inertia: np.ndarray) -> str:
+    def _nominal_inertia(self, position: np.ndarray) -> np.ndarray:
+        """M0(q), for a fault's description."""
+        if self._arm is None:
+            return nominal_terms(self.config.model, position, np.zeros(self._n))[0]
+        return np.asarray(self._arm.mass_matrix(position))
+
+    def _describe_fault(self, joint: int, position: np.ndarray) -> str:
         name, value = self.config.joint_names[joint], self.estimate[joint]
         if not np.isfinite(value):
             return f"the estimate of joint {name!r} is {value} (a non-finite input or interval)"
-        torque = float(inertia[joint] @ self.estimate)
+        torque = float(self._nominal_inertia(position)[joint] @ self.estimate)
         limit = self.config.observer.estimate_limit * self.config.torque_limit[joint]
         return (f"the estimate of joint {name!r}, {value:.6g} rad/s^2, asks for {torque:.6g} N m, beyond "
                 f"observer.estimate_limit x tau_max = {limit:.6g} N m (an implausible input: a velocity spike or "
@@ -341,11 +375,12 @@ class DisturbanceObserver:
         estimate is kept."""
         n = self._n
         self.fault = None
-        self._previous = (joint_vector(position, n).copy(), joint_vector(velocity, n).copy())
+        self._previous_q[:], self._previous_dq[:] = joint_vector(position, n), joint_vector(velocity, n)
+        self._has_previous = True
         return self.estimate
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)  # one per state: a frozen dataclass costs several times as much to build
 class ControlOutput:
     """One control period: tau (unsaturated, eq 41), sat(tau) (what is published), s, eta used,
     whether eta restarted from 0 because its update was not finite, and whether the estimate
@@ -380,28 +415,23 @@ class SaturatedController:
             square = np.zeros((n, n))
             self._controller_step_with = entry_point(controller_step_with_terms, config.controller, square, square,
                                                      *[zeros] * 8, config.control_period)
-        self._saturate = entry_point(saturate, zeros, config.torque_limit)
-
-    def limit(self, command) -> np.ndarray:
-        """sat(command) (eq 11): what may be published, whatever ``command`` holds (NaN -> 0 N m)."""
-        return self._saturate(joint_vector(command, self._n), self.config.torque_limit)
 
     def step(self, position, velocity, desired_position, desired_velocity, desired_acceleration,
              disturbance_estimate, interval: float | None = None) -> ControlOutput:
         """tau of eq 41 at this state; eta advances over ``interval`` [s] (default: the control
         period)."""
-        eta, n = self.eta, self._n
+        eta, n, config = self.eta, self._n, self.config
         q, dq = joint_vector(position, n), joint_vector(velocity, n)
         inputs = (joint_vector(desired_position, n), joint_vector(desired_velocity, n),
                   joint_vector(desired_acceleration, n), joint_vector(disturbance_estimate, n), joint_vector(eta, n),
-                  self.config.control_period if interval is None else interval)
+                  config.control_period if interval is None else interval)
         if self._arm is None:
             command, saturated, surface, self.eta, restarted, refused = self._controller_step(
-                self.config.model, self.config.controller, q, dq, *inputs)
+                config.model, config.controller, q, dq, *inputs)
         else:  # M0, C0, G0 of the URDF (Pinocchio)
             inertia, coriolis, gravity = self._arm.terms(q, dq)
             command, saturated, surface, self.eta, restarted, refused = self._controller_step_with(
-                self.config.controller, np.ascontiguousarray(inertia), np.ascontiguousarray(coriolis),
+                config.controller, np.ascontiguousarray(inertia), np.ascontiguousarray(coriolis),
                 np.ascontiguousarray(gravity), q, dq, *inputs)
         return ControlOutput(command, saturated, surface, eta, bool(restarted), bool(refused))
 

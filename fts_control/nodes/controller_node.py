@@ -246,12 +246,13 @@ class ControllerNode(GraphNode):
             self.add_diagnostics(key, 0.0 if time is None else time, command, True, self._no_internals, self._no_desired)
 
     def publish_command(self, key: int, command: np.ndarray, safe: bool, time: float | None = None) -> np.ndarray | None:
-        """Publish sat(command) (realtime: on the effort command topic; lockstep: first the
-        stamped copy the plant waits for); a non-finite command becomes the safe one.
+        """Publish ``command`` (realtime: on the effort command topic; lockstep: first the
+        stamped copy the plant waits for); a non-finite command becomes the safe one. Every
+        command given is sat() already: the controller's step saturates its output, the safe
+        command is saturated, a resent command is one published before.
 
         Returns the torque published, or None when the safe command was published instead.
         """
-        command = self.controller.limit(command)
         if not all_finite(command, self._zeros):
             self.count("nonfinite_outputs")
             if safe:  # a safe command that is not finite: zero torque
