@@ -1,4 +1,5 @@
-"""ROS test isolation: localhost discovery, a private domain per test session, no leftover processes."""
+"""ROS test isolation: localhost discovery, a private domain per test session, no leftover processes.
+Without ROS 2 (not installed, or refused with --without-ros) the modules marked ros are left out."""
 
 from __future__ import annotations
 
