@@ -1,5 +1,6 @@
 """A node process as a terminal user meets it: one INFO line with what it loaded, and Ctrl-C
-ends it quietly with status 0 at any moment of its start-up."""
+once it runs ends it quietly with status 0 (Ctrl-C while it imports, through the console script
+``ros2 run`` starts: test_ros_conventions.py)."""
 
 from __future__ import annotations
 
@@ -23,23 +24,19 @@ STARTED = {"controller_node": "realtime mode, joints ['joint1', 'joint2'], contr
 SPINNING = 0.5  # s after the start-up line: the node is spinning (see docs/topics.md, "Stopping")
 
 
-def interrupted(name: str, after: float, domain_id: int) -> tuple[int, str]:
-    """Start ``name``, send SIGINT (as a terminal's Ctrl-C does) after ``after`` seconds."""
+def interrupted(name: str, domain_id: int) -> tuple[int, str]:
+    """Start ``name``, send SIGINT (as a terminal's Ctrl-C does) once it has logged its start-up
+    line and spun SPINNING seconds."""
     process = subprocess.Popen([sys.executable, "-m", f"fts_control.nodes.{name}"], env=graph_environment(domain_id),
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        if after < 0:  # until its start-up line
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline:
-                line = process.stdout.readline().decode()
-                if "[INFO]" in line:
-                    break
-            head = line
-            time.sleep(SPINNING)
-        else:
-            time.sleep(after)
-            head = ""
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            head = process.stdout.readline().decode()
+            if "[INFO]" in head:
+                break
+        time.sleep(SPINNING)
         process.send_signal(signal.SIGINT)
         out, _ = process.communicate(timeout=30)
         return process.returncode, head + out.decode(errors="replace")
@@ -51,14 +48,7 @@ def interrupted(name: str, after: float, domain_id: int) -> tuple[int, str]:
 
 @pytest.mark.parametrize("name", sorted(STARTED))
 def test_a_node_logs_what_it_loaded_and_ctrl_c_ends_it_quietly(name, ros_domain_id):
-    status, output = interrupted(name, -1, ros_domain_id)
+    status, output = interrupted(name, ros_domain_id)
     assert status == 0, output
     assert STARTED[name] in output
     assert "Traceback" not in output and "KeyboardInterrupt" not in output, output
-
-
-@pytest.mark.parametrize("after", [0.2, 0.6])
-def test_ctrl_c_while_a_node_is_still_importing_ends_it_quietly(after, ros_domain_id):
-    status, output = interrupted("controller_node", after, ros_domain_id)
-    assert status == 0, output
-    assert "Traceback" not in output, output
