@@ -65,6 +65,18 @@ def ros_domain_id() -> int:
     return _DOMAIN["id"]
 
 
+@pytest.fixture
+def ros_context(ros_domain_id):
+    """An rclpy context of the test's own in the session's private domain, shut down after it."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
 @pytest.fixture(scope="module")
 def node_launcher(tmp_path_factory, ros_domain_id) -> Iterator[Callable]:
     """Start node processes (each its own process group); all are stopped at module teardown."""

@@ -85,6 +85,7 @@ def test_the_fallback_compiles_with_the_runtime_and_calls_the_dispatcher(monkeyp
     assert results[True].tolist() == results[False].tolist() == [-1.0, 0.25, 5.0]
 
 
+@pytest.mark.slow  # compiles every kernel from scratch
 def test_an_unverified_numba_warns_once_and_simulates_the_same_numbers(tmp_path):
     fallback = run("0.1.0", tmp_path)
     assert not fallback["private_options"] and fallback["loop_nrt"] is True

@@ -28,17 +28,6 @@ TRIES = 5
 # mode: a read-only ROS parameter
 # --------------------------------------------------------------------------------------------
 
-@pytest.fixture
-def context(ros_domain_id):
-    import rclpy
-    from rclpy.context import Context
-
-    context = Context()
-    rclpy.init(context=context, domain_id=ros_domain_id)
-    yield context
-    rclpy.try_shutdown(context=context)
-
-
 def mode_of(context, flag: str | None, *ros_args: str):
     """(the mode a node started with ``ros_args`` and ``--mode flag`` declares, the node)."""
     import rclpy
@@ -49,14 +38,14 @@ def mode_of(context, flag: str | None, *ros_args: str):
     return declare_mode(node, flag), node
 
 
-def test_mode_is_the_ros_parameter_from_p_a_params_file_or_the_flag_and_realtime_by_default(context, tmp_path):
+def test_mode_is_the_ros_parameter_from_p_a_params_file_or_the_flag_and_realtime_by_default(ros_context, tmp_path):
     params = tmp_path / "params.yaml"
     params.write_text("/**:\n  ros__parameters:\n    mode: lockstep\n")
-    assert mode_of(context, None)[0] == "realtime"
-    assert mode_of(context, None, "-p", "mode:=lockstep")[0] == "lockstep"
-    assert mode_of(context, None, "--params-file", str(params))[0] == "lockstep"
-    assert mode_of(context, "lockstep")[0] == "lockstep"
-    assert mode_of(context, "lockstep", "-p", "mode:=lockstep")[0] == "lockstep"  # given twice, the same
+    assert mode_of(ros_context, None)[0] == "realtime"
+    assert mode_of(ros_context, None, "-p", "mode:=lockstep")[0] == "lockstep"
+    assert mode_of(ros_context, None, "--params-file", str(params))[0] == "lockstep"
+    assert mode_of(ros_context, "lockstep")[0] == "lockstep"
+    assert mode_of(ros_context, "lockstep", "-p", "mode:=lockstep")[0] == "lockstep"  # given twice, the same
 
 
 @pytest.mark.parametrize("flag, ros_args, message", [
@@ -64,18 +53,18 @@ def test_mode_is_the_ros_parameter_from_p_a_params_file_or_the_flag_and_realtime
     (None, ("-p", "mode:=1"), "parameter 'mode' must be a string, one of: realtime, lockstep"),
     ("realtime", ("-p", "mode:=lockstep"), "--mode realtime and parameter 'mode' = 'lockstep' differ"),
 ])
-def test_a_mode_that_is_not_a_mode_or_differs_from_the_flag_is_refused_naming_the_parameter(context, flag, ros_args, message):
+def test_a_mode_that_is_not_a_mode_or_differs_from_the_flag_is_refused_naming_the_parameter(ros_context, flag, ros_args, message):
     from fts_control.core.parameters import ParameterError
 
     with pytest.raises(ParameterError) as refused:
-        mode_of(context, flag, *ros_args)
+        mode_of(ros_context, flag, *ros_args)
     assert str(refused.value).startswith(message)
 
 
-def test_the_mode_cannot_be_set_while_the_node_runs_and_the_refusal_says_why(context):
+def test_the_mode_cannot_be_set_while_the_node_runs_and_the_refusal_says_why(ros_context):
     from rclpy.parameter import Parameter
 
-    mode, node = mode_of(context, None, "-p", "mode:=lockstep")
+    mode, node = mode_of(ros_context, None, "-p", "mode:=lockstep")
     described = node.describe_parameter("mode")
     assert described.read_only and described.additional_constraints == "one of: realtime, lockstep"
     result, = node.set_parameters([Parameter("mode", value="realtime")])  # what `ros2 param set` asks

@@ -7,14 +7,12 @@ import sys
 from array import array
 
 import pytest
-import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterType,
     SetParametersResult,
 )
-from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter as RosParameter
 
@@ -38,19 +36,11 @@ MAX = sys.float_info.max
 
 
 @pytest.fixture
-def context(ros_domain_id):
-    context = Context()
-    rclpy.init(context=context, domain_id=ros_domain_id)
-    yield context
-    rclpy.shutdown(context=context)
-
-
-@pytest.fixture
-def make_node(context):
+def make_node(ros_context):
     nodes: list[Node] = []
 
     def make(overrides: list[RosParameter] | None = None) -> Node:
-        node = Node("ros_parameters_test", context=context, parameter_overrides=overrides,
+        node = Node("ros_parameters_test", context=ros_context, parameter_overrides=overrides,
                     start_parameter_services=False)
         nodes.append(node)
         return node

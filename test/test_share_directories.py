@@ -82,6 +82,7 @@ def test_an_installed_fts_control_finds_its_config_in_its_share_directory(overla
     assert config_files.config_directory() == config
 
 
+@pytest.mark.ros
 def test_the_search_agrees_with_the_ament_index(monkeypatch):
     packages = pytest.importorskip("ament_index_python.packages")
     monkeypatch.setenv("AMENT_PREFIX_PATH", os.environ.get("AMENT_PREFIX_PATH") or sys.prefix)

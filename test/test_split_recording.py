@@ -14,9 +14,7 @@ import numpy as np
 import pytest
 import yaml
 from mcap_ros2.reader import read_ros2_messages
-from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
-from std_msgs.msg import Float64MultiArray
 
 from fts_control.cli import main as cli
 from fts_control.core.parameters import build
@@ -26,14 +24,18 @@ from fts_control.recording.run_log import METADATA_NAME, load_run, write_lockste
 from fts_control.recording.split_recorder import SplitLimits, SplitRecorder
 from fts_control.simulation.loop import simulate
 from fts_control.simulation.trace import TRACE_NAMES
+from fts_control.wire.codecs import CommandCodec
 from fts_control.wire.topics import JOINT_STATES, TOPICS
 
 FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"
 SECOND_NS = 1_000_000_000
 
 
+VECTOR = CommandCodec(("a", "b"))  # a plain two-element Float64MultiArray, as rclpy serializes it
+
+
 def _vector(i: int) -> bytes:
-    return serialize_message(Float64MultiArray(data=[float(i), 2.0 * i]))
+    return VECTOR.encode(np.array([float(i), 2.0 * i]))
 
 
 def _metadata_file(folder: Path) -> dict:
