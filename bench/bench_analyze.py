@@ -1,4 +1,4 @@
-"""Time `fts-control analyze` of a 60 s lockstep recording (issue 4: must take < 10 s).
+"""Time `fts-control analyze` of a 60 s lockstep recording (the target: under 10 s).
 
     .venv/bin/python bench/bench_analyze.py [--duration 60] [--repeat 3]
 

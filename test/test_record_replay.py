@@ -1,4 +1,4 @@
-"""Claims of issue 4 (recording, replay, analysis) for fts_control's own runs."""
+"""Recording, replay and analysis of fts_control's own runs."""
 
 from __future__ import annotations
 
