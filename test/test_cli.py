@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from fts_control.commands.params import markdown
 from fts_control.exit_codes import EXIT_PARAMETER_ERROR
 
@@ -21,6 +23,7 @@ def test_parameter_docs_are_generated_from_the_schema():
     assert (REPO / "docs" / "parameters.md").read_text() == markdown(), "run: fts-control params --markdown > docs/parameters.md"
 
 
+@pytest.mark.slow
 def test_simulate_writes_json_with_the_documented_keys_and_plots(tmp_path):
     result = fts_control("simulate", "--duration", "2", "--json", str(tmp_path / "run.json"), "--plots", str(tmp_path / "plots"))
     assert result.returncode == 0, result.stderr

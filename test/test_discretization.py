@@ -152,6 +152,7 @@ def arm_values(arm: str) -> dict:
     return load_parameter_file(scenario_file(1) if arm == "two_link" else config_directory() / f"{arm}.yaml")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arm, period", [("two_link", 0.001), ("two_link", 0.002), ("two_link", 0.004),
                                          ("two_link", 0.01), ("ur5", 0.001), ("ur5", 0.002), ("ur5", 0.004),
                                          ("panda", 0.001), ("panda", 0.002), ("panda", 0.004)])

@@ -89,6 +89,7 @@ def test_no_torque_the_pipelined_controller_applies_exceeds_tau_max(number):
     assert np.max(np.abs(trace.command)) > config.torque_limit.max()  # the limit is active
 
 
+@pytest.mark.slow
 def test_simulate_set_estimate_delay_reaches_the_run(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "fts_control.cli", "simulate", "--scenario", "1", "--duration", "0.5",

@@ -95,6 +95,7 @@ def test_a_duration_split_begins_a_file_with_the_first_message_more_than_the_lim
         assert {c.topic: c.msgcount for c in reader.connections} == {"/a": 4, "/b": 3}
 
 
+@pytest.mark.slow
 def test_a_size_split_closes_the_file_after_the_message_that_reaches_the_limit(tmp_path: Path) -> None:
     # chunk_size=1: every message is its own chunk, on disk at once, so the file's size before
     # each write is what rosbag2 compares with the limit before writing the message.

@@ -58,6 +58,7 @@ def example_run(request):
 
 # ---- the examples track -------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_each_example_tracks_every_joint_within_0_01_rad_after_1_s(example_run):
     name, config, trace = example_run
     assert not trace.diverged and trace.time.shape[0] == config.steps
