@@ -10,11 +10,12 @@
 
 With the package's plant (plant:=sim) the launch ends when the plant's run is done; the recorder
 closes its file on that shutdown. Any other arm runs until Ctrl-C. A node that exits with a
-non-zero status (a recorder that cannot create its file, a parameter error) shuts the whole
-launch down with one line naming it and its status: the graph cannot go on without it (the
-plant would wait for its listeners for ever). ``ros2 launch`` itself then exits 0, as launch
-does for any shutdown it was asked for; the node's status is in that line and in launch's own
-"process has died [pid ..., exit code N]".
+non-zero status (a recorder that cannot create its file, a parameter error) ends the whole
+launch with status 1 and one line naming it and its status, since the graph cannot go on
+without it (the plant would wait for its listeners for ever): its exit handler raises
+:class:`NodeExited`, which launch (Jazzy, ``LaunchService.run_async``) logs as ``Caught
+exception in launch (see debug for traceback): controller_node exited with status 2 ...``
+before it shuts every other process down and returns 1.
 """
 
 from launch import LaunchDescription
@@ -29,15 +30,23 @@ from launch_ros.substitutions import FindPackageShare
 from fts_control.nodes.executables import ARM_NODES, COMBINED_NODES, CONTROL_NODES
 
 
+class NodeExited(RuntimeError):
+    """A node the graph needs exited with a non-zero status: the launch ends with status 1."""
+
+
 def shut_down_on_exit(node: Node, name: str, finished: str | None = None) -> RegisterEventHandler:
-    """Shut the launch down when ``name`` exits with a non-zero status, or with ``finished``
-    (the reason) when it exits at all; an exit during the launch's own shutdown changes nothing."""
+    """End the launch when ``name`` exits with a non-zero status (with status 1), or, with
+    ``finished`` (the reason), when it exits at all (a requested shutdown, status 0); an exit
+    during the launch's own shutdown changes nothing."""
     def on_exit(event, context):
-        if context.is_shutdown or (event.returncode == 0 and finished is None):
+        if context.is_shutdown:
             return None
-        reason = finished if event.returncode == 0 else (
-            f"{name} exited with status {event.returncode}: shutting down the launch (its log above says why)")
-        return [LogInfo(msg=reason), EmitEvent(event=Shutdown(reason=reason))]
+        if event.returncode != 0:
+            raise NodeExited(f"{name} exited with status {event.returncode}: the graph cannot go on without it "
+                             "(its log above says why)")
+        if finished is None:
+            return None
+        return [LogInfo(msg=finished), EmitEvent(event=Shutdown(reason=finished))]
 
     return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
 

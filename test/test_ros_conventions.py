@@ -148,7 +148,7 @@ def stand_in_launch(monkeypatch) -> None:
         monkeypatch.setitem(sys.modules, module_name, module)
 
 
-def test_the_launch_shuts_down_naming_the_node_when_any_node_it_starts_exits_non_zero(monkeypatch):
+def test_the_launch_ends_with_status_1_naming_the_node_when_any_node_it_starts_exits_non_zero(monkeypatch):
     from fts_control.nodes.executables import NODES
 
     stand_in_launch(monkeypatch)
@@ -162,10 +162,11 @@ def test_the_launch_shuts_down_naming_the_node_when_any_node_it_starts_exits_non
     for node in nodes:
         name = node.kwargs["executable"]
         assert name in NODES
-        actions = handlers[id(node)](types.SimpleNamespace(returncode=2), running)
-        log, emit = actions
-        reason = f"{name} exited with status 2: shutting down the launch (its log above says why)"
-        assert log.kwargs["msg"] == reason and emit.kwargs["event"].kwargs["reason"] == reason
+        # raised from the handler, launch logs it, shuts everything down and returns 1
+        with pytest.raises(RuntimeError) as died:
+            handlers[id(node)](types.SimpleNamespace(returncode=2), running)
+        assert type(died.value).__name__ == "NodeExited"
+        assert str(died.value) == f"{name} exited with status 2: the graph cannot go on without it (its log above says why)"
         assert handlers[id(node)](types.SimpleNamespace(returncode=2), types.SimpleNamespace(is_shutdown=True)) is None
         finished = handlers[id(node)](types.SimpleNamespace(returncode=0), running)
         if name == "plant_node":  # the package's plant ends the launch when its run is done
