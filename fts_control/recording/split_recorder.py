@@ -142,14 +142,8 @@ class SplitRecorder(Closing):
         """The files written so far, the open one last."""
         return [self._folder / file.path for file in self._bag.files]
 
-    def add_topic(
-        self,
-        name: str,
-        type_name: str,
-        qos_profiles_yaml: str | None = None,
-        *,
-        definition: MessageDefinition | None = None,
-    ) -> None:
+    def add_topic(self, name: str, type_name: str, qos_profiles_yaml: str | None = None, *,
+                  definition: MessageDefinition | None = None) -> None:
         """Declare a topic in the open file and in every later one (see McapRecorder.add_topic)."""
         definition = definition or self._definitions.definition(type_name)
         self._open().add_topic(name, type_name, qos_profiles_yaml, definition=definition)
