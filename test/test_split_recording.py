@@ -16,6 +16,8 @@ import yaml
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 
+from conftest import wait_for
+
 from fts_control.cli import main as cli
 from fts_control.core.parameters import build
 from fts_control.recording import McapLog, RecorderError, TruncatedLogError, recover
@@ -221,14 +223,19 @@ def test_killing_the_recorder_leaves_complete_files_and_a_recoverable_open_one(
          "--max-bag-duration", "0.4", "--ros-args", "-p", "duration:=1.0"],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     replay = subprocess.Popen(
-        [sys.executable, "-m", "fts_control.nodes.replay_node", str(whole), "--rate", "1", "--wait-subscribers", "20"],
+        [sys.executable, "-m", "fts_control.nodes.replay_node", str(whole), "--rate", "0.25", "--wait-subscribers", "20"],
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 60
         while not _listed_files(bag):  # the first file (0.4 s of the run) closed
             assert recorder.poll() is None and time.monotonic() < deadline, recorder.stdout.read().decode()
             time.sleep(0.005)
-        time.sleep(0.3)  # ~300 steps (chunks of ~130) into the next file
+        # the second file open with a chunk written after its preamble (at a quarter of real time,
+        # the second file spans 1.6 s of wall time: it cannot close before the kill)
+        second = bag / "killed_1.mcap"
+        assert wait_for(second.exists, 60)
+        preamble = second.stat().st_size
+        assert wait_for(lambda: second.stat().st_size > preamble, 60), "no chunk written to the second file"
         os.killpg(recorder.pid, signal.SIGKILL)
         recorder.wait()
     finally:
