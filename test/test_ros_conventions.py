@@ -101,6 +101,7 @@ def test_the_recorder_creates_the_missing_folders_of_its_file(node_launcher, tmp
     output = tmp_path / "runs" / "today" / "run.mcap"
     recorder = node_launcher(recorder_command("recorder_new_folder", output))
     assert wait_for(lambda: "recording" in recorder.log_path.read_text(), TIMEOUT), recorder.log_tail()
+    time.sleep(SPINNING)  # past rclpy's EventsExecutor window at the first spin (docs/topics.md, "Stopping")
     recorder.process.send_signal(signal.SIGINT)
     assert recorder.process.wait(TIMEOUT) == 0, recorder.log_tail()
     assert output.read_bytes().startswith(b"\x89MCAP0\r\n")  # the file, closed
