@@ -47,6 +47,9 @@ def driver(rate: float) -> None:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:  # SIGTERM shut the context down under the executor's wait
+        if rclpy.ok():
+            raise
 
 
 def echo(window: tuple[int, int], spin: str) -> None:

@@ -274,3 +274,12 @@ def test_a_stream_of_one_layout_still_has_every_value_checked(states, bad):
     negative = negative[:-64] + struct.pack("<d", -1.0) + negative[-56:]  # data[0], the step, = -1
     with pytest.raises(codecs.MessageError, match="not a non-negative integer"):
         codec.decode(negative)
+
+
+def test_a_block_topics_publisher_keeps_as_many_rows_as_a_per_state_topics():
+    state_qos = topics.JOINT_STATES.publisher_qos
+    assert state_qos.depth == topics.LISTENER_HISTORY == 4000
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 20) == topics.Qos(depth=200, transient_local=True)
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 3).depth == 1334  # rounded up: never fewer rows
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 1) == topics.CONTROLLER_STATE.publisher_qos
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 5000).depth == 1

@@ -82,6 +82,7 @@ class Freshness(enum.Enum):
     UNCHANGED = "unchanged"
     WENT_STALE = "went_stale"
     FRESH_AGAIN = "fresh_again"
+    DEFERRED = "deferred"  # a late check did not decide: see Watchdog.check
 
 
 class Watchdog:
@@ -92,13 +93,20 @@ class Watchdog:
     Each arrival only feeds it (``feed``); a timer calls ``check`` every ``check_period`` (a
     CHECKS_PER_TIMEOUT-th of the timeout, not every control period), so staleness is seen
     within 1 + 1 / CHECKS_PER_TIMEOUT timeouts of the newest arrival, plus the timer's lateness.
+
+    A check that runs late (more than LATE_CHECKS check periods after the one before) means the
+    checking process was not scheduled meanwhile: the arrivals of that time may still wait in its
+    queues behind the check. Such a check decides nothing (DEFERRED) until twice the timeout has
+    passed since the newest arrival, so a busy host does not turn its own delay into a stale input.
     """
 
     CHECKS_PER_TIMEOUT = 5
+    LATE_CHECKS = 2
 
     def __init__(self, timeout: float):
         self.timeout_ns = int(timeout * NANOSECONDS)
         self.newest_ns: int | None = None
+        self.checked_ns: int | None = None
         self.stale = False
 
     def set_timeout(self, timeout: float) -> None:
@@ -119,8 +127,15 @@ class Watchdog:
 
     def check(self, now_ns: int) -> Freshness:
         """Whether the input went stale by ``now_ns`` (``self.stale`` says whether it is)."""
-        if self.newest_ns is None or self.stale or now_ns - self.newest_ns <= self.timeout_ns:
+        previous, self.checked_ns = self.checked_ns, now_ns
+        if self.newest_ns is None or self.stale:
             return Freshness.UNCHANGED
+        silent_ns = now_ns - self.newest_ns
+        if silent_ns <= self.timeout_ns:
+            return Freshness.UNCHANGED
+        late = previous is not None and now_ns - previous > self.LATE_CHECKS * self.timeout_ns // self.CHECKS_PER_TIMEOUT
+        if late and silent_ns <= 2 * self.timeout_ns:
+            return Freshness.DEFERRED
         self.stale = True
         return Freshness.WENT_STALE
 

@@ -52,8 +52,9 @@ class ControllerNode(GraphNode):
         self.command_codec = CommandCodec(self.config.joint_names)
         self.plain_publisher = self.create_graph_publisher(EFFORT_COMMAND)
         if self.realtime:  # per state the command only; every output's diagnostics in blocks
-            self.diagnostics = ControllerStateCodec(self.config.joint_names, self.config.values["controller.state_block"])
-            self.state_publisher = self.create_graph_publisher(CONTROLLER_STATE)
+            block = self.config.values["controller.state_block"]
+            self.diagnostics = ControllerStateCodec(self.config.joint_names, block)
+            self.state_publisher = self.create_graph_publisher(CONTROLLER_STATE, rows_per_sample=block)
             self._no_internals = (self._zeros,) * len(CONTROLLER_INTERNALS.fields)  # a safe command's row
             self._no_desired = (self._zeros,) * len(DESIRED_TRAJECTORY.fields)
         else:  # lockstep: the plant waits for the stamped command; every output per step
@@ -198,7 +199,10 @@ class ControllerNode(GraphNode):
         and the diagnostics held so far go out with it."""
         if not self.context.ok():
             return  # stopping: nothing more to publish
-        if self.watchdog.check(time.monotonic_ns()) is Freshness.WENT_STALE:
+        change = self.watchdog.check(time.monotonic_ns())
+        if change is Freshness.DEFERRED:
+            self.count("late_checks")  # this process was not scheduled: queued states go first
+        elif change is Freshness.WENT_STALE:
             self.get_logger().warning(
                 f"no state for safety.input_timeout = {self.live['safety.input_timeout']} s: "
                 f"publishing the safe command ({self.live['safety.stale_action']}) until states return")

@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from ..core.parameters import URDF_MODEL, SystemConfig, build
 from ..process_cpu import resident_kib
 from ..wire.codecs import JointSample, JointStateCodec, MessageError, StampedArray, StampedArrayCodec
-from ..wire.topics import JOINT_STATES, STATUS, STATUS_QOS, Topic
+from ..wire.topics import JOINT_STATES, STATUS, STATUS_QOS, Topic, block_publisher_qos
 from ..logic.rates import RateMeter
 from .arguments import NodeOptions
 from .ros_parameters import LiveParameters, declare_mode, declare_schema_parameters
@@ -100,8 +100,10 @@ class GraphNode(Node):
         """A writable parameter changed (``self.live`` holds the new values); nodes override."""
 
     # ---- publishing ------------------------------------------------------------------------
-    def create_graph_publisher(self, topic: Topic) -> Publisher:
-        return self.create_publisher(message_type(topic), topic.local, qos_profile(topic.publisher_qos))
+    def create_graph_publisher(self, topic: Topic, rows_per_sample: int = 1) -> Publisher:
+        """The publisher of ``topic``; ``rows_per_sample`` rows per message size its history."""
+        return self.create_publisher(message_type(topic), topic.local,
+                                     qos_profile(block_publisher_qos(topic, rows_per_sample)))
 
     def codec(self, topic: Topic) -> StampedArrayCodec:
         codec = self._codecs.get(topic.name)

@@ -8,7 +8,8 @@ adapters turn a :class:`Topic` into a message class and a QoSProfile
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 #: The two modes of every node (docs/topics.md). realtime, the default, drives hardware: time is
 #: each state's header.stamp on the node's clock. lockstep is the deterministic simulation.
@@ -155,6 +156,15 @@ def listener_qos(topic: Topic) -> Qos:
     if topic.qos is STATUS_QOS:
         return STATUS_QOS
     return STAMPED_PUBLISHER_QOS if topic.stamped else MONITOR_QOS
+
+
+def block_publisher_qos(topic: Topic, rows_per_sample: int) -> Qos:
+    """The publisher QoS of ``topic`` when each of its samples holds ``rows_per_sample`` rows
+    (/controller/state's blocks): the history keeps LISTENER_HISTORY rows, not samples, so it
+    spans the same 4 s as a per-state topic's (4000 blocks of 20 rows would be 80 s of
+    diagnostics, some 13 MB held by the writer)."""
+    qos = topic.publisher_qos
+    return replace(qos, depth=max(1, math.ceil(qos.depth / rows_per_sample)))
 
 
 #: Every topic, for the recorder and the docs.
