@@ -2,7 +2,8 @@
 
 Runs observer_node, controller_node, trajectory_node and recorder_node in realtime against
 mujoco_arm_node (SCHED_FIFO 50 where permitted, as a ros2_control driver) for ``--minutes``,
-optionally beside ``--busy`` busy loops (other work on the robot's computer), recording a bag
+optionally beside ``--busy`` busy loops (other work on the robot's computer) and with the
+trajectory, observer and controller nodes under SCHED_FIFO ``--priority``, recording a bag
 folder split every ``--split-minutes`` (so that the recorder's memory stays flat), then reads the
 recording back and prints per minute: states, commands per state, safe episodes, estimate-lost
 episodes, the arm's late commands, |e| p99 and max, every node's resident memory; and the
@@ -29,7 +30,7 @@ from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 from ..recording.bag_layout import recording_files
 from ..recording.errors import LogError
 from ..recording.run_log import load_run
-from .common import add_parameter_options, configured
+from .common import add_parameter_options, add_priority_option, configured
 
 BUSY_LOOP = "while True: pass"
 ARM_PRIORITY = 50  # ros2_control's hardware loop
@@ -45,6 +46,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="length of each file of the recording [min] (default 1; 0: one file, OUT/soak.mcap)")
     parser.add_argument("--driver-rate", type=float, default=1000.0, help="mujoco_arm_node's rate [Hz] (default 1000)")
     parser.add_argument("--busy", type=int, default=0, metavar="N", help="busy loops beside the run (default 0)")
+    add_priority_option(parser, help="run the trajectory, observer and controller nodes under SCHED_FIFO with this "
+                                     "priority, below the arm's 50, as ros2_control runs its controllers (needs "
+                                     "CAP_SYS_NICE or an rtprio limit; 0, the default: normal scheduling)")
     parser.add_argument("--error-limit", type=float, default=0.02, help="|e| [rad] a minute may not exceed unexplained")
     parser.add_argument("--rss-growth", type=float, default=5.0, help="MiB a node's memory may grow over the run")
     parser.set_defaults(handler=run)
@@ -68,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     busy = [subprocess.Popen([sys.executable, "-c", BUSY_LOOP]) for _ in range(args.busy)]
     try:
         result = run_graph(config, "realtime", record=recording, log_dir=args.out / "logs", plant="mujoco",
-                           arm_priority=ARM_PRIORITY, max_bag_duration=split_s)
+                           priority=args.priority, arm_priority=ARM_PRIORITY, max_bag_duration=split_s)
         graph = summarize(result)
     except BringupError as error:
         print(f"fts-control soak: {error}", file=sys.stderr)
@@ -86,9 +90,10 @@ def run(args: argparse.Namespace) -> int:
     size_mib = sum(path.stat().st_size for path in recording_files(recording)) / 2**20
     print(format_minutes(minutes))
     print(f"recording {recording}: {size_mib:.1f} MiB ({size_mib / (args.minutes):.2f} MiB per minute, "
-          f"{config.values['recording.compression']} chunks); {args.busy} busy loop(s) beside the run")
+          f"{config.values['recording.compression']} chunks); {args.busy} busy loop(s) beside the run; "
+          f"nodes {f'under SCHED_FIFO {args.priority}' if args.priority else 'under the default scheduler'}")
     (args.out / "soak.json").write_text(json.dumps({
-        "minutes": [asdict(minute) for minute in minutes], "recording_mib": size_mib, "busy_loops": args.busy,
+        "minutes": [asdict(minute) for minute in minutes], "recording_mib": size_mib, "busy_loops": args.busy, "priority": args.priority,
         "driver_rate_hz": args.driver_rate, "problems": problems, "graph": graph}, indent=2, default=str) + "\n")
     for problem in problems:
         print(f"FAILED: {problem}")
