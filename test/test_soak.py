@@ -26,14 +26,17 @@ def recorded(minutes: float, excursion_at_s: float | None = None, safe_at_s=()) 
                            trace=trace, safe_episode_keys=np.array([T0 + int(s * 1e6) for s in safe_at_s], dtype=np.int64))
 
 
-def statuses(minutes: float, rss_growth_kib_per_minute: int = 0, late_at_s=()) -> list[Status]:
-    """Two statuses a second of the controller and the arm, with growing counters."""
+def statuses(minutes: float, rss_growth_kib_per_minute: int = 0, late_at_s=(), late_checks_at_s=()) -> list[Status]:
+    """Two statuses a second of the controller and the arm, with growing counters: the arm's late
+    commands at ``late_at_s``, the controller's late watchdog checks at ``late_checks_at_s``."""
     reports = []
     for half_second in range(int(minutes * 120) + 1):
         t = half_second * 500_000
         late = sum(1 for s in late_at_s if s * 1e6 <= t)
+        late_checks = sum(1 for s in late_checks_at_s if s * 1e6 <= t)
         rss = 200_000 + rss_growth_kib_per_minute * t // MINUTE_US
-        reports.append(Status(T0 + t, {"node": "controller_node", "counters": {"estimate_lost": 0}, "rss_kib": rss}))
+        reports.append(Status(T0 + t, {"node": "controller_node", "counters": {"estimate_lost": 0, "late_checks": late_checks},
+                                       "rss_kib": rss}))
         reports.append(Status(T0 + t, {"node": "mujoco_arm_node", "counters": {"late_commands": late},
                                        "rss_kib": 150_000}))
     return reports
@@ -61,6 +64,9 @@ def test_an_excursion_without_a_logged_fault_fails_and_one_beside_a_fault_does_n
                                      "or the minute before"]
     after_a_stall = soak_minutes(recorded(3.0, excursion_at_s=150.0), statuses(3.0, late_at_s=(110.0,)))
     assert soak_problems(after_a_stall) == []
+    controller_starved = soak_minutes(recorded(3.0, excursion_at_s=150.0), statuses(3.0, late_checks_at_s=(149.0,)))
+    assert [m.counters["late_checks"] for m in controller_starved] == [0, 0, 1]
+    assert soak_problems(controller_starved) == []
 
 
 def test_memory_that_grows_beyond_the_limit_fails():

@@ -283,3 +283,101 @@ def test_a_block_topics_publisher_keeps_as_many_rows_as_a_per_state_topics():
     assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 3).depth == 1334  # rounded up: never fewer rows
     assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 1) == topics.CONTROLLER_STATE.publisher_qos
     assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 5000).depth == 1
+
+
+# ---- JointTrajectory, read from its bytes (the controller's goals) ---------------------------
+
+def trajectory(names, points, stamp_ns=0, frame_id=""):
+    """A JointTrajectory as a goal sender builds it: ``points`` as (time_from_start ns, fields)."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    message = JointTrajectory(joint_names=list(names))
+    message.header.frame_id = frame_id
+    message.header.stamp.sec, message.header.stamp.nanosec = divmod(stamp_ns, codecs.NANOSECONDS)
+    for time_ns, fields in points:
+        sec, nanosec = divmod(time_ns, codecs.NANOSECONDS)
+        message.points.append(JointTrajectoryPoint(time_from_start=Duration(sec=sec, nanosec=nanosec), **fields))
+    return message
+
+
+TRAJECTORIES = {
+    "positions, three joints in another order, a frame and a stamp": trajectory(
+        ("joint3", "joint1", "joint2"), [(0, {"positions": [0.1, 0.2, 0.3]}), (250_000_000, {"positions": [0.4, 0.5, 0.6]})],
+        stamp_ns=1_797_580_000_123_456_789, frame_id="base_link"),
+    "quintic, 201 points": trajectory(JOINTS, [(i * 10_000_000, {"positions": [1.0 + i * 1e-3, 2.0], "velocities": [0.1, -0.2],
+                                                                  "accelerations": [0.0, 0.5]}) for i in range(201)]),
+    "positions, three joints, 50 points (a point of 4 mod 8 bytes: two layouts)": trajectory(
+        ("joint1", "joint2", "joint3"), [(i * 20_000_000, {"positions": [0.01 * i, 0.2, 0.3]}) for i in range(50)]),
+    "positions and velocities, one joint, 30 points": trajectory(
+        ("joint1",), [(i * 5_000_000, {"positions": [0.5], "velocities": [0.0]}) for i in range(30)]),
+    "effort in one point": trajectory(JOINTS, [(0, {"positions": [1.0, 2.0]}), (1, {"positions": [1.0, 2.0], "effort": [3.0, 4.0]})]),
+    "velocities in some points only": trajectory(JOINTS, [(0, {"positions": [1.0, 2.0], "velocities": [0.0, 0.0]}),
+                                                          (5, {"positions": [1.0, 2.0]})]),
+    "a point of three positions": trajectory(JOINTS, [(0, {"positions": [1.0, 2.0, 3.0]})]),
+    "no points": trajectory(JOINTS, []),
+    "a negative time_from_start and NaN": trajectory(JOINTS, [(-1, {"positions": [math.nan, 2.0]})]),
+}
+
+
+@pytest.mark.parametrize("case", TRAJECTORIES)
+def test_a_joint_trajectory_read_from_its_bytes_is_the_message_rclpy_serialized(case):
+    from fts_control.logic.joint_trajectory import POINT_FIELDS, TrajectoryArrays
+    from fts_control.wire.cdr import read_joint_trajectory
+
+    message = TRAJECTORIES[case]
+    expected, read = TrajectoryArrays.of_message(message), read_joint_trajectory(serialize_message(message))
+    assert (read.joint_names, read.stamp_ns) == (expected.joint_names, expected.stamp_ns)
+    assert np.array_equal(read.times_from_start_ns, expected.times_from_start_ns)
+    for name in POINT_FIELDS:
+        assert np.array_equal(read.sizes[name], expected.sizes[name]), name
+        assert np.array_equal(read.values[name], expected.values[name], equal_nan=True), name
+
+
+@pytest.mark.parametrize("case", TRAJECTORIES)
+def test_a_goal_from_the_bytes_is_the_goal_from_the_message_or_the_same_rejection(case):
+    from fts_control.logic.joint_trajectory import GoalError, JointTrajectoryGoal
+    from fts_control.wire.cdr import read_joint_trajectory
+
+    message, joints = TRAJECTORIES[case], sorted(TRAJECTORIES[case].joint_names)
+    now_ns = 1_797_580_000_000_000_000
+    outcomes = []
+    moving = {"allow_nonzero_velocity_at_end": True}  # the controller's default: streamed goals end in motion
+    for build in (lambda: JointTrajectoryGoal.from_message(message, joints, now_ns, **moving),
+                  lambda: JointTrajectoryGoal.from_arrays(read_joint_trajectory(serialize_message(message)), joints, now_ns,
+                                                          **moving)):
+        try:
+            goal = build()
+        except GoalError as error:
+            outcomes.append(str(error))
+        else:
+            outcomes.append((goal.start_ns, goal.times_ns.tolist(), goal.positions.tolist(),
+                             None if goal.velocities is None else goal.velocities.tolist()))
+    assert outcomes[0] == outcomes[1]
+    valid = case.startswith(("positions", "quintic"))
+    assert isinstance(outcomes[0], tuple) == valid, outcomes[0]
+
+
+def test_a_truncated_or_corrupt_joint_trajectory_is_a_cdr_error():
+    from fts_control.wire.cdr import CdrError, read_joint_trajectory
+
+    raw = serialize_message(TRAJECTORIES["quintic, 201 points"])
+    whole = read_joint_trajectory(raw)
+    decoded = []
+    for end in range(0, len(raw), 7):
+        try:
+            read = read_joint_trajectory(raw[:end])
+        except CdrError:
+            decoded.append(False)
+        else:  # only the serializer's slack after the last point was cut (rclpy's buffer is larger)
+            assert np.array_equal(read.values["accelerations"], whole.values["accelerations"]), end
+            decoded.append(True)
+    first = decoded.index(True)
+    assert first * 7 > 201 * 80 and not any(decoded[:first]) and all(decoded[first:])  # 201 points of 80+ bytes
+    huge = bytearray(raw)
+    offset = raw.index(struct.pack("<I", 201))  # the points' count
+    huge[offset:offset + 4] = struct.pack("<I", 0xFFFFFFFF)
+    with pytest.raises(CdrError, match="points cannot fit"):
+        read_joint_trajectory(bytes(huge))
+    with pytest.raises(CdrError, match="not little-endian"):
+        read_joint_trajectory(b"\x00\x00" + raw[2:])

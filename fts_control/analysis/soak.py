@@ -28,6 +28,7 @@ from ..recording.run_log import RecordedRun
 MINUTE_US = 60_000_000
 #: Counters of a node's status counted per minute: (node, counter, the row's name).
 FAULT_COUNTERS = (("controller_node", "estimate_lost", "estimate_lost"),
+                  ("controller_node", "late_checks", "late_checks"),  # the controller itself was not scheduled
                   ("mujoco_arm_node", "late_commands", "late_commands"))
 
 

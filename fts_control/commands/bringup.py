@@ -14,7 +14,7 @@ from ..bringup.processes import default_domain_id
 from ..bringup.run import run_graph
 from ..bringup.summary import format_summary, summarize
 from ..wire.topics import MODES
-from .common import add_parameter_options, add_priority_option, configured
+from .common import add_domain_option, add_parameter_options, add_priority_option, configured
 from ..exit_codes import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_PARAMETER_ERROR
 
 
@@ -39,7 +39,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--record", type=Path, help="also run recorder_node writing this MCAP file")
     parser.add_argument("--max-bag-duration", type=float, default=0.0, metavar="S",
                         help="with --record: a bag folder split into files of S seconds (as ros2 bag record's option)")
-    parser.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID of the children (default: from the pid, 1..100)")
+    add_domain_option(parser)
     parser.add_argument("--log-dir", type=Path, help="directory for the nodes' logs and parameter file (default: a temporary one)")
     add_priority_option(parser)
     parser.set_defaults(handler=run)

@@ -25,6 +25,12 @@ def add_parameter_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="any schema parameter, VALUE in YAML (e.g. --set reaching.boundary_layer=0.05)")
 
 
+def add_domain_option(parser: argparse.ArgumentParser) -> None:
+    """--domain-id: the ROS_DOMAIN_ID of a command's node processes."""
+    parser.add_argument("--domain-id", type=int, default=None, choices=range(0, 233), metavar="0-232",
+                        help="ROS_DOMAIN_ID of the children (default: from the pid, 1..100)")
+
+
 def add_priority_option(parser: argparse.ArgumentParser,
                         help: str = "run the four nodes under SCHED_FIFO with this priority, as realtime control loops "
                                     "(needs CAP_SYS_NICE or an rtprio limit; 0, the default: normal scheduling)") -> None:

@@ -30,7 +30,7 @@ from ..exit_codes import EXIT_FAILED, EXIT_OK, EXIT_PARAMETER_ERROR
 from ..recording.bag_layout import recording_files
 from ..recording.errors import LogError
 from ..recording.run_log import load_run
-from .common import add_parameter_options, add_priority_option, configured
+from .common import add_domain_option, add_parameter_options, add_priority_option, configured
 
 BUSY_LOOP = "while True: pass"
 ARM_PRIORITY = 50  # ros2_control's hardware loop
@@ -49,6 +49,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_priority_option(parser, help="run the trajectory, observer and controller nodes under SCHED_FIFO with this "
                                      "priority, below the arm's 50, as ros2_control runs its controllers (needs "
                                      "CAP_SYS_NICE or an rtprio limit; 0, the default: normal scheduling)")
+    add_domain_option(parser)
     parser.add_argument("--error-limit", type=float, default=0.02, help="|e| [rad] a minute may not exceed unexplained")
     parser.add_argument("--rss-growth", type=float, default=5.0, help="MiB a node's memory may grow over the run")
     parser.set_defaults(handler=run)
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     recording.unlink(missing_ok=True)
     busy = [subprocess.Popen([sys.executable, "-c", BUSY_LOOP]) for _ in range(args.busy)]
     try:
-        result = run_graph(config, "realtime", record=recording, log_dir=args.out / "logs", plant="mujoco",
+        result = run_graph(config, "realtime", args.domain_id, record=recording, log_dir=args.out / "logs", plant="mujoco",
                            priority=args.priority, arm_priority=ARM_PRIORITY, max_bag_duration=split_s)
         graph = summarize(result)
     except BringupError as error:

@@ -3,7 +3,8 @@ becomes q_d(t) [rad], dq_d(t) [rad/s] and ddq_d(t) [rad/s^2] in the configured j
 
 numpy only, no rclpy: :meth:`JointTrajectoryGoal.from_message` takes any object shaped like
 trajectory_msgs/JointTrajectory (``header.stamp.sec/.nanosec``, ``joint_names``,
-``points[i].positions/.velocities/.accelerations/.effort/.time_from_start.sec/.nanosec``).
+``points[i].positions/.velocities/.accelerations/.effort/.time_from_start.sec/.nanosec``),
+:meth:`JointTrajectoryGoal.from_arrays` the same as :class:`TrajectoryArrays`.
 Times are integer nanoseconds on the node's clock.
 
 What follows JTC (ros2_controllers, joint_trajectory_controller):
@@ -149,6 +150,45 @@ def _powers(degree: int, s: float) -> tuple[float, ...]:
     return 1.0, s, s2, s3, s3 * s, s3 * s2
 
 
+#: The value fields of a trajectory_msgs/JointTrajectoryPoint, in the message's order.
+POINT_FIELDS = ("positions", "velocities", "accelerations", "effort")
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryArrays:
+    """A trajectory_msgs/JointTrajectory as arrays, what :meth:`JointTrajectoryGoal.from_arrays`
+    validates: from a message object (:meth:`of_message`) or read from its bytes
+    (``wire.cdr.read_joint_trajectory``, without building a message object per point).
+
+    For each of POINT_FIELDS, ``sizes[field]`` (k,) the values each point has and
+    ``values[field]`` all of them, point after point (a point's values are ``row(field, i)``).
+    """
+
+    joint_names: tuple[str, ...]
+    stamp_ns: int
+    times_from_start_ns: np.ndarray  # (k,) int64
+    sizes: dict[str, np.ndarray]
+    values: dict[str, np.ndarray]
+
+    @classmethod
+    def of_message(cls, message) -> TrajectoryArrays:
+        """From any object shaped like trajectory_msgs/JointTrajectory."""
+        points = list(message.points)
+        sizes, values = {}, {}
+        for name in POINT_FIELDS:
+            rows = [np.asarray(getattr(point, name), dtype=np.float64).reshape(-1) for point in points]
+            sizes[name] = np.array([row.size for row in rows], dtype=np.int64)
+            values[name] = np.concatenate(rows) if rows else np.zeros(0)
+        return cls(tuple(str(name) for name in message.joint_names), _nanoseconds(message.header.stamp),
+                   np.array([_nanoseconds(point.time_from_start) for point in points], dtype=np.int64), sizes, values)
+
+    def row(self, name: str, point: int) -> np.ndarray:
+        """The values of ``name`` in point ``point``."""
+        sizes = self.sizes[name]
+        start = int(sizes[:point].sum())
+        return self.values[name][start:start + int(sizes[point])]
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     array.flags.writeable = False
     return array
@@ -231,6 +271,13 @@ class JointTrajectoryGoal:
     @classmethod
     def from_message(cls, message, joint_names: Sequence[str], now_ns: int, *,
                      allow_nonzero_velocity_at_end: bool = False) -> JointTrajectoryGoal:
+        """The goal of a JointTrajectory message object (:meth:`from_arrays` says what is checked)."""
+        return cls.from_arrays(TrajectoryArrays.of_message(message), joint_names, now_ns,
+                               allow_nonzero_velocity_at_end=allow_nonzero_velocity_at_end)
+
+    @classmethod
+    def from_arrays(cls, trajectory: TrajectoryArrays, joint_names: Sequence[str], now_ns: int, *,
+                    allow_nonzero_velocity_at_end: bool = False) -> JointTrajectoryGoal:
         """The goal of a JointTrajectory, joints mapped by name onto ``joint_names``.
 
         ``now_ns``: the node's clock at receipt; a zero ``header.stamp`` starts the goal then.
@@ -241,7 +288,7 @@ class JointTrajectoryGoal:
         NaN or inf, a last point not at rest (unless ``allow_nonzero_velocity_at_end``), and
         a non-zero stamp whose goal ends before ``now_ns``."""
         configured = _check_joint_names(joint_names)
-        names = [str(name) for name in message.joint_names]
+        names = list(trajectory.joint_names)
         duplicates = sorted({name for name in names if names.count(name) > 1})
         if duplicates:
             raise GoalError(f"JointTrajectory.joint_names {names} contain duplicates {duplicates}: name each joint once")
@@ -253,45 +300,46 @@ class JointTrajectoryGoal:
         if missing:
             raise GoalError(f"JointTrajectory.joint_names {names} lack the controller's joint(s) {missing}: a goal names "
                             f"every joint of {list(configured)} (partial goals are not accepted)")
-        points = list(message.points)
-        if not points:
+        times_from_start = trajectory.times_from_start_ns
+        if not times_from_start.size:
             raise GoalError("JointTrajectory has no points: send at least one point")
 
         n = len(names)
-        times_from_start = [_nanoseconds(point.time_from_start) for point in points]
         if times_from_start[0] < 0:
             raise GoalError(f"points[0].time_from_start {_seconds(times_from_start[0])} is negative: "
                             "time_from_start starts at 0 or later")
-        for i in range(1, len(points)):
-            if times_from_start[i] <= times_from_start[i - 1]:
-                raise GoalError(f"time_from_start is not strictly increasing: points[{i}] at "
-                                f"{_seconds(times_from_start[i])} is not after points[{i - 1}] at "
-                                f"{_seconds(times_from_start[i - 1])}")
+        backwards = np.flatnonzero(np.diff(times_from_start) <= 0)
+        if backwards.size:
+            i = int(backwards[0]) + 1
+            raise GoalError(f"time_from_start is not strictly increasing: points[{i}] at "
+                            f"{_seconds(times_from_start[i])} is not after points[{i - 1}] at "
+                            f"{_seconds(times_from_start[i - 1])}")
 
         fields = {}
-        for name in ("positions", "velocities", "accelerations", "effort"):
-            rows = [getattr(point, name) for point in points]
-            sizes = [len(row) for row in rows]
-            given = [i for i, size in enumerate(sizes) if size]
+        for name in POINT_FIELDS:
+            sizes = trajectory.sizes[name]
+            given = np.flatnonzero(sizes)
             if name == "effort":
-                if given:
-                    raise GoalError(f"points[{given[0]}].effort has values {list(rows[given[0]])}: this controller "
-                                    "computes its own torque and takes no feed-forward effort; leave effort empty")
+                if given.size:
+                    raise GoalError(f"points[{given[0]}].effort has values {trajectory.row(name, given[0]).tolist()}: "
+                                    "this controller computes its own torque and takes no feed-forward effort; "
+                                    "leave effort empty")
                 continue
-            if not given and name != "positions":
+            if not given.size and name != "positions":
                 fields[name] = None
                 continue
-            if len(given) != len(rows):
-                empty = sizes.index(0)
+            if given.size != sizes.size:
+                empty = int(np.flatnonzero(sizes == 0)[0])
                 if name == "positions":
                     raise GoalError(f"points[{empty}].positions is empty: every point needs {n} positions, "
                                     f"one per joint of {names}")
                 raise GoalError(f"{name} are mixed: points[{given[0]}] has {sizes[given[0]]} {name} but "
                                 f"points[{empty}] has none; give {name} in every point or in none")
-            for i, size in enumerate(sizes):
-                if size != n:
-                    raise GoalError(f"points[{i}].{name} has {size} values, expected {n} (one per joint of {names})")
-            values = np.array(rows, dtype=np.float64)
+            wrong = np.flatnonzero(sizes != n)
+            if wrong.size:
+                i = int(wrong[0])
+                raise GoalError(f"points[{i}].{name} has {sizes[i]} values, expected {n} (one per joint of {names})")
+            values = trajectory.values[name].reshape(-1, n)
             bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
             if bad.size:
                 raise GoalError(f"points[{bad[0]}].{name} contains NaN or inf: {values[bad[0]].tolist()}")
@@ -303,14 +351,14 @@ class JointTrajectoryGoal:
             moving = [(name, v) for name, v in zip(names, fields["velocities"][-1].tolist()) if abs(v) > ZERO_VELOCITY]
             if moving:
                 raise GoalError(f"the last point is not at rest: velocities {dict(moving)} [rad/s] of "
-                                f"points[{len(points) - 1}] are not zero; a goal ends at rest")
+                                f"points[{times_from_start.size - 1}] are not zero; a goal ends at rest")
 
-        stamp_ns = _nanoseconds(message.header.stamp)
+        stamp_ns = trajectory.stamp_ns
         if stamp_ns == 0:
             start_ns = int(now_ns)
         else:
             start_ns = stamp_ns
-            end_ns = start_ns + times_from_start[-1]
+            end_ns = start_ns + int(times_from_start[-1])
             if end_ns < now_ns:
                 raise GoalError(f"the goal ends in the past: header.stamp {_seconds(stamp_ns)} + last time_from_start "
                                 f"{_seconds(times_from_start[-1])} = {_seconds(end_ns)} is {_seconds(int(now_ns) - end_ns)} "
@@ -321,7 +369,7 @@ class JointTrajectoryGoal:
         def reorder(values):
             return None if values is None else values[:, order]
 
-        return cls(start_ns, start_ns + np.array(times_from_start, dtype=np.int64), reorder(fields["positions"]),
+        return cls(start_ns, start_ns + times_from_start, reorder(fields["positions"]),
                    reorder(fields["velocities"]), reorder(fields["accelerations"]), joint_names=configured)
 
     # ----------------------------------------------------------------------------------------

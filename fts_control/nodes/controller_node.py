@@ -17,6 +17,7 @@ import numpy as np
 from ..core.components import SaturatedController
 from ..logic.joint_trajectory import GoalError, JointTrajectoryGoal, TrajectoryFollower
 from ..logic.lockstep import StepJoiner
+from ..wire.cdr import CdrError, read_joint_trajectory
 from ..wire.codecs import (
     CommandCodec, ControllerStateCodec, JointSample, NANOSECONDS, StampedArray, all_finite, stamp_key, stamp_ns_from_key, step_time_ns,
 )
@@ -70,7 +71,8 @@ class ControllerNode(GraphNode):
         self.joiner = StepJoiner(("state", "estimate"))
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
         self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
-        self.create_subscription(message_type(JOINT_TRAJECTORY), GOAL_SUBSCRIPTION, self.on_goal, qos_profile(JOINT_TRAJECTORY.qos))
+        self.create_subscription(message_type(JOINT_TRAJECTORY), GOAL_SUBSCRIPTION, self.on_goal,
+                                 qos_profile(JOINT_TRAJECTORY.qos), raw=True)  # read by wire.cdr: see on_goal
         self.follow_joint_trajectory = FollowJointTrajectoryServer(self) if self.realtime else None
         self.controller_state = ControllerStatePublisher(self) if self.realtime else None
         self.watchdog_timer = None
@@ -111,13 +113,15 @@ class ControllerNode(GraphNode):
             return self.clock.now().nanoseconds
         return 0 if self.newest_state is None else self.newest_state.stamp_ns
 
-    def on_goal(self, message) -> None:
+    def on_goal(self, raw: bytes) -> None:
+        """A JointTrajectory on ~/joint_trajectory, read from its bytes: rclpy's message objects
+        cost several milliseconds for a goal of hundreds of points, states waiting meanwhile."""
         now_ns = self.now_ns()
         try:
-            goal = JointTrajectoryGoal.from_message(
-                message, self.config.joint_names, now_ns,
+            goal = JointTrajectoryGoal.from_arrays(
+                read_joint_trajectory(raw), self.config.joint_names, now_ns,
                 allow_nonzero_velocity_at_end=self.live["allow_nonzero_velocity_at_trajectory_end"])
-        except GoalError as error:
+        except (GoalError, CdrError) as error:
             self.count("rejected_goals")
             self.get_logger().error(f"rejected goal on {GOAL_SUBSCRIPTION}: {error}; the current goal stays")
             return

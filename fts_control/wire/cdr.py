@@ -1,4 +1,5 @@
-"""Exact CDR (XCDR1, little endian) of the graph's two message types, both directions.
+"""Exact CDR (XCDR1, little endian) of the graph's two message types, both directions, and a
+reader of trajectory_msgs/JointTrajectory (the controller's goals).
 
 Why it exists: the nodes publish and take serialized messages (``raw=True``), because rclpy's
 conversion between Python message objects and C structs costs more per hop than the
@@ -16,9 +17,12 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
+
+from ..logic.joint_trajectory import POINT_FIELDS, TrajectoryArrays
+from ..logic.realtime import NANOSECONDS
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, options 0
 _BODY = len(ENCAPSULATION)
@@ -164,6 +168,15 @@ class _Reader:
         self.offset = end
         return text
 
+    def time(self) -> tuple[int, int]:
+        """builtin_interfaces Time or Duration: (int32 sec, uint32 nanosec)."""
+        self.align(4)
+        if self.offset + 8 > len(self.raw):
+            raise CdrError(f"{self.what}: ends at byte {len(self.raw)} inside a time")
+        value = _I32U32.unpack_from(self.raw, self.offset)
+        self.offset += 8
+        return value
+
     def doubles(self) -> np.ndarray:
         count = self.u32()
         if count:
@@ -204,6 +217,118 @@ def read_joint_state(raw: bytes) -> JointStateArrays:
     names = tuple(reader.string() for _ in range(reader.u32()))
     position, velocity, effort = reader.doubles(), reader.doubles(), reader.doubles()
     return JointStateArrays(stamp_ns, names, position, velocity, effort)
+
+
+_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
+
+
+class _Point(NamedTuple):
+    """Where a JointTrajectoryPoint's parts lie in the buffer (absolute byte offsets)."""
+
+    counts: tuple[int, ...]  # values of each of POINT_FIELDS
+    count_at: tuple[int, ...]  # each field's uint32 count
+    values_at: tuple[int, ...]  # each field's first double (after its padding)
+    time_at: int  # time_from_start: int32 sec, uint32 nanosec
+    end: int
+
+
+def _read_point(raw: bytes, offset: int, point: int) -> _Point:
+    size = len(raw)
+    counts, count_at, values_at = [], [], []
+    for _ in POINT_FIELDS:
+        offset += -(offset - _BODY) % 4
+        if offset + 4 > size:
+            raise CdrError(f"{_TRAJECTORY}: ends at byte {size} inside points[{point}]")
+        (values,) = _U32.unpack_from(raw, offset)
+        count_at.append(offset)
+        offset += 4
+        if values:
+            offset += -(offset - _BODY) % 8
+        counts.append(values)
+        values_at.append(offset)
+        offset += 8 * values
+    offset += -(offset - _BODY) % 4
+    if offset + 8 > size:
+        raise CdrError(f"{_TRAJECTORY}: ends at byte {size} inside points[{point}]")
+    return _Point(tuple(counts), tuple(count_at), tuple(values_at), offset, offset + 8)
+
+
+def _regular_points(raw: bytes, offset: int, count: int, number: int = 0) -> tuple[tuple[int, ...], np.ndarray, np.ndarray] | None:
+    """(counts, values_at (fields, count), time_at (count,)) of ``count`` points from
+    ``offset`` (the first is points[``number``]) when they repeat the first one's layout, found
+    without a Python step per point: with equal counts a point's layout depends only on its
+    start modulo 8 (CDR aligns doubles to 8 bytes from the body's start), so points of 8k bytes
+    repeat one by one and others every two if those two make 8k bytes; the counts at every
+    predicted place are checked in the bytes. None otherwise."""
+    first = _read_point(raw, offset, number)
+    period = 1 if (first.end - offset) % 8 == 0 or count == 1 else 2
+    layouts = [first] if period == 1 else [first, _read_point(raw, first.end, number + 1)]
+    cycle = layouts[-1].end - offset  # bytes of one period of points
+    if cycle % 8 or any(layout.counts != first.counts for layout in layouts):
+        return None
+    point = np.arange(count)
+    shift, layout = (point // period) * cycle, point % period
+    if shift[-1] + layouts[layout[-1]].end > len(raw):
+        return None
+    words = np.frombuffer(raw, "<u4", len(raw) // 4)  # the counts and times are 4-aligned
+    for field, values in enumerate(first.counts):
+        count_at = shift + np.array([layout_point.count_at[field] for layout_point in layouts])[layout]
+        if not np.all(words[count_at // 4] == values):
+            return None
+    values_at = np.stack([shift + np.array([layout_point.values_at[field] for layout_point in layouts])[layout]
+                          for field in range(len(POINT_FIELDS))])
+    time_at = shift + np.array([layout_point.time_at for layout_point in layouts])[layout]
+    return first.counts, values_at, time_at
+
+
+def _point_table(raw: bytes, offset: int, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The counts and values' offsets (fields, count) and the durations' offsets (count,) of
+    the ``count`` points from ``offset``: by :func:`_regular_points` from the first point or,
+    when the first point's alignment differs from the others' (its length not a multiple of 8
+    bytes, the second's one), from the second; else point by point."""
+    fields = len(POINT_FIELDS)
+    if count == 0:
+        return np.zeros((fields, 0), dtype=np.int64), np.zeros((fields, 0), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    regular = _regular_points(raw, offset, count)
+    if regular is not None:
+        uniform, values_at, time_at = regular
+        return np.repeat(np.array(uniform, dtype=np.int64)[:, None], count, axis=1), values_at, time_at
+    first = _read_point(raw, offset, 0)
+    rest = _regular_points(raw, first.end, count - 1, 1) if count > 1 else None
+    if rest is not None and rest[0] == first.counts:
+        uniform, values_at, time_at = rest
+        return (np.repeat(np.array(uniform, dtype=np.int64)[:, None], count, axis=1),
+                np.concatenate([np.array(first.values_at, dtype=np.int64)[:, None], values_at], axis=1),
+                np.concatenate([[first.time_at], time_at]))
+    points = [first]
+    for point in range(1, count):
+        points.append(_read_point(raw, points[-1].end, point))
+    return (np.array([p.counts for p in points], dtype=np.int64).T, np.array([p.values_at for p in points], dtype=np.int64).T,
+            np.array([p.time_at for p in points], dtype=np.int64))
+
+
+def read_joint_trajectory(raw: bytes) -> TrajectoryArrays:
+    """Decode a trajectory_msgs/JointTrajectory CDR buffer into arrays. A goal of a few hundred
+    points takes a fraction of what rclpy's conversion to message objects takes
+    (``bench/bench_codecs.py``), and the controller reads its goals on the thread that answers
+    the states."""
+    reader = _Reader(raw, _TRAJECTORY)
+    sec, nanosec = reader.time()
+    reader.string()  # header.frame_id
+    names = tuple(reader.string() for _ in range(reader.u32()))
+    count = reader.u32()
+    if 24 * count > len(raw):  # a point takes at least 24 bytes (four counts and a duration)
+        raise CdrError(f"{_TRAJECTORY}: {count} points cannot fit in {len(raw)} bytes")
+    lengths, values_at, time_at = _point_table(raw, reader.offset, count)
+    words = np.frombuffer(raw, "<u4", len(raw) // 4)
+    times = words.view("<i4")[time_at // 4].astype(np.int64) * NANOSECONDS + words[time_at // 4 + 1]
+    doubles = np.frombuffer(raw, "<f8", (len(raw) - _BODY) // 8, _BODY)  # 8-aligned from the body's start
+    sizes, values = {}, {}
+    for name, field_lengths, field_at in zip(POINT_FIELDS, lengths, values_at):
+        within = np.arange(field_lengths.sum()) - np.repeat(np.cumsum(field_lengths) - field_lengths, field_lengths)
+        sizes[name] = field_lengths
+        values[name] = doubles[np.repeat((field_at - _BODY) // 8, field_lengths) + within]
+    return TrajectoryArrays(names, sec * NANOSECONDS + nanosec, times.astype(np.int64), sizes, values)
 
 
 @dataclass(slots=True)  # built per message: a frozen dataclass costs ten times as much
