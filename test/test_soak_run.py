@@ -16,10 +16,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 NODES = {"controller_node", "mujoco_arm_node", "observer_node", "recorder_node", "trajectory_node"}
 
 
-def test_a_short_soak_records_a_split_bag_and_reports_its_minute_of_every_node(tmp_path: Path, ros_domain_id, capsys):
+def test_a_short_soak_records_a_split_bag_and_reports_its_minute_of_every_node(tmp_path: Path, ros_domain_id, capfd):
     status = main(["soak", "--minutes", "0.2", "--split-minutes", "0.05", "--out", str(tmp_path),
                    "--domain-id", str(ros_domain_id)])
-    printed = capsys.readouterr().out
+    printed = capfd.readouterr().out
     report = json.loads((tmp_path / "soak.json").read_text())
     # the verdict is the report's: exit 0 exactly when no problem was found (timing on this host decides which)
     assert status == (0 if not report["problems"] else 1), report["problems"]
