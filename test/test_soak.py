@@ -76,6 +76,18 @@ def test_memory_that_grows_beyond_the_limit_fails():
     assert soak_problems(soak_minutes(recorded(4.0), statuses(4.0, rss_growth_kib_per_minute=1024))) == []
 
 
+def test_the_memory_of_the_stop_alone_is_not_the_runs():
+    # 3 minutes and 0.05 s: the last minute holds the stop's 50 states, while the nodes tear down
+    run = soak_minutes(recorded(3.0 + 0.05 / 60), statuses(3.0 + 0.05 / 60))
+    torn_down = [SoakMinute(m.minute, m.states, m.commands_per_state, m.safe_episodes, m.error_p99, m.error_max, m.counters,
+                            {node: mib + (6.0 if m.minute == 3 else 0.0) for node, mib in m.rss_mib.items()}) for m in run]
+    assert [m.states for m in torn_down] == [60_000, 60_000, 60_000, 50]
+    assert soak_problems(torn_down) == []
+    torn_down[2].rss_mib["controller_node"] += 6.0  # grown while the arm still ran: a failure
+    assert soak_problems(torn_down) == ["controller_node's memory grew 6.0 MiB from the end of minute 0 to the end "
+                                        "of minute 2 (limit 5 MiB)"]
+
+
 def test_a_minute_without_states_has_no_figures():
     empty = SoakMinute(5, 0, None, 0, None, None)
     assert empty.faults == 0 and soak_problems([empty]) == []

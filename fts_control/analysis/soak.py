@@ -118,14 +118,18 @@ def soak_problems(minutes: Sequence[SoakMinute], error_limit: float = 0.02,
                   rss_growth_limit_mib: float = 5.0) -> list[str]:
     """What fails the soak, one line each; empty when it passes."""
     problems = []
-    if len(minutes) >= 2:
-        # from the end of the first minute (start-up's allocations behind) to the end of the run
-        first, last = minutes[0].rss_mib, minutes[-1].rss_mib
+    # from the end of the first minute (start-up's allocations behind) to the end of the run; a
+    # last minute of the stop alone (fewer than half the median minute's states: the arm stopped,
+    # the nodes tearing down) is no longer the run
+    median_states = float(np.median([minute.states for minute in minutes])) if minutes else 0.0
+    running = list(minutes[:-1]) if minutes and minutes[-1].states < median_states / 2 else list(minutes)
+    if len(running) >= 2:
+        first, last = running[0].rss_mib, running[-1].rss_mib
         for node in sorted(first.keys() & last.keys()):
             growth = last[node] - first[node]
             if growth > rss_growth_limit_mib:
                 problems.append(f"{node}'s memory grew {growth:.1f} MiB from the end of minute 0 to the end of "
-                                f"minute {minutes[-1].minute} (limit {rss_growth_limit_mib:g} MiB)")
+                                f"minute {running[-1].minute} (limit {rss_growth_limit_mib:g} MiB)")
     for i, minute in enumerate(minutes):
         if minute.error_max is not None and minute.error_max > error_limit:
             explained = minute.faults or (i > 0 and minutes[i - 1].faults)
