@@ -276,13 +276,12 @@ def test_a_stream_of_one_layout_still_has_every_value_checked(states, bad):
         codec.decode(negative)
 
 
-def test_a_block_topics_publisher_keeps_as_many_rows_as_a_per_state_topics():
-    state_qos = topics.JOINT_STATES.publisher_qos
-    assert state_qos.depth == topics.LISTENER_HISTORY == 4000
-    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 20) == topics.Qos(depth=200, transient_local=True)
-    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 3).depth == 1334  # rounded up: never fewer rows
-    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 1) == topics.CONTROLLER_STATE.publisher_qos
-    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 5000).depth == 1
+def test_a_block_topics_publisher_keeps_thirty_seconds_of_blocks():
+    assert topics.BLOCK_HISTORY_S == 30.0
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 20, 0.001) == topics.Qos(depth=1500, transient_local=True)
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 7, 0.001).depth == 4286  # rounded up: never less than 30 s
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 1, 0.004).depth == 7500
+    assert topics.block_publisher_qos(topics.CONTROLLER_STATE, 1000, 1.0).depth == 1
 
 
 # ---- JointTrajectory, read from its bytes (the controller's goals) ---------------------------

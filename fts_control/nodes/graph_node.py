@@ -100,10 +100,11 @@ class GraphNode(Node):
         """A writable parameter changed (``self.live`` holds the new values); nodes override."""
 
     # ---- publishing ------------------------------------------------------------------------
-    def create_graph_publisher(self, topic: Topic, rows_per_sample: int = 1) -> Publisher:
-        """The publisher of ``topic``; ``rows_per_sample`` rows per message size its history."""
-        return self.create_publisher(message_type(topic), topic.local,
-                                     qos_profile(block_publisher_qos(topic, rows_per_sample)))
+    def create_graph_publisher(self, topic: Topic, rows_per_sample: int | None = None) -> Publisher:
+        """The publisher of ``topic``; with ``rows_per_sample``, one row per control period,
+        its history is counted in time (wire.topics.block_publisher_qos)."""
+        qos = topic.publisher_qos if rows_per_sample is None else block_publisher_qos(topic, rows_per_sample, self.period)
+        return self.create_publisher(message_type(topic), topic.local, qos_profile(qos))
 
     def codec(self, topic: Topic) -> StampedArrayCodec:
         codec = self._codecs.get(topic.name)

@@ -158,13 +158,18 @@ def listener_qos(topic: Topic) -> Qos:
     return STAMPED_PUBLISHER_QOS if topic.stamped else MONITOR_QOS
 
 
-def block_publisher_qos(topic: Topic, rows_per_sample: int) -> Qos:
-    """The publisher QoS of ``topic`` when each of its samples holds ``rows_per_sample`` rows
-    (/controller/state's blocks): the history keeps LISTENER_HISTORY rows, not samples, so it
-    spans the same 4 s as a per-state topic's (4000 blocks of 20 rows would be 80 s of
-    diagnostics, some 13 MB held by the writer)."""
-    qos = topic.publisher_qos
-    return replace(qos, depth=max(1, math.ceil(qos.depth / rows_per_sample)))
+#: Seconds of /controller/state blocks the controller's writer keeps: a recorder that falls
+#: behind by up to this much (a host busier than the graph can share) still records every
+#: output's row, from which the analysis and the main job's verdict count the commands.
+BLOCK_HISTORY_S = 30.0
+
+
+def block_publisher_qos(topic: Topic, rows_per_sample: int, period: float) -> Qos:
+    """The publisher QoS of ``topic`` when each of its samples holds ``rows_per_sample`` rows,
+    one per ``period`` [s] (/controller/state's blocks): BLOCK_HISTORY_S of them, filled within
+    the first half minute (1500 blocks of 20 rows at 1 kHz, about 5 MB), where a depth counted
+    in samples would grow for minutes (4000 blocks: 80 s, about 13 MB)."""
+    return replace(topic.publisher_qos, depth=max(1, math.ceil(BLOCK_HISTORY_S / (period * rows_per_sample))))
 
 
 #: Every topic, for the recorder and the docs.
