@@ -60,6 +60,8 @@ class PlantNode(GraphNode):
         # matched by the middleware, not only discovered: a state sent to a listener the writer has
         # not matched yet is lost to it (the monitor then missed steps 0-2 of a run)
         command_topic = COMMAND_STAMPED if self.lockstep else EFFORT_COMMAND
+        if self.step_timer is not None:  # started: an expiry queued before destroy_timer still runs
+            return
         if (self.publisher.get_subscription_count() < self.options.subscribers
                 or (self.lockstep and self.clock_publisher.get_subscription_count() < 1)
                 or self.count_publishers(command_topic.local) < 1):

@@ -63,6 +63,7 @@ class RecorderNode(Node):
         subscriptions = {topic.name: self._subscribe(topic) for topic in others}
         # the step-stamped topics fts_control's nodes publish in this mode (/clock and goals need not)
         self.matching = [subscriptions[topic.name] for topic in others if topic.stamped and mode in topic.modes]
+        self.state_subscription = None
         self.match_timer = self.create_timer(MATCH_CHECK_PERIOD, self._subscribe_states_when_matched)
         self.status_publisher = self.create_publisher(message_type(STATUS), STATUS.local, qos_profile(STATUS.qos))
         self.statuses = 0
@@ -81,9 +82,11 @@ class RecorderNode(Node):
                                         raw=True)
 
     def _subscribe_states_when_matched(self) -> None:
-        if all(subscription.get_publisher_count() > 0 for subscription in self.matching):
+        # once only: an expiry the executor had queued before destroy_timer still runs (a second
+        # subscription recorded every state twice in a suite run on the loaded host)
+        if self.state_subscription is None and all(subscription.get_publisher_count() > 0 for subscription in self.matching):
             self.destroy_timer(self.match_timer)
-            self._subscribe(JOINT_STATES)
+            self.state_subscription = self._subscribe(JOINT_STATES)
 
     def publish_status(self) -> None:
         """{node, statuses (this one's number), written: messages per topic so far, rss_kib}."""
