@@ -51,6 +51,7 @@ from __future__ import annotations
 from bisect import bisect_left, bisect_right
 from collections.abc import Sequence
 from dataclasses import KW_ONLY, dataclass, field
+from itertools import chain
 from typing import NamedTuple
 
 import numpy as np
@@ -175,10 +176,10 @@ class TrajectoryArrays:
         """From any object shaped like trajectory_msgs/JointTrajectory."""
         points = list(message.points)
         sizes, values = {}, {}
-        for name in POINT_FIELDS:
-            rows = [np.asarray(getattr(point, name), dtype=np.float64).reshape(-1) for point in points]
-            sizes[name] = np.array([row.size for row in rows], dtype=np.int64)
-            values[name] = np.concatenate(rows) if rows else np.zeros(0)
+        for name in POINT_FIELDS:  # one numpy call per field, none per point
+            rows = [getattr(point, name) for point in points]
+            sizes[name] = np.fromiter(map(len, rows), np.int64, len(rows))
+            values[name] = np.fromiter(chain.from_iterable(rows), np.float64, int(sizes[name].sum()))
         return cls(tuple(str(name) for name in message.joint_names), _nanoseconds(message.header.stamp),
                    np.array([_nanoseconds(point.time_from_start) for point in points], dtype=np.int64), sizes, values)
 

@@ -66,7 +66,7 @@ class _Writer:
 
 def clock_cdr(stamp_ns: int) -> bytes:
     """CDR of a rosgraph_msgs/Clock holding ``stamp_ns`` (builtin_interfaces/Time: sec, nanosec)."""
-    return ENCAPSULATION + _I32U32.pack(*divmod(stamp_ns, 1_000_000_000))
+    return ENCAPSULATION + _I32U32.pack(*divmod(stamp_ns, NANOSECONDS))
 
 
 class JointStateTemplate:
@@ -203,7 +203,7 @@ class JointStateArrays:
 def joint_state_stamp_ns(raw: bytes) -> int:
     """The header stamp of a JointState CDR buffer in ns (builtin_interfaces/Time: sec, nanosec)."""
     sec, nanosec = _I32U32.unpack_from(raw, _BODY)
-    return sec * 1_000_000_000 + nanosec
+    return sec * NANOSECONDS + nanosec
 
 
 def read_joint_state(raw: bytes) -> JointStateArrays:
@@ -328,7 +328,7 @@ def read_joint_trajectory(raw: bytes) -> TrajectoryArrays:
         within = np.arange(field_lengths.sum()) - np.repeat(np.cumsum(field_lengths) - field_lengths, field_lengths)
         sizes[name] = field_lengths
         values[name] = doubles[np.repeat((field_at - _BODY) // 8, field_lengths) + within]
-    return TrajectoryArrays(names, sec * NANOSECONDS + nanosec, times.astype(np.int64), sizes, values)
+    return TrajectoryArrays(names, sec * NANOSECONDS + nanosec, times, sizes, values)
 
 
 @dataclass(slots=True)  # built per message: a frozen dataclass costs ten times as much
