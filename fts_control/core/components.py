@@ -23,10 +23,9 @@ from .controllers import controller_step, controller_step_with_terms
 from .functions import saturate
 from .jit import entry_point, kernel
 from .linalg import solve_spd_into
-from .models import nominal_terms
+from .models import nominal_free_acceleration, nominal_terms
 from .observers import (
-    implausible_estimate_joint, observer_update, observer_update_with_acceleration, plausible_projection,
-    reachable_acceleration, unreachable_estimate_joint,
+    implausible_estimate_joint, observer_update_into, plausible_projection, reachable_acceleration,
 )
 from .parameters import SystemConfig
 from .plant import disturbed_plant_step, true_disturbance
@@ -69,22 +68,34 @@ class TrajectoryGenerator:
 def rk4_stage_torque(dq, applied, disturbance, viscous, coulomb):
     """applied + tau_d - tau_f(dq): what ABA takes at an RK4 stage of the true URDF arm, with its
     friction tau_f = viscous dq + coulomb sign(dq)."""
-    n = dq.shape[0]
-    result = np.empty(n)
-    for j in range(n):
-        result[j] = (applied[j] + disturbance[j]) - (viscous[j] * dq[j] + coulomb[j] * np.sign(dq[j]))
+    result = np.empty(dq.shape[0])
+    rk4_stage_torque_into(dq, applied, disturbance, viscous, coulomb, result)
     return result
+
+
+@kernel(inline=True)
+def rk4_stage_torque_into(dq, applied, disturbance, viscous, coulomb, torque):
+    """:func:`rk4_stage_torque` written into ``torque``."""
+    for j in range(dq.shape[0]):
+        torque[j] = (applied[j] + disturbance[j]) - (viscous[j] * dq[j] + coulomb[j] * np.sign(dq[j]))
 
 
 @kernel
 def rk4_stage(q, dq, q_slope, dq_slope, step, applied, disturbance, viscous, coulomb):
     """The state of an RK4 stage, (q + step q', dq + step dq'), and the torque ABA takes there."""
     n = q.shape[0]
-    stage_q, stage_dq = np.empty(n), np.empty(n)
-    for j in range(n):
+    stage_q, stage_dq, torque = np.empty(n), np.empty(n), np.empty(n)
+    rk4_stage_into(q, dq, q_slope, dq_slope, step, stage_q, stage_dq)
+    rk4_stage_torque_into(stage_dq, applied, disturbance, viscous, coulomb, torque)
+    return stage_q, stage_dq, torque
+
+
+@kernel(inline=True)
+def rk4_stage_into(q, dq, q_slope, dq_slope, step, stage_q, stage_dq):
+    """The state of an RK4 stage written into ``stage_q``, ``stage_dq``."""
+    for j in range(q.shape[0]):
         stage_q[j] = q[j] + step * q_slope[j]
         stage_dq[j] = dq[j] + step * dq_slope[j]
-    return stage_q, stage_dq, rk4_stage_torque(stage_dq, applied, disturbance, viscous, coulomb)
 
 
 @kernel
@@ -92,10 +103,18 @@ def rk4_combine(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h):
     """One classical RK4 step from the four stages' slopes: x + h/6 (k0 + 2 k1 + 2 k2 + k3)."""
     n = q.shape[0]
     next_q, next_dq = np.empty(n), np.empty(n)
-    for j in range(n):
-        next_q[j] = q[j] + (h / 6.0) * (v0[j] + 2.0 * v1[j] + 2.0 * v2[j] + v3[j])
-        next_dq[j] = dq[j] + (h / 6.0) * (a0[j] + 2.0 * a1[j] + 2.0 * a2[j] + a3[j])
+    rk4_combine_into(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h, next_q, next_dq)
     return next_q, next_dq
+
+
+@kernel(inline=True)
+def rk4_combine_into(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h, next_q, next_dq):
+    """:func:`rk4_combine` written into ``next_q``, ``next_dq``; they may be ``q`` and ``dq``
+    themselves (each joint's values are read before they are written)."""
+    for j in range(q.shape[0]):
+        position = q[j] + (h / 6.0) * (v0[j] + 2.0 * v1[j] + 2.0 * v2[j] + v3[j])
+        velocity = dq[j] + (h / 6.0) * (a0[j] + 2.0 * a1[j] + 2.0 * a2[j] + a3[j])
+        next_q[j], next_dq[j] = position, velocity
 
 
 class UrdfPlant:
@@ -268,39 +287,84 @@ class ManipulatorPlant:
 def checked_observer_update(model, gains, estimate, epsilon3, previous_q, previous_dq, applied_torque, q, dq, dt,
                             torque_limit, estimate_limit, acceleration_limit):
     """One period of the eq 53 arm's observer (:func:`~fts_control.core.observers.observer_update`)
-    and, in the same call, both checks of its estimate at the new state: its torque equivalent
-    (:func:`~fts_control.core.observers.implausible_estimate_joint` with M0(q)), then its
-    acceleration (:func:`unreachable_joint_at`: the reachable accelerations at M0(q), C0(q, dq),
-    G0(q)); then q and dq, if finite, are written into ``previous_q``, ``previous_dq`` as the
-    next interval's start. Returns (d_hat, eps3_hat, s1, the first implausible joint or -1,
-    whether q and dq were finite)."""
-    new_estimate, new_epsilon3, s1 = observer_update(model, gains, estimate, epsilon3, previous_q, previous_dq,
-                                                     applied_torque, dq, dt)
+    and both checks of its estimate in the same call: :func:`checked_observer_update_with_terms`
+    with the compiled model's M0^-1 (tau - C0 dq - G0) at the interval's start, M0(q) and
+    h0 = C0(q, dq) dq + G0(q)."""
+    free_acceleration = nominal_free_acceleration(model, previous_q, previous_dq, applied_torque)
     inertia, coriolis, gravity = nominal_terms(model, q, dq)
-    joint = implausible_estimate_joint(inertia, new_estimate, torque_limit, estimate_limit)
-    if joint < 0:
-        joint = unreachable_joint_at(inertia, coriolis, gravity, dq, new_estimate, torque_limit, acceleration_limit)
-    finite = store_finite_state(q, dq, previous_q, previous_dq)
+    return checked_observer_update_with_terms(gains, estimate, epsilon3, free_acceleration, inertia,
+                                              bias_torque(coriolis, gravity, dq), previous_q, previous_dq, q, dq,
+                                              dt, torque_limit, estimate_limit, acceleration_limit)
+
+
+@kernel(inline=True)
+def bias_torque(coriolis, gravity, dq):
+    """h0 = C0 dq + G0, joint by joint (the products summed in joint order)."""
+    n = dq.shape[0]
+    bias = np.empty(n)
+    for j in range(n):
+        total = 0.0
+        for k in range(n):
+            total += coriolis[j, k] * dq[k]
+        bias[j] = total + gravity[j]
+    return bias
+
+
+@kernel
+def checked_observer_update_with_terms(gains, estimate, epsilon3, free_acceleration, inertia, bias, previous_q,
+                                       previous_dq, q, dq, dt, torque_limit, estimate_limit, acceleration_limit):
+    """One observer period given the terms computed by the caller (a URDF arm's, by Pinocchio):
+    M0^-1 (tau - C0 dq - G0) at the interval's start, M0(q) and h0 = C0(q, dq) dq + G0(q) at the
+    new state (:func:`checked_update_into`). Returns (d_hat, eps3_hat, s1, the first implausible
+    joint or -1, whether q and dq were finite)."""
+    n = dq.shape[0]
+    new_estimate, new_epsilon3, s1 = estimate.copy(), epsilon3.copy(), np.empty(n)
+    joint, finite = checked_update_into(gains, free_acceleration, inertia, bias, previous_q, previous_dq, q, dq, dt,
+                                        torque_limit, estimate_limit, acceleration_limit, new_estimate,
+                                        new_epsilon3, s1, plausibility_workspace(n))
     return new_estimate, new_epsilon3, s1, joint, finite
 
 
 @kernel(inline=True)
-def unreachable_joint_at(inertia, coriolis, gravity, dq, estimate, torque_limit, limit):
+def checked_update_into(gains, free_acceleration, inertia, bias, previous_q, previous_dq, q, dq, dt, torque_limit,
+                        estimate_limit, acceleration_limit, estimate, epsilon3, s1, workspace):
+    """The observer's period in place (:func:`~fts_control.core.observers.observer_update_into`:
+    ``estimate``, ``epsilon3``, ``s1``) and both checks of its estimate at the new state: its
+    torque equivalent (:func:`~fts_control.core.observers.implausible_estimate_joint` with M0(q)),
+    then its acceleration (:func:`unreachable_joint_with_bias` with M0(q) and h0(q, dq)); then q
+    and dq, if finite, are written into ``previous_q``, ``previous_dq`` as the next interval's
+    start. ``workspace`` is :func:`plausibility_workspace`. Returns (the first implausible joint
+    or -1, whether q and dq were finite)."""
+    observer_update_into(gains, free_acceleration, previous_dq, dq, dt, estimate, epsilon3, s1)
+    joint = implausible_estimate_joint(inertia, estimate, torque_limit, estimate_limit)
+    if joint < 0:
+        joint = unreachable_joint_with_bias(inertia, bias, estimate, torque_limit, acceleration_limit, workspace)
+    return joint, store_finite_state(q, dq, previous_q, previous_dq)
+
+
+@kernel
+def plausibility_workspace(n):
+    """Scratch arrays of :func:`unreachable_joint_with_bias`: the bounds, the reachable
+    accelerations, a unit vector, a column of M0^-1, Cholesky's factor and forward solution."""
+    return np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty((n, n)), np.empty(n)
+
+
+@kernel(inline=True)
+def unreachable_joint_with_bias(inertia, bias, estimate, torque_limit, limit, workspace):
     """:func:`~fts_control.core.observers.unreachable_estimate_joint` of the reachable
-    accelerations a_i = sum_j |M0^-1|_ij (tau_max_j + |h0_j|), h0 = C0 dq + G0
+    accelerations a_i = sum_j |M0^-1|_ij (tau_max_j + |h0_j|), h0 = ``bias`` = C0 dq + G0
     (:func:`~fts_control.core.observers.reachable_acceleration`), M0^-1 column by column by
-    Cholesky (M0 is the nominal arm's mass matrix: symmetric positive-definite)."""
-    n = dq.shape[0]
-    bound, reachable = np.empty(n), np.zeros(n)
+    Cholesky (M0 is the nominal arm's mass matrix: symmetric positive-definite), in the scratch
+    arrays of ``workspace`` (:func:`plausibility_workspace`)."""
+    bound, reachable, unit, column, lower, forward = workspace
+    n = estimate.shape[0]
     finite = True
     for j in range(n):
         finite = finite and np.isfinite(torque_limit[j])
-        bias = 0.0
-        for k in range(n):
-            bias += coriolis[j, k] * dq[k]
-        bound[j] = torque_limit[j] + abs(bias + gravity[j])
+        bound[j] = torque_limit[j] + abs(bias[j])
+        reachable[j] = 0.0
+        unit[j] = 0.0
     if finite:
-        unit, column, lower, forward = np.zeros(n), np.empty(n), np.empty((n, n)), np.empty(n)
         for j in range(n):
             unit[j] = 1.0
             solve_spd_into(inertia, unit, lower, forward, column)
@@ -308,14 +372,15 @@ def unreachable_joint_at(inertia, coriolis, gravity, dq, estimate, torque_limit,
             for i in range(n):
                 reachable[i] += abs(column[i]) * bound[j]
     else:  # no finite tau_max on every joint: nothing is unreachable
-        reachable[:] = np.inf
+        for i in range(n):
+            reachable[i] = np.inf
     for i in range(n):
         if not abs(estimate[i]) <= limit * reachable[i]:
             return i
     return -1
 
 
-@kernel
+@kernel(inline=True)
 def store_finite_state(q, dq, stored_q, stored_dq):
     """Copy q and dq into ``stored_q``, ``stored_dq`` if every value is finite (True), else
     leave them (False)."""
@@ -327,6 +392,20 @@ def store_finite_state(q, dq, stored_q, stored_dq):
         stored_q[j] = q[j]
         stored_dq[j] = dq[j]
     return True
+
+
+def plausible_estimate(config: SystemConfig, estimate: np.ndarray, inertia: np.ndarray, bias: np.ndarray,
+                       since_restart: float) -> tuple[np.ndarray | None, np.ndarray]:
+    """What becomes of an implausible ``estimate`` at a state with M0(q) = ``inertia`` and h0 = C0 dq
+    + G0 = ``bias``, ``since_restart`` [s] of state intervals after the observer's newest restart:
+    (its projection onto both bounds if it is finite and within observer.restart_holdoff
+    (:func:`~fts_control.core.observers.plausible_projection`), else None: the observer restarts;
+    the reachable accelerations a(q, dq))."""
+    reachable = reachable_acceleration(inertia, bias, config.torque_limit)
+    if since_restart < config.observer_restart_holdoff and np.all(np.isfinite(estimate)):
+        return plausible_projection(estimate, inertia, reachable, config.torque_limit, config.observer.estimate_limit,
+                                    config.observer_acceleration_limit), reachable
+    return None, reachable
 
 
 class DisturbanceObserver:
@@ -362,10 +441,11 @@ class DisturbanceObserver:
                                                config.torque_limit, config.observer.estimate_limit,
                                                config.observer_acceleration_limit)
         else:
-            self._observer_update_with = entry_point(observer_update_with_acceleration, config.observer, zeros,
-                                                     zeros, zeros, zeros, zeros, config.control_period)
-            self._implausible = entry_point(implausible_estimate_joint, np.zeros((n, n)), zeros, config.torque_limit,
-                                            config.observer.estimate_limit)
+            self._checked_update_with = entry_point(checked_observer_update_with_terms, config.observer, zeros, zeros,
+                                                    zeros, np.zeros((n, n)), zeros, zeros.copy(), zeros.copy(), zeros,
+                                                    zeros, config.control_period, config.torque_limit,
+                                                    config.observer.estimate_limit,
+                                                    config.observer_acceleration_limit)
         self._store_finite = entry_point(store_finite_state, zeros, zeros, zeros.copy(), zeros.copy())
 
     def update(self, position: np.ndarray, velocity: np.ndarray, applied_torque: np.ndarray,
@@ -380,30 +460,31 @@ class DisturbanceObserver:
             return self.estimate
         dt = config.control_period if interval is None else interval
         torque = joint_vector(applied_torque, n)
-        if self._arm is None:  # one compiled call: the update, both checks, the next interval's start
+        # one compiled call: the update, both checks, the next interval's start
+        if self._arm is None:
             self.estimate, self.epsilon3, self.sliding_variable, joint, self._has_previous = self._checked_update(
                 config.model, config.observer, self.estimate, self.epsilon3, self._previous_q, self._previous_dq,
                 torque, position, velocity, dt, config.torque_limit, config.observer.estimate_limit,
                 config.observer_acceleration_limit)
-        else:  # M0^-1 (tau - C0 dq - G0) of the URDF by ABA, M0(q) by CRBA
-            free = np.ascontiguousarray(self._arm.forward_dynamics(self._previous_q, self._previous_dq, torque))
-            self.estimate, self.epsilon3, self.sliding_variable = self._observer_update_with(
-                config.observer, self.estimate, self.epsilon3, free, self._previous_dq, velocity, dt)
-            joint = self._implausible(np.ascontiguousarray(self._arm.mass_matrix(position)), self.estimate,
-                                      config.torque_limit, config.observer.estimate_limit)
-            self._has_previous = self._store_finite(position, velocity, self._previous_q, self._previous_dq)
-            if joint < 0:
-                _, reachable = self._plausibility_terms(position, velocity)
-                joint = unreachable_estimate_joint(self.estimate, reachable, config.observer_acceleration_limit)
+        else:  # the URDF's M0^-1 (tau - C0 dq - G0) at the interval's start by ABA, M0(q) by CRBA, h0(q, dq) by RNEA
+            free = self._arm.forward_dynamics(self._previous_q, self._previous_dq, torque)
+            inertia = np.ascontiguousarray(self._arm.mass_matrix(position))
+            bias = self._arm.bias_forces(position, velocity)
+            self.estimate, self.epsilon3, self.sliding_variable, joint, self._has_previous = self._checked_update_with(
+                config.observer, self.estimate, self.epsilon3, free, inertia, bias, self._previous_q,
+                self._previous_dq, position, velocity, dt, config.torque_limit, config.observer.estimate_limit,
+                config.observer_acceleration_limit)
         # a non-finite state is no start for the next interval (_has_previous False): the next state is a first one
         self._since_restart += dt
         if joint < 0:
             return self.estimate
-        inertia, reachable = self._plausibility_terms(position, velocity)  # an implausible estimate: the bounds
-        if self._since_restart < config.observer_restart_holdoff and np.all(np.isfinite(self.estimate)):
+        if self._arm is None:  # an implausible estimate: the bounds at M0(q) and h0(q, dq)
+            inertia, coriolis, gravity = nominal_terms(config.model, position, velocity)
+            bias = coriolis @ velocity + gravity
+        projected, reachable = plausible_estimate(config, self.estimate, inertia, bias, self._since_restart)
+        if projected is not None:
             self.projections += 1
-            self.estimate = plausible_projection(self.estimate, inertia, reachable, config.torque_limit,
-                                                 config.observer.estimate_limit, config.observer_acceleration_limit)
+            self.estimate = projected
             return self.estimate
         self.fault = self._describe_fault(joint, inertia, reachable)
         self.restarts += 1
@@ -411,15 +492,6 @@ class DisturbanceObserver:
         self.estimate, self.sliding_variable = np.zeros(n), np.zeros(n)
         self.epsilon3 = np.full(n, config.epsilon3_initial)
         return self.estimate
-
-    def _plausibility_terms(self, position: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """M0(q) and the reachable accelerations a(q, dq) of the plausibility bounds."""
-        if self._arm is None:
-            inertia, coriolis, gravity = nominal_terms(self.config.model, position, velocity)
-            bias = coriolis @ velocity + gravity
-        else:
-            inertia, bias = np.asarray(self._arm.mass_matrix(position)), np.asarray(self._arm.bias_forces(position, velocity))
-        return inertia, reachable_acceleration(inertia, bias, self.config.torque_limit)
 
     def _describe_fault(self, joint: int, inertia: np.ndarray, reachable: np.ndarray) -> str:
         config = self.config

@@ -65,13 +65,19 @@ def joint_sinusoids(offset, amplitude, angular_frequency, phase, t):
     position = np.empty(n)
     velocity = np.empty(n)
     acceleration = np.empty(n)
-    for i in range(n):
+    joint_sinusoids_into(offset, amplitude, angular_frequency, phase, t, position, velocity, acceleration)
+    return position, velocity, acceleration
+
+
+@kernel(inline=True)
+def joint_sinusoids_into(offset, amplitude, angular_frequency, phase, t, position, velocity, acceleration):
+    """:func:`joint_sinusoids` written into the three arrays."""
+    for i in range(offset.shape[0]):
         angle = angular_frequency[i] * t + phase[i]
         sine, cosine = math.sin(angle), math.cos(angle)
         position[i] = offset[i] + amplitude[i] * sine
         velocity[i] = amplitude[i] * angular_frequency[i] * cosine
         acceleration[i] = -amplitude[i] * angular_frequency[i] ** 2 * sine
-    return position, velocity, acceleration
 
 
 @kernel

@@ -20,9 +20,11 @@ period, and counts no references in its periods (:func:`_closed_loop_periods`).
 :func:`compiled_outcome` runs it without recording a trace and returns what
 :func:`fts_control.analysis.summary.run_summary` would read from one (the Monte Carlo runs).
 
-A URDF arm (model 'urdf', whose M0, C0, G0 and plant are Pinocchio's, in Python) and scenario 3
-(whose goal has per-joint parameters) have no compiled loop: :func:`simulate` runs
-:func:`simulate_stepwise` for them, the very calls the nodes make.
+A URDF arm (model 'urdf', whose M0, C0, G0 and plant are Pinocchio's, called from Python) has
+its own loop, :func:`fts_control.simulation.urdf_loop.simulate_urdf`: the Pinocchio calls with
+a few compiled kernels between them, giving :func:`simulate_stepwise`'s trace bit for bit
+(tested). Scenario 3 on the eq 53 arm (whose goal has per-joint parameters) has no compiled
+loop: :func:`simulate` runs :func:`simulate_stepwise` for it, the very calls the nodes make.
 """
 
 from __future__ import annotations
@@ -231,10 +233,15 @@ def _restarts(outcome: np.ndarray) -> int:
 
 def simulate(config: SystemConfig) -> Trace:
     """Run the closed loop of ``config`` for ``config.steps`` periods: compiled for the eq 53 arm
-    in scenario 1 or 2, else :func:`simulate_stepwise`; with sampling.* a driver's sampling
-    (:func:`fts_control.simulation.driver_sampling.simulate_sampled`)."""
+    in scenario 1 or 2; for a URDF arm :func:`fts_control.simulation.urdf_loop.simulate_urdf`
+    (Pinocchio's calls and compiled kernels between them); else :func:`simulate_stepwise`; with
+    sampling.* a driver's sampling (:func:`fts_control.simulation.driver_sampling.simulate_sampled`)."""
     if config.sampled:
         return simulate_sampled(config)
+    if config.arm is not None:
+        from .urdf_loop import simulate_urdf  # which imports this module
+
+        return simulate_urdf(config)
     if not config.compiled:
         return simulate_stepwise(config)
     traces = np.zeros((len(TRACE_NAMES), config.steps, len(config.joint_names)))

@@ -1,0 +1,301 @@
+"""A URDF arm's closed loop (model 'urdf'): the periods of :mod:`fts_control.simulation.loop`
+with Pinocchio's dynamics, and between its calls a few compiled kernels that work in arrays
+allocated once per run.
+
+One period k, in this order (D = ``controller.estimate_delay``):
+
+1. CRBA M0(q) and RNEA h0(q, dq) = C0 dq + G0 (``nonLinearEffects``) at the measured state, then
+   :func:`_observe`: eq 19-23 over [t_{k-1}, t_k] from the nominal arm's ABA
+   M0^-1 (tau - C0 dq - G0) at the interval's start, and both plausibility checks of d_hat_k
+   (nothing at k = 0); an implausible estimate is projected or restarts the observer in Python
+   (:func:`~fts_control.core.components.plausible_estimate`), as in the observer;
+2. C0(q, dq) and G0(q) (``computeCoriolisMatrix``, ``computeGeneralizedGravity``), then
+   :func:`_control`: eq 41 with d_hat_{k-D}, the step's trace row, and the torque of the plant's
+   first RK4 stage, sat(tau_k) + tau_d(t_k) - tau_f(dq_k);
+3. the nominal arm's ABA at (q_k, dq_k) under sat(tau_k) and the true arm's ABA at the first RK4
+   stage, then :func:`_first_stage`: the logged true d of eq 18 (their difference) and the next
+   stage;
+4. the true arm's ABA at each further RK4 stage (``integration_substeps`` x 4 stages a period),
+   each followed by :func:`_stage`, which writes the next stage's state and torque, or after a
+   substep's last stage the RK4 step; the period's last one, :func:`_last_stage`, starts period
+   k + 1 (the divergence check, the measured state with its noise, d_hat_k kept, the goal at
+   t_{k+1}).
+
+The kernels run the inline kernels of the node-facing components
+(:mod:`fts_control.core.components`) on the same numbers, and each Pinocchio call has the
+arguments the components give it, so :func:`simulate_urdf` returns
+:func:`~fts_control.simulation.loop.simulate_stepwise`'s trace bit for bit (tested). What the
+components compute twice, the loop computes once: M0(q) (the observer's and the controller's);
+the nominal ABA at (q_k, dq_k) under sat(tau_k), which is the true d's and, without measurement
+noise, the next observer update's (its interval starts at the same state under the same torque);
+the true arm's ABA at (t_k, q_k, dq_k), which is the true d's and the first RK4 stage's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.components import (
+    checked_update_into, plausible_estimate, rk4_combine_into, rk4_stage_into, rk4_stage_torque_into,
+    store_finite_state,
+)
+from ..core.controllers import controller_step_into
+from ..core.functions import surface_alphas
+from ..core.jit import entry_point, kernel
+from ..core.parameters import SystemConfig
+from ..core.references import (
+    SINUSOIDS_PER_JOINT, desired_trajectory_into, joint_sinusoids_into, shaped_disturbance_into,
+)
+from .loop import _state_diverged, _trace_from, estimate_delay, measurement_noise
+from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
+
+# The run's vectors, one row each of ``rows`` (n joints):
+ROW_COUNT = 45
+(Q, DQ,  # the true arm's state: q_k, dq_k at a period's start, then each RK4 substep's start
+ STAGE_Q, STAGE_DQ, STAGE_TORQUE,  # what the true arm's ABA takes at the current RK4 stage
+ V1, V2, V3, A0, A1, A2,  # the stages' slopes (v0 is the substep's dq; a3 is the last ABA)
+ DISTURBANCE, VISCOUS, COULOMB, TORQUE_LIMIT,  # tau_d at the stage's time; tau_f's coefficients; tau_max
+ SEEN_Q, SEEN_DQ,  # the state the observer and the controller receive (with the noise)
+ PREVIOUS_Q, PREVIOUS_DQ,  # the observer's interval start
+ ESTIMATE, PREVIOUS_ESTIMATE, EPSILON3, S1,  # d_hat_k, d_hat_{k-1}, eps3_hat, s1
+ FREE,  # the nominal ABA at (q_k, dq_k) under sat(tau_k)
+ DESIRED_Q, DESIRED_DQ, DESIRED_DDQ,
+ GOAL_OFFSET, GOAL_AMPLITUDE, GOAL_FREQUENCY, GOAL_PHASE,  # scenario 3's sinusoids
+ COMMAND, APPLIED, SURFACE, ETA, NEXT_ETA,  # tau (eq 41), sat(tau), s, eta used, eta of the next period
+ ERROR, ERROR_RATE, INNER, EXCESS,  # controller_workspace
+ BOUND, REACHABLE, UNIT, COLUMN, FORWARD,  # plausibility_workspace (with LOWER)
+ ) = range(ROW_COUNT)
+INERTIA, LOWER = range(2)  # the n x n matrices of ``squares``: M0(q) symmetrized, Cholesky's factor
+STAGES = 4  # of classical RK4
+
+
+@kernel(inline=True)
+def _symmetrize_into(matrix, symmetric):
+    """(M + M^T) / 2, as :meth:`fts_control.core.urdf_model.UrdfArm.mass_matrix` computes it."""
+    n = matrix.shape[0]
+    for i in range(n):
+        for j in range(n):
+            symmetric[i, j] = 0.5 * (matrix[i, j] + matrix[j, i])
+
+
+@kernel(inline=True)
+def _period_start(k, rows, noise, scenario, dt, limit):
+    """Step k's start: True if the state diverged; else the state the observer and the controller
+    receive (q_k, dq_k plus step k's noise, if ``noise`` has steps), d_hat_{k-1} kept, and q_d,
+    dq_d, ddq_d at t_k = k dt."""
+    q, dq = rows[Q], rows[DQ]
+    if _state_diverged(q, dq, limit):
+        return True
+    noisy = noise.shape[0] > 0
+    for j in range(q.shape[0]):
+        rows[SEEN_Q, j] = q[j] + noise[k, 0, j] if noisy else q[j]
+        rows[SEEN_DQ, j] = dq[j] + noise[k, 1, j] if noisy else dq[j]
+        rows[PREVIOUS_ESTIMATE, j] = rows[ESTIMATE, j]
+    t = k * dt
+    if scenario == SINUSOIDS_PER_JOINT:
+        joint_sinusoids_into(rows[GOAL_OFFSET], rows[GOAL_AMPLITUDE], rows[GOAL_FREQUENCY], rows[GOAL_PHASE], t,
+                             rows[DESIRED_Q], rows[DESIRED_DQ], rows[DESIRED_DDQ])
+    else:
+        desired_trajectory_into(scenario, t, rows[DESIRED_Q], rows[DESIRED_DQ], rows[DESIRED_DDQ])
+    return False
+
+
+@kernel(inline=True)
+def _substep_start(rows, start, scenario, shape):
+    """An RK4 substep's first stage: the substep's (q, dq) and sat(tau) + tau_d(start) - tau_f(dq)."""
+    for j in range(rows.shape[1]):
+        rows[STAGE_Q, j] = rows[Q, j]
+        rows[STAGE_DQ, j] = rows[DQ, j]
+    shaped_disturbance_into(scenario, shape, start, rows[DISTURBANCE])
+    rk4_stage_torque_into(rows[DQ], rows[APPLIED], rows[DISTURBANCE], rows[VISCOUS], rows[COULOMB],
+                          rows[STAGE_TORQUE])
+
+
+@kernel(inline=True)
+def _next_stage(index, acceleration, rows, t, h, substeps, scenario, shape):
+    """After the true arm's ABA ``acceleration`` at stage ``index`` of the period from t (substep
+    index // 4 of step h, stage index % 4): the next stage's state and torque, the scheme of
+    :meth:`fts_control.core.components.UrdfPlant.integrate`; after a substep's last stage the RK4
+    step into (q, dq) and the next substep's first stage. Returns whether the period ended."""
+    substep, stage = index // STAGES, index % STAGES
+    start, half = t + substep * h, 0.5 * h
+    q, dq = rows[Q], rows[DQ]
+    n = q.shape[0]
+    if stage == 0:
+        for j in range(n):
+            rows[A0, j] = acceleration[j]
+        rk4_stage_into(q, dq, dq, rows[A0], half, rows[STAGE_Q], rows[STAGE_DQ])
+        shaped_disturbance_into(scenario, shape, start + half, rows[DISTURBANCE])
+        slope = V1
+    elif stage == 1:  # tau_d at the same middle time
+        for j in range(n):
+            rows[A1, j] = acceleration[j]
+        rk4_stage_into(q, dq, rows[V1], rows[A1], half, rows[STAGE_Q], rows[STAGE_DQ])
+        slope = V2
+    elif stage == 2:
+        for j in range(n):
+            rows[A2, j] = acceleration[j]
+        rk4_stage_into(q, dq, rows[V2], rows[A2], h, rows[STAGE_Q], rows[STAGE_DQ])
+        shaped_disturbance_into(scenario, shape, start + h, rows[DISTURBANCE])
+        slope = V3
+    else:
+        rk4_combine_into(q, dq, dq, rows[V1], rows[V2], rows[V3], rows[A0], rows[A1], rows[A2], acceleration, h, q, dq)
+        if substep + 1 == substeps:
+            return True
+        _substep_start(rows, t + (substep + 1) * h, scenario, shape)
+        return False
+    for j in range(n):
+        rows[slope, j] = rows[STAGE_DQ, j]
+    rk4_stage_torque_into(rows[STAGE_DQ], rows[APPLIED], rows[DISTURBANCE], rows[VISCOUS], rows[COULOMB],
+                          rows[STAGE_TORQUE])
+    return False
+
+
+@kernel(allocation_free=True)
+def _start(k, rows, noise, scenario, dt, limit):
+    """:func:`_period_start` of the run's first step."""
+    return _period_start(k, rows, noise, scenario, dt, limit)
+
+
+@kernel(allocation_free=True)
+def _observe(free, inertia, bias, rows, squares, gains, dt, estimate_limit, acceleration_limit):
+    """The observer's period from the nominal ABA ``free`` at the interval's start and CRBA's
+    ``inertia`` and RNEA's ``bias`` at the measured state
+    (:func:`~fts_control.core.components.checked_update_into`): the first implausible joint or
+    -1. The measured state is finite (the loop stops at a diverged one), so it always starts the
+    next interval."""
+    _symmetrize_into(inertia, squares[INERTIA])
+    joint, _ = checked_update_into(gains, free, squares[INERTIA], bias, rows[PREVIOUS_Q], rows[PREVIOUS_DQ],
+                                   rows[SEEN_Q], rows[SEEN_DQ], dt, rows[TORQUE_LIMIT], estimate_limit,
+                                   acceleration_limit, rows[ESTIMATE], rows[EPSILON3], rows[S1],
+                                   (rows[BOUND], rows[REACHABLE], rows[UNIT], rows[COLUMN], squares[LOWER],
+                                    rows[FORWARD]))
+    return joint
+
+
+@kernel(allocation_free=True)
+def _control(k, inertia, coriolis, gravity, rows, squares, traces, gains, dt, delayed, scenario, shape):
+    """Step k's control (eq 41 with M0, C0, G0 at the measured state and d_hat_{k-D}), its trace
+    row but the true d, eta advanced, and the plant's first RK4 stage at t_k."""
+    _symmetrize_into(inertia, squares[INERTIA])
+    if k == 0:  # the observer's first state: its first interval's start
+        store_finite_state(rows[SEEN_Q], rows[SEEN_DQ], rows[PREVIOUS_Q], rows[PREVIOUS_DQ])
+    used = rows[PREVIOUS_ESTIMATE] if delayed else rows[ESTIMATE]
+    controller_step_into(gains, surface_alphas(gains.surface.delta), squares[INERTIA], coriolis, gravity,
+                         rows[SEEN_Q], rows[SEEN_DQ], rows[DESIRED_Q], rows[DESIRED_DQ], rows[DESIRED_DDQ], used,
+                         rows[ETA], dt, (rows[ERROR], rows[ERROR_RATE], rows[INNER], rows[EXCESS]), rows[COMMAND],
+                         rows[APPLIED], rows[SURFACE], rows[NEXT_ETA])
+    for j in range(rows.shape[1]):  # the rows of TRACE_NAMES; 7, the true d, after the first RK4 stage
+        traces[0, k, j] = rows[Q, j]
+        traces[1, k, j] = rows[DQ, j]
+        traces[2, k, j] = rows[DESIRED_Q, j]
+        traces[3, k, j] = rows[DESIRED_DQ, j]
+        traces[4, k, j] = rows[COMMAND, j]
+        traces[5, k, j] = rows[APPLIED, j]
+        traces[6, k, j] = used[j]
+        traces[8, k, j] = rows[EPSILON3, j]
+        traces[9, k, j] = rows[ETA, j]
+        traces[10, k, j] = rows[SURFACE, j]
+        rows[ETA, j] = rows[NEXT_ETA, j]
+    _substep_start(rows, k * dt, scenario, shape)
+
+
+@kernel(allocation_free=True)
+def _first_stage(k, nominal, acceleration, rows, traces, dt, h, substeps, scenario, shape):
+    """After the nominal ABA at (q_k, dq_k) under sat(tau_k) and the true one at the first RK4
+    stage: d of eq 18 into the trace, the nominal one kept, and the next stage."""
+    for j in range(rows.shape[1]):
+        traces[7, k, j] = acceleration[j] - nominal[j]
+        rows[FREE, j] = nominal[j]
+    _next_stage(0, acceleration, rows, k * dt, h, substeps, scenario, shape)
+
+
+@kernel(allocation_free=True)
+def _stage(index, acceleration, rows, t, h, substeps, scenario, shape):
+    """:func:`_next_stage` after the true arm's ABA at stage ``index`` of the period from t."""
+    _next_stage(index, acceleration, rows, t, h, substeps, scenario, shape)
+
+
+@kernel(allocation_free=True)
+def _last_stage(k, acceleration, rows, noise, dt, h, substeps, scenario, shape, steps, limit):
+    """The period's last RK4 step, then :func:`_period_start` of step k + 1 if there is one: True
+    if its state diverged."""
+    _next_stage(STAGES * substeps - 1, acceleration, rows, k * dt, h, substeps, scenario, shape)
+    if k + 1 == steps:
+        return False
+    return _period_start(k + 1, rows, noise, scenario, dt, limit)
+
+
+def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
+    """The closed loop of a URDF arm's ``config`` (``config.arm`` and ``config.true_arm``, with
+    no friction in the nominal arm, as :func:`fts_control.core.urdf_parameters.urdf_arms` builds
+    it) for ``steps`` periods (default ``config.steps``): the module docstring's periods."""
+    import pinocchio  # the functions looked up per run (fts-control bench counts their calls)
+
+    crba, bias_forces, aba = pinocchio.crba, pinocchio.nonLinearEffects, pinocchio.aba
+    coriolis_matrix, gravity_torque = pinocchio.computeCoriolisMatrix, pinocchio.computeGeneralizedGravity
+    steps = config.steps if steps is None else steps
+    n, dt, substeps, scenario, shape = (len(config.joint_names), config.control_period, config.substeps,
+                                        config.scenario, config.disturbance)
+    h, last, delayed = dt / substeps, STAGES * substeps - 1, estimate_delay(config) == 1
+    controller, observer = config.controller, config.observer
+    estimate_limit, acceleration_limit = observer.estimate_limit, config.observer_acceleration_limit
+    nominal, true = config.arm.copy(), config.true_arm.copy()  # their own pinocchio.Data
+    nominal_model, nominal_data, true_model, true_data = nominal.model, nominal.data, true.model, true.data
+    rows, squares = np.zeros((ROW_COUNT, n)), np.zeros((2, n, n))
+    rows[Q], rows[DQ], rows[EPSILON3] = config.initial_position, config.initial_velocity, config.epsilon3_initial
+    rows[VISCOUS], rows[COULOMB], rows[TORQUE_LIMIT] = true.viscous, true.coulomb, config.torque_limit
+    if config.goal is not None:
+        rows[GOAL_OFFSET], rows[GOAL_AMPLITUDE], rows[GOAL_FREQUENCY], rows[GOAL_PHASE] = config.goal
+    traces = np.zeros((len(TRACE_NAMES), steps, n))
+    noise = measurement_noise(config, steps)
+    noisy = noise is not None
+    noise = np.zeros((0, 2, n)) if noise is None else noise
+    q, dq, seen_q, seen_dq, previous_q, previous_dq, applied, free, stage_q, stage_dq, stage_torque = (
+        rows[Q], rows[DQ], rows[SEEN_Q], rows[SEEN_DQ], rows[PREVIOUS_Q], rows[PREVIOUS_DQ], rows[APPLIED],
+        rows[FREE], rows[STAGE_Q], rows[STAGE_DQ], rows[STAGE_TORQUE])
+    estimate, epsilon3, s1 = rows[ESTIMATE], rows[EPSILON3], rows[S1]
+    # compiled (or loaded) for the types of the arrays Pinocchio returns, running on scratch copies
+    vector, matrix = np.zeros(n), np.eye(n)
+    work, work_squares, work_traces = rows.copy(), squares.copy(), traces[:, :1].copy()
+    start = entry_point(_start, 0, work, noise, scenario, dt, DIVERGENCE_LIMIT)
+    observe = entry_point(_observe, vector, matrix, vector, work, work_squares, observer, dt, estimate_limit,
+                          acceleration_limit)
+    control = entry_point(_control, 0, matrix, matrix, vector, work, work_squares, work_traces, controller, dt,
+                          delayed, scenario, shape)
+    first_stage = entry_point(_first_stage, 0, vector, vector, work, work_traces, dt, h, substeps, scenario, shape)
+    stage = entry_point(_stage, 1, vector, work, 0.0, h, substeps, scenario, shape)
+    last_stage = entry_point(_last_stage, 0, vector, work, noise, dt, h, substeps, scenario, shape, steps,
+                             DIVERGENCE_LIMIT)
+    restarts, since_restart = 0, np.inf  # since_restart: seconds of state intervals since the newest restart
+    diverged = start(0, rows, noise, scenario, dt, DIVERGENCE_LIMIT)
+    for k in range(steps):
+        if diverged:
+            return _trace_from(config, traces, k, restarts)
+        inertia = crba(nominal_model, nominal_data, seen_q)
+        if k:
+            start_free = aba(nominal_model, nominal_data, previous_q, previous_dq, applied) if noisy else free
+            bias = bias_forces(nominal_model, nominal_data, seen_q, seen_dq)
+            joint = observe(start_free, inertia, bias, rows, squares, observer, dt, estimate_limit,
+                            acceleration_limit)
+            since_restart += dt
+            if joint >= 0:  # as DisturbanceObserver.update: projected within the hold-off, else a restart
+                projected, _ = plausible_estimate(config, estimate, squares[INERTIA], bias, since_restart)
+                if projected is None:
+                    restarts, since_restart = restarts + 1, 0.0
+                    estimate[:], s1[:], epsilon3[:] = 0.0, 0.0, config.epsilon3_initial
+                else:
+                    estimate[:] = projected
+        control(k, inertia, coriolis_matrix(nominal_model, nominal_data, seen_q, seen_dq),
+                gravity_torque(nominal_model, nominal_data, seen_q), rows, squares, traces, controller, dt, delayed,
+                scenario, shape)
+        first_stage(k, aba(nominal_model, nominal_data, q, dq, applied),
+                    aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, traces, dt, h, substeps,
+                    scenario, shape)
+        t = k * dt
+        for index in range(1, last):
+            stage(index, aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, t, h, substeps, scenario,
+                  shape)
+        diverged = last_stage(k, aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, noise, dt, h,
+                              substeps, scenario, shape, steps, DIVERGENCE_LIMIT)
+    return _trace_from(config, traces, -1, restarts)
