@@ -404,11 +404,11 @@ def front(study, dimensions: Sequence[Dimension]) -> list[Point]:
     return sorted(points, key=lambda p: (p.values, p.number))
 
 
-def feasible_values(study) -> list[tuple[float, ...]]:
-    """Every completed trial's objective values whose constraints all hold."""
+def feasible_trials(study) -> list:
+    """The completed trials whose constraints all hold (one objective: every completed trial)."""
     import optuna
 
-    return [tuple(t.values) for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    return [t for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
             if all(c <= 0 for c in t.constraints.values())]
 
 
@@ -452,7 +452,7 @@ def write_outputs(directory: Path, document: dict[str, Any], tuned_values: dict[
     plot_convergence(study, objectives, directory / "convergence.png")
     if len(objectives) > 1:
         chosen = [p.number for p in points].index(document["best"]["number"])
-        plot_pareto(feasible_values(study), points, list(document["default"]["value"].values()), chosen, objectives,
+        plot_pareto([t.values for t in feasible_trials(study)], points, list(document["default"]["value"].values()), chosen, objectives,
                     directory / "pareto.png")
     (directory / "report.md").write_text(report_markdown(document, points))
 
@@ -464,10 +464,7 @@ def plot_convergence(study, objectives: Sequence[str], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    import optuna
-
-    trials = [t for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-              if all(c <= 0 for c in t.constraints.values())]
+    trials = feasible_trials(study)
     figure, axes = plt.subplots(len(objectives), 1, figsize=(7, 1 + 3 * len(objectives)), squeeze=False, sharex=True)
     numbers = [t.number for t in trials]
     for k, (axis, name) in enumerate(zip(axes[:, 0], objectives)):
