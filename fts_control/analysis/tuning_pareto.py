@@ -16,7 +16,7 @@ from typing import Sequence
 import numpy as np
 
 LABELS = {"settling": "CVaR 90 % settling time [s]", "iae": "CVaR 90 % IAE [rad s]", "aice": "mean AICE",
-          "peak_torque": "peak |tau| / tau_max"}
+          "peak_torque": "peak applied torque / tau_max"}
 
 
 @dataclass(frozen=True)
