@@ -30,8 +30,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import struct
 import sys
+import time
 from typing import Sequence
 
 import numpy as np
@@ -39,10 +41,14 @@ from control_msgs.msg import JointTrajectoryControllerState
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from ..core.components import DisturbanceObserver, SaturatedController
 from ..core.parameters import ParameterError, SystemConfig, build, load_parameter_file
+from ..logic.realtime import Watchdog
 from ..process_cpu import resident_kib
 from ..wire.cdr import joint_state_stamp_ns
-from ..wire.codecs import NANOSECONDS, CommandCodec, ControllerStateCodec, StampedArrayCodec, stamp_key
+from ..wire.codecs import (
+    NANOSECONDS, CommandCodec, ControllerStateCodec, JointSample, JointStateCodec, StampedArrayCodec, stamp_key,
+)
 from ..wire.topics import (
     CONTROLLER_STATE, DISTURBANCE_ESTIMATE, EFFORT_COMMAND, GOAL_SUBSCRIPTION, JOINT_STATES, JOINT_TRAJECTORY, STATUS,
     block_publisher_qos,
@@ -52,7 +58,8 @@ from .controller_state import TOPIC as CONTROLLER_STATE_TOPIC
 from .executables import CONTROLLER_NODE, OBSERVER_NODE
 from .graph_node import STATUS_PERIOD
 from .process import fifo_priority, run_process
-from .ros_interfaces import message_type, qos_profile
+from .ros_interfaces import message_type, qos_profile, write_tracking
+from .ros_parameters import LiveParameters, declare_schema_parameters
 
 NAME = "empty_node"
 REPLACEABLE = (OBSERVER_NODE, CONTROLLER_NODE)
@@ -78,8 +85,6 @@ class EstimateTemplate:
 
 def hold_torque(config: SystemConfig) -> np.ndarray:
     """sat(G0(q0)): the torque that holds the nominal arm at its initial position."""
-    from ..core.components import SaturatedController
-
     return SaturatedController(config).safe_command(config.initial_position, "gravity")
 
 
@@ -93,41 +98,89 @@ def controller_state_block(config: SystemConfig) -> bytes:
     return codec.block()
 
 
+ADDS_ENVIRONMENT = "FTS_CONTROL_EMPTY_NODE_ADDS"  # --adds' default: bring-up's children inherit the environment
+#: What ``--adds`` can give the empty node, one part of the replaced node's work each (the
+#: experiment that finds what a node's CPU per state above the floor goes to).
+ADDITIONS = {
+    "parameters": "the schema's parameters declared, with the live checks' callbacks",
+    "action": "controller: the FollowJointTrajectory action server and its monitor timer (no goal)",
+    "watchdog": "controller: the watchdog's timer at its check period",
+    "state_topic": "controller: ~/controller_state built and published at state_publish_rate",
+    "decode": "each input decoded by the node's codecs",
+    "compute": "decode, and the component's step per state (controller: on the newest estimate)",
+    "encode": "the per-state message encoded from the computed array (with compute) instead of prebuilt",
+    "diagnostics": "controller: each state's row added to the /controller/state block",
+}
+
+
 class EmptyNode(Node):
     """The topics of the node ``replaces`` (one of :data:`REPLACEABLE`), a prebuilt message per state."""
 
-    def __init__(self, replaces: str, config: SystemConfig, context=None):
+    def __init__(self, replaces: str, config: SystemConfig, context=None, adds: Sequence[str] = ()):
         if replaces not in REPLACEABLE:
             raise ParameterError(f"--replaces {replaces!r}: {NAME} stands in for one of {', '.join(REPLACEABLE)}")
         super().__init__(replaces, context=context)
         self.replaces, self.config = replaces, config
+        self.adds = set(adds) | ({"decode"} if "compute" in adds else set())
+        unknown = sorted(self.adds - set(ADDITIONS))
+        if unknown:
+            raise ParameterError(f"--adds {','.join(unknown)}: {NAME} adds only {', '.join(ADDITIONS)}")
         self.states = self.outputs = self.blocks = 0
         self.fifo_priority = fifo_priority()
         self._status = self.create_publisher(message_type(STATUS), STATUS.local, qos_profile(STATUS.qos))
         self.create_timer(STATUS_PERIOD, self.publish_status)
+        if "parameters" in self.adds:
+            LiveParameters(declare_schema_parameters(self)).attach(self)
+            self.add_post_set_parameters_callback(lambda _: None)
+        names, period = config.joint_names, config.control_period
+        n = len(names)
+        self._zeros = np.zeros(n)
+        self.state_codec = JointStateCodec(names, period)
+        self.newest_state = None
 
         def ignore(raw: bytes) -> None:
             pass
 
         if replaces == OBSERVER_NODE:
             self.estimate = EstimateTemplate(config)
+            self.estimate_codec = StampedArrayCodec(DISTURBANCE_ESTIMATE, names, period)
+            self.observer = DisturbanceObserver(config) if "compute" in self.adds else None
             self.estimates = self._publisher(DISTURBANCE_ESTIMATE)
             if config.values["observer.torque_source"] == "command":
                 self._subscribe(EFFORT_COMMAND, ignore)
             self._subscribe(JOINT_STATES, self.on_observer_state)
         else:
-            self.command = CommandCodec(config.joint_names).encode(hold_torque(config))
+            self.hold = hold_torque(config)
+            self.command_codec = CommandCodec(names)
+            self.command = self.command_codec.encode(self.hold)
             self.block, self.block_states = controller_state_block(config), config.values["controller.state_block"]
+            self.diagnostics = ControllerStateCodec(names, self.block_states)
+            self.controller = SaturatedController(config) if "compute" in self.adds else None
+            self.estimate_codec = StampedArrayCodec(DISTURBANCE_ESTIMATE, names, period)
+            self.newest_estimate = self._zeros
             self.commands = self._publisher(EFFORT_COMMAND)
             self.state_blocks = self.create_publisher(
                 message_type(CONTROLLER_STATE), CONTROLLER_STATE.local,
                 qos_profile(block_publisher_qos(CONTROLLER_STATE, self.block_states, config.control_period)))
-            self.create_publisher(JointTrajectoryControllerState, CONTROLLER_STATE_TOPIC, 10)
+            self.state_topic = self.create_publisher(JointTrajectoryControllerState, CONTROLLER_STATE_TOPIC, 10)
             self._subscribe(JOINT_STATES, self.on_controller_state)
-            self._subscribe(DISTURBANCE_ESTIMATE, ignore)
+            self._subscribe(DISTURBANCE_ESTIMATE, self.on_estimate if "decode" in self.adds else ignore)
             self.create_subscription(message_type(JOINT_TRAJECTORY), GOAL_SUBSCRIPTION, ignore,
                                      qos_profile(JOINT_TRAJECTORY.qos), raw=True)
-        self.get_logger().info(f"empty stand-in for {replaces}: its topics, a prebuilt message per state, no computation")
+            self.watchdog = Watchdog(config.values["safety.input_timeout"])
+            if "watchdog" in self.adds:
+                self.create_timer(self.watchdog.check_period, lambda: self.watchdog.check(time.monotonic_ns()))
+            if "action" in self.adds:
+                from control_msgs.action import FollowJointTrajectory
+                from rclpy.action import ActionServer
+
+                from .follow_joint_trajectory import ACTION
+                self.action_server = ActionServer(self, FollowJointTrajectory, ACTION, execute_callback=lambda goal: None)
+                self.create_timer(1.0 / config.values["action_monitor_rate"], lambda: None)
+            if "state_topic" in self.adds:
+                self.create_timer(1.0 / config.values["state_publish_rate"], self.publish_state_topic)
+        self.get_logger().info(f"empty stand-in for {replaces}: its topics, a prebuilt message per state, no computation"
+                               + (f"; adds {', '.join(sorted(self.adds))}" if self.adds else ""))
 
     def _publisher(self, topic):
         return self.create_publisher(message_type(topic), topic.local, qos_profile(topic.publisher_qos))
@@ -137,16 +190,57 @@ class EmptyNode(Node):
 
     def on_observer_state(self, raw: bytes) -> None:
         self.states += 1
+        if "decode" in self.adds:
+            state = self.state_codec.decode(raw, require_effort=False)
+            if self.observer is not None:
+                rows = (self.observer.update(state.position, state.velocity, state.effort, self.config.control_period),
+                        self.observer.epsilon3, self.observer.sliding_variable)
+                if "encode" in self.adds:
+                    self.estimates.publish(self.estimate_codec.encode(stamp_key(state.stamp_ns), rows,
+                                                                      state.stamp_ns / NANOSECONDS))
+                    self.outputs += 1
+                    return
         self.estimates.publish(self.estimate.for_state(raw))
         self.outputs += 1
 
+    def on_estimate(self, raw: bytes) -> None:
+        self.newest_estimate = self.estimate_codec.decode(raw)["d_hat"]
+
     def on_controller_state(self, raw: bytes) -> None:
         self.states += 1
-        self.commands.publish(self.command)
+        command, raw_command = self.hold, self.command
+        if "watchdog" in self.adds:
+            self.watchdog.feed(time.monotonic_ns())
+        if "decode" in self.adds:
+            state = self.newest_state = self.state_codec.decode(raw, require_effort=False)
+            if self.controller is not None:
+                zeros = self._zeros
+                out = self.controller.step(state.position, state.velocity, self.config.initial_position, zeros, zeros,
+                                           self.newest_estimate, self.config.control_period)
+                command = out.saturated
+                if "encode" in self.adds:
+                    raw_command = self.command_codec.encode(command)
+        self.commands.publish(raw_command)
         self.outputs += 1
-        if self.states % self.block_states == 0:
+        if "diagnostics" in self.adds:
+            zeros = (self._zeros,) * 4
+            if self.diagnostics.add(self.states, 0.0, command, False, zeros, zeros[:3]):
+                self.state_blocks.publish(self.diagnostics.block())
+                self.blocks += 1
+        elif self.states % self.block_states == 0:
             self.state_blocks.publish(self.block)
             self.blocks += 1
+
+    def publish_state_topic(self) -> None:
+        """~/controller_state of the newest state (decoded with ``decode``, else the initial one)."""
+        state = self.newest_state or JointSample(0, 0.0, self.config.initial_position, self._zeros, self._zeros)
+        message = JointTrajectoryControllerState()
+        message.joint_names = list(self.config.joint_names)
+        write_tracking(message.header, message.reference, message.feedback, message.error, state,
+                       (self.config.initial_position, self._zeros, self._zeros))
+        message.output.effort = self.hold.tolist()
+        message.speed_scaling_factor = 1.0
+        self.state_topic.publish(message)
 
     def status(self) -> dict:
         """The keys bring-up reads of the node it replaces, and ``empty``."""
@@ -168,6 +262,9 @@ def parse_arguments(argv: Sequence[str]) -> argparse.Namespace:
     add_mode_flag(parser)
     parser.add_argument("--priority", type=int, default=0, choices=range(0, 100), metavar="0-99",
                         help="SCHED_FIFO with this priority, as the node it replaces (0: the default scheduler)")
+    parser.add_argument("--adds", default=os.environ.get(ADDS_ENVIRONMENT, ""), metavar="PARTS",
+                        help=f"comma-separated parts of the replaced node's work to add (default: ${ADDS_ENVIRONMENT}): "
+                             + "; ".join(f"{name}: {what}" for name, what in ADDITIONS.items()))
     arguments = parser.parse_args(remove_ros_args(list(argv))[1:])
     ros = list(argv[list(argv).index("--ros-args"):]) if "--ros-args" in argv else []
     arguments.params_file = ros[ros.index("--params-file") + 1] if "--params-file" in ros[:-1] else None
@@ -187,7 +284,8 @@ def configuration(arguments: argparse.Namespace) -> SystemConfig:
 def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     arguments = parse_arguments(argv)
-    return run_process(lambda: EmptyNode(arguments.replaces, configuration(arguments)), NAME, argv, arguments.priority)
+    return run_process(lambda: EmptyNode(arguments.replaces, configuration(arguments),
+                                                 adds=[part for part in arguments.adds.split(",") if part]), NAME, argv, arguments.priority)
 
 
 if __name__ == "__main__":
