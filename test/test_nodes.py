@@ -616,3 +616,26 @@ def test_the_combined_executable_takes_estimates_from_another_node(node_launcher
         assert harness.statuses["observer_node"]["outputs"] == 0
     finally:
         harness.close()
+
+
+@pytest.mark.parametrize("joints", [1, 2, 7])
+def test_the_controller_state_template_gives_the_message_rclpy_serializes_for_the_same_values(joints):
+    """~/controller_state goes out as bytes written into a template: they deserialize to the
+    message built field by field, stamp, NaN and every array included."""
+    from control_msgs.msg import JointTrajectoryControllerState
+    from rclpy.serialization import deserialize_message
+
+    from fts_control.nodes.controller_state import ControllerStateTemplate, controller_state_message
+
+    names = [f"joint{i}" for i in range(joints)]
+    template = ControllerStateTemplate(names)
+    rng = np.random.default_rng(joints)
+    for k in range(20):
+        state = codecs.JointSample(0, 0.0, rng.normal(size=joints), rng.normal(size=joints), np.zeros(joints),
+                                   int(rng.integers(0, 2**31)) * 1_000_000_000 + int(rng.integers(0, 1_000_000_000)))
+        reference = tuple(rng.normal(size=joints) for _ in range(3))
+        command = rng.normal(size=joints)
+        if k == 1:
+            reference[0][0] = math.nan
+        got = deserialize_message(template.encode(state, reference, command), JointTrajectoryControllerState)
+        assert str(got) == str(controller_state_message(names, state, reference, command))

@@ -267,13 +267,30 @@ def test_a_stream_of_one_layout_still_has_every_value_checked(states, bad):
         sample = codec.decode(codec.encode(step, rows))
         assert sample.step == step and sample["d_hat"].tolist() == [1.0, 2.0] and sample.time == step * DT
     assert codec._fast_layout is not None
+    step, d_hat = codec.decode_field(codec.encode(5, rows), "d_hat")  # one field, after the whole message's checks
+    assert step == 5 and d_hat.tolist() == [1.0, 2.0]
     rows[1] = np.array([bad, 4.0])
     with pytest.raises(codecs.MessageError, match="NaN or inf"):
         codec.decode(codec.encode(5, rows))
+    with pytest.raises(codecs.MessageError, match="NaN or inf"):
+        codec.decode_field(codec.encode(5, rows), "d_hat")
     negative = codec.encode(0, [np.zeros(2)] * 3)
     negative = negative[:-64] + struct.pack("<d", -1.0) + negative[-56:]  # data[0], the step, = -1
     with pytest.raises(codecs.MessageError, match="not a non-negative integer"):
         codec.decode(negative)
+
+
+def test_the_fast_path_of_a_stream_in_configured_order_gives_each_states_own_arrays(states):
+    """A stream that lists exactly the configured joints, in their order: from the second message
+    on each sample holds that message's values, stamp and step, in arrays of its own."""
+    samples = [states.decode(state(JOINTS, [k, k + 0.5], [-k, 0.25], [2.0 * k, 1.0], step=k)) for k in (1, 2, 3)]
+    assert states._fast_names is not None and states._fast_pick is None
+    for k, sample in zip((1, 2, 3), samples):
+        assert sample.step == k and sample.stamp_ns == codecs.step_time_ns(k, DT)
+        assert sample.position.tolist() == [k, k + 0.5] and sample.velocity.tolist() == [-k, 0.25]
+        assert sample.effort.tolist() == [2.0 * k, 1.0] and sample.position.flags.writeable
+    samples[2].position[0] = 99.0
+    assert samples[1].position[0] == 2.0 and samples[2].velocity.tolist() == [-3.0, 0.25]
 
 
 def test_a_block_topics_publisher_keeps_thirty_seconds_of_blocks():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import sys
 import time
+from functools import partial
 
 import numpy as np
 
@@ -73,7 +74,11 @@ class ControllerNode(GraphNode):
         self.estimates = EstimateHolder(self.live["safety.estimate_max_age"])
         self.joiner = StepJoiner(("state", "estimate"))
         self.subscribe_joint_states(self.on_state, require_effort=False)  # a real arm may not report effort
-        self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
+        if self.realtime:  # only the estimate itself is used
+            self._subscribe_decoded(DISTURBANCE_ESTIMATE, partial(self.codec(DISTURBANCE_ESTIMATE).decode_field, field="d_hat"),
+                                    self.on_realtime_estimate)
+        else:
+            self.subscribe_stamped(DISTURBANCE_ESTIMATE, self.on_estimate)
         self.create_subscription(message_type(JOINT_TRAJECTORY), GOAL_SUBSCRIPTION, self.on_goal,
                                  qos_profile(JOINT_TRAJECTORY.qos), raw=True)  # read by wire.cdr: see on_goal
         self.follow_joint_trajectory = FollowJointTrajectoryServer(self) if self.realtime else None
@@ -138,10 +143,12 @@ class ControllerNode(GraphNode):
         if not self.realtime:
             self.compute_complete_steps()
 
+    def on_realtime_estimate(self, estimate: tuple[int, np.ndarray]) -> None:
+        """Realtime: (the key of the estimate's state, d_hat)."""
+        key, d_hat = estimate
+        self.estimates.offer(d_hat, stamp_ns_from_key(key))
+
     def on_estimate(self, estimate: StampedArray) -> None:
-        if self.realtime:
-            self.estimates.offer(estimate["d_hat"], stamp_ns_from_key(estimate.step))
-            return
         self.count_outcome(self.joiner.add("estimate", estimate.step, estimate))
         self.compute_complete_steps()
 

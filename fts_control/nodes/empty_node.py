@@ -54,11 +54,11 @@ from ..wire.topics import (
     block_publisher_qos,
 )
 from .arguments import add_mode_flag
-from .controller_state import TOPIC as CONTROLLER_STATE_TOPIC
+from .controller_state import TOPIC as CONTROLLER_STATE_TOPIC, ControllerStateTemplate
 from .executables import CONTROLLER_NODE, OBSERVER_NODE
 from .graph_node import STATUS_PERIOD
 from .process import fifo_priority, run_process
-from .ros_interfaces import message_type, qos_profile, write_tracking
+from .ros_interfaces import message_type, qos_profile
 from .ros_parameters import LiveParameters, declare_schema_parameters
 
 NAME = "empty_node"
@@ -178,6 +178,7 @@ class EmptyNode(Node):
                 self.action_server = ActionServer(self, FollowJointTrajectory, ACTION, execute_callback=lambda goal: None)
                 self.create_timer(1.0 / config.values["action_monitor_rate"], lambda: None)
             if "state_topic" in self.adds:
+                self.state_template = ControllerStateTemplate(names)
                 self.create_timer(1.0 / config.values["state_publish_rate"], self.publish_state_topic)
         self.get_logger().info(f"empty stand-in for {replaces}: its topics, a prebuilt message per state, no computation"
                                + (f"; adds {', '.join(sorted(self.adds))}" if self.adds else ""))
@@ -204,7 +205,7 @@ class EmptyNode(Node):
         self.outputs += 1
 
     def on_estimate(self, raw: bytes) -> None:
-        self.newest_estimate = self.estimate_codec.decode(raw)["d_hat"]
+        self.newest_estimate = self.estimate_codec.decode_field(raw, "d_hat")[1]
 
     def on_controller_state(self, raw: bytes) -> None:
         self.states += 1
@@ -234,13 +235,8 @@ class EmptyNode(Node):
     def publish_state_topic(self) -> None:
         """~/controller_state of the newest state (decoded with ``decode``, else the initial one)."""
         state = self.newest_state or JointSample(0, 0.0, self.config.initial_position, self._zeros, self._zeros)
-        message = JointTrajectoryControllerState()
-        message.joint_names = list(self.config.joint_names)
-        write_tracking(message.header, message.reference, message.feedback, message.error, state,
-                       (self.config.initial_position, self._zeros, self._zeros))
-        message.output.effort = self.hold.tolist()
-        message.speed_scaling_factor = 1.0
-        self.state_topic.publish(message)
+        self.state_topic.publish(self.state_template.encode(state, (self.config.initial_position, self._zeros, self._zeros),
+                                                            self.hold))
 
     def status(self) -> dict:
         """The keys bring-up reads of the node it replaces, and ``empty``."""

@@ -370,8 +370,18 @@ class JointStateReader:
     def established(self, raw: bytes) -> bool:
         """``raw`` has the layout of the stream's first message (same length, header, names and
         array counts): :meth:`read` then returns views into it with that message's names."""
-        return (self._template is not None and len(raw) == self._length
-                and all(raw.startswith(part, at) for at, part in self._fixed))
+        if self._template is None or len(raw) != self._length:
+            return False
+        (names_at, names), (velocity_at, velocity), (effort_at, effort) = self._fixed
+        return raw.startswith(names, names_at) and raw.startswith(velocity, velocity_at) and raw.startswith(effort, effort_at)
+
+    def arrays(self, raw: bytes) -> tuple[tuple[str, ...], np.ndarray] | None:
+        """For a message of the established layout: that layout's joint names and one read-only
+        view of the message's 3 n + 2 doubles from position[0] on: position, a slot (velocity's
+        count and padding), velocity, a slot, effort. None otherwise (then use :meth:`read`)."""
+        if not self.established(raw):
+            return None
+        return self._template.names, np.frombuffer(raw, "<f8", 3 * len(self._template.names) + 2, self._offsets[0])
 
     def read(self, raw: bytes) -> JointStateArrays:
         template = self._template

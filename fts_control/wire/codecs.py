@@ -36,6 +36,7 @@ import numpy as np
 from ..logic.realtime import NANOSECONDS  # one definition, in the ROS-free module
 from .cdr import (
     CdrError, Float64MultiArrayReader, Float64MultiArrayTemplate, JointStateReader, JointStateTemplate, MultiArray,
+    joint_state_stamp_ns,
 )
 from .topics import CONTROLLER_INTERNALS, CONTROLLER_STATE, DESIRED_TRAJECTORY, EFFORT_COMMAND, STATE_KEY_FIELDS, Topic
 
@@ -151,7 +152,8 @@ class JointStateCodec:
         self._reader = JointStateReader()
         # the fast path, for a stream whose layout one message has passed every check with:
         self._fast_names: tuple[str, ...] | None = None  # that message's joint names
-        self._fast_index = np.zeros(0, dtype=np.intp)  # the configured joints' positions in it
+        self._fast_values = np.zeros(0, dtype=np.intp)  # its 3 m values within the reader's arrays()
+        self._fast_pick: np.ndarray | None = None  # the configured joints' 3 n among them (None: all, in order)
         self._fast_zeros = np.zeros(0)
 
     def encode(self, step: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray) -> bytes:
@@ -165,16 +167,19 @@ class JointStateCodec:
 
     def decode(self, raw: bytes, require_effort: bool = True) -> JointSample:
         """q, dq (and effort; zeros when absent and not required); MessageError on any fault."""
+        fast = self._reader.arrays(raw)
+        if fast is not None and fast[0] is self._fast_names:  # the validated layout again (the reader compared its bytes)
+            values = fast[1].take(self._fast_values)  # every value of the message, one writable copy
+            if all_finite(values, self._fast_zeros):
+                if self._fast_pick is not None:
+                    values = values.take(self._fast_pick)
+                n, stamp_ns = len(self.joints), joint_state_stamp_ns(raw)
+                step = step_from_stamp_ns(stamp_ns, self.period)
+                return JointSample(step, step_time(step, self.period), values[:n], values[n:2 * n], values[2 * n:], stamp_ns)
         try:
             state = self._reader.read(raw)
         except CdrError as error:
             raise MessageError(str(error)) from None
-        if state.names is self._fast_names:  # the validated layout again (the reader compared its bytes)
-            zeros = self._fast_zeros
-            if all_finite(state.position, zeros) and all_finite(state.velocity, zeros) and all_finite(state.effort, zeros):
-                index, step = self._fast_index, step_from_stamp_ns(state.stamp_ns, self.period)
-                return JointSample(step, step_time(step, self.period), state.position[index], state.velocity[index],
-                                   state.effort[index], state.stamp_ns)
         count = len(state.names)
         index = self.joints.index(state.names)
         arrays = [state.position, state.velocity]
@@ -188,7 +193,10 @@ class JointStateCodec:
         effort = state.effort[index] if len(arrays) == 3 else np.zeros(len(self.joints))
         step = step_from_stamp_ns(state.stamp_ns, self.period)
         if len(arrays) == 3 and self._reader.established(raw):  # the reader holds this layout now
-            self._fast_names, self._fast_index, self._fast_zeros = state.names, index, np.zeros(count)
+            self._fast_names, self._fast_zeros = state.names, np.zeros(3 * count)
+            self._fast_values = np.concatenate([np.arange(count) + j * (count + 1) for j in range(3)])
+            pick = np.concatenate([index + j * count for j in range(3)])
+            self._fast_pick = None if np.array_equal(pick, np.arange(3 * count)) else pick
         return JointSample(step, step_time(step, self.period), position, velocity, effort, state.stamp_ns,
                            len(arrays) == 3)
 
@@ -257,6 +265,7 @@ class StampedArrayCodec(_LayoutReader):
         # decode's fast path, for a one-step layout one message has passed every check with:
         self._fast_layout: MultiArray | None = None  # the reader's first message of that layout
         self._fast_fields: tuple[tuple[str, np.ndarray], ...] = ()  # each field's values in data
+        self._fast_index: dict[str, np.ndarray] = {}  # the same by field
         self._fast_zeros = np.zeros(0)
 
     def _check_rows(self, rows: Sequence[np.ndarray]) -> None:
@@ -322,14 +331,22 @@ class StampedArrayCodec(_LayoutReader):
                              {field: table[j, row, columns] for field, row in zip(fields, rows)})
                 for j in range(steps)]
 
-    def decode(self, raw: bytes) -> StampedArray:
-        """The sample of a one-step message; MessageError on any fault."""
+    def _fast_data(self, raw: bytes) -> np.ndarray | None:
+        """The data of a one-step message of the validated layout whose values are all finite and
+        whose step is a non-negative integer; None otherwise (then :meth:`decode` checks it)."""
         read = self._reader.read_data(raw)
         if read is not None and read[0] is self._fast_layout and all_finite(read[1], self._fast_zeros):
-            data = read[1]  # the validated layout again, every value finite
+            data = read[1]
             first = data[0]
             if first >= 0 and first == math.floor(first):
-                return StampedArray(int(first), float(data[1]), {field: data[index] for field, index in self._fast_fields})
+                return data
+        return None
+
+    def decode(self, raw: bytes) -> StampedArray:
+        """The sample of a one-step message; MessageError on any fault."""
+        data = self._fast_data(raw)
+        if data is not None:
+            return StampedArray(int(data[0]), float(data[1]), {field: data[index] for field, index in self._fast_fields})
         samples = self.decode_steps(raw)
         if len(samples) != 1:
             raise MessageError(f"{self.topic.name}: a block of {len(samples)} steps where one step was expected")
@@ -339,8 +356,18 @@ class StampedArrayCodec(_LayoutReader):
             self._fast_layout = read[0]
             self._fast_fields = tuple((field, HEADER_LENGTH + row * width + columns)
                                       for field, row in zip(self.topic.fields, rows))
+            self._fast_index = dict(self._fast_fields)
             self._fast_zeros = np.zeros(read[1].size)
         return samples[0]
+
+    def decode_field(self, raw: bytes, field: str) -> tuple[int, np.ndarray]:
+        """:meth:`decode`'s step and the values of one of its fields, after the same checks of
+        the whole message (only that field's values are copied out)."""
+        data = self._fast_data(raw)
+        if data is not None:
+            return int(data[0]), data[self._fast_index[field]]
+        sample = self.decode(raw)
+        return sample.step, sample[field]
 
 
 # --------------------------------------------------------------------------------------------
@@ -383,10 +410,12 @@ class ControllerStateCodec(_LayoutReader):
     holds the fields of :data:`CONTROLLER_STATE`; ``key`` and ``time`` (and ``safe``) hold the
     same value in every joint's column.
 
-    The controller adds (``add``) one row per output straight into the message buffer of a full
-    block (no allocation) and publishes ``block()`` once ``add`` says the block is full, or a
-    shorter block when it must not wait (the input went stale, the node stops). ``decode``
-    reads any publisher's block, fields and joints by label, whatever its ``block_states``.
+    The controller adds (``add``) one row per output and publishes ``block()`` once ``add`` says
+    the block is full, or a shorter block when it must not wait (the input went stale, the node
+    stops). ``add`` only keeps the row's values; ``block`` writes the rows into the message
+    buffer of a full block at once, so the arrays given to ``add`` must not change until then
+    (the controller's are new per output). ``decode`` reads any publisher's block, fields and
+    joints by label, whatever its ``block_states``.
     """
 
     def __init__(self, joint_names: Sequence[str], block_states: int = 1):
@@ -398,10 +427,17 @@ class ControllerStateCodec(_LayoutReader):
         self._full = self._template(block_states)
         fields, n = len(CONTROLLER_STATE.fields), len(joint_names)
         self._rows = self._full.data.reshape(block_states, fields, n)
-        self.count = 0  # rows added since the last block
-        self._internals_at = CONTROLLER_STATE.fields.index(CONTROLLER_INTERNALS.fields[0])
-        self._desired_at = CONTROLLER_STATE.fields.index(DESIRED_TRAJECTORY.fields[0])
+        self._pending: list[tuple] = []  # the rows added since the last block
+        self._internals = slice(CONTROLLER_STATE.fields.index(CONTROLLER_INTERNALS.fields[0]),
+                                CONTROLLER_STATE.fields.index(CONTROLLER_INTERNALS.fields[-1]) + 1)
+        self._desired = slice(CONTROLLER_STATE.fields.index(DESIRED_TRAJECTORY.fields[0]),
+                              CONTROLLER_STATE.fields.index(DESIRED_TRAJECTORY.fields[-1]) + 1)
         super().__init__()
+
+    @property
+    def count(self) -> int:
+        """Rows added since the last block."""
+        return len(self._pending)
 
     def _template(self, rows: int) -> Float64MultiArrayTemplate:
         template = self._templates.get(rows)
@@ -418,22 +454,26 @@ class ControllerStateCodec(_LayoutReader):
         """One output's row: its state's ``key`` and ``time`` [s], the published ``command`` and
         whether it is the ``safe`` one, ``internals`` (tau, s, eta, dtau) and ``desired`` (q_d,
         dq_d, ddq_d); True once the block is full."""
-        row = self._rows[self.count]
-        row[0], row[1], row[2], row[3] = key, time, command, safe
-        for at, values in enumerate(internals, self._internals_at):
-            row[at] = values
-        for at, values in enumerate(desired, self._desired_at):
-            row[at] = values
-        self.count += 1
-        return self.count == self.block_states
+        pending = self._pending
+        if len(pending) == self.block_states:
+            raise ValueError(f"a /controller/state block holds {self.block_states} rows: publish block() first")
+        pending.append((key, time, safe, command, internals, desired))
+        return len(pending) == self.block_states
 
     def block(self) -> bytes | None:
         """The message of the rows added since the previous block (None: there are none)."""
-        count, self.count = self.count, 0
-        if count == self.block_states:
-            return self._full.message()
+        pending, self._pending = self._pending, []
+        count = len(pending)
         if not count:
             return None
+        rows = self._rows[:count]
+        scalars = np.array([row[:3] for row in pending], dtype=np.float64)[:, :, None]  # key, time, safe
+        rows[:, 0], rows[:, 1], rows[:, 3] = scalars[:, 0], scalars[:, 1], scalars[:, 2]
+        rows[:, 2] = [row[3] for row in pending]
+        rows[:, self._internals] = [row[4] for row in pending]
+        rows[:, self._desired] = [row[5] for row in pending]
+        if count == self.block_states:
+            return self._full.message()
         template = self._template(count)
         template.data[:] = self._full.data[:template.size]
         return template.message()
