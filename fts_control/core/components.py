@@ -22,7 +22,7 @@ import numpy as np
 from .controllers import controller_step, controller_step_with_terms
 from .functions import saturate
 from .jit import entry_point, kernel
-from .linalg import solve_spd_into
+from .linalg import cholesky_into, cholesky_solve_into
 from .models import nominal_free_acceleration, nominal_terms
 from .observers import (
     implausible_estimate_joint, observer_update_into, plausible_projection, reachable_acceleration,
@@ -353,9 +353,9 @@ def plausibility_workspace(n):
 def unreachable_joint_with_bias(inertia, bias, estimate, torque_limit, limit, workspace):
     """:func:`~fts_control.core.observers.unreachable_estimate_joint` of the reachable
     accelerations a_i = sum_j |M0^-1|_ij (tau_max_j + |h0_j|), h0 = ``bias`` = C0 dq + G0
-    (:func:`~fts_control.core.observers.reachable_acceleration`), M0^-1 column by column by
-    Cholesky (M0 is the nominal arm's mass matrix: symmetric positive-definite), in the scratch
-    arrays of ``workspace`` (:func:`plausibility_workspace`)."""
+    (:func:`~fts_control.core.observers.reachable_acceleration`), M0^-1 column by column from one
+    Cholesky factor (M0 is the nominal arm's mass matrix: symmetric positive-definite), in the
+    scratch arrays of ``workspace`` (:func:`plausibility_workspace`)."""
     bound, reachable, unit, column, lower, forward = workspace
     n = estimate.shape[0]
     finite = True
@@ -365,9 +365,10 @@ def unreachable_joint_with_bias(inertia, bias, estimate, torque_limit, limit, wo
         reachable[j] = 0.0
         unit[j] = 0.0
     if finite:
+        cholesky_into(inertia, lower)
         for j in range(n):
             unit[j] = 1.0
-            solve_spd_into(inertia, unit, lower, forward, column)
+            cholesky_solve_into(lower, unit, forward, column)
             unit[j] = 0.0
             for i in range(n):
                 reachable[i] += abs(column[i]) * bound[j]

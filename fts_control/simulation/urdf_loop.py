@@ -44,13 +44,14 @@ from ..core.functions import surface_alphas
 from ..core.jit import entry_point, kernel
 from ..core.parameters import SystemConfig
 from ..core.references import (
-    SINUSOIDS_PER_JOINT, desired_trajectory_into, joint_sinusoids_into, shaped_disturbance_into,
+    SINUSOIDS_PER_JOINT, DisturbanceShape, desired_trajectory_into, joint_sinusoids_into, shaped_disturbance_into,
 )
 from .loop import _state_diverged, _trace_from, estimate_delay, measurement_noise
 from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 
-# The run's vectors, one row each of ``rows`` (n joints):
-ROW_COUNT = 45
+# The run's vectors, one row each of ``rows`` (n joints), then its scalars, each in column 0 of
+# its own row (so that a kernel takes ``rows`` and little else):
+ROW_COUNT = 57
 (Q, DQ,  # the true arm's state: q_k, dq_k at a period's start, then each RK4 substep's start
  STAGE_Q, STAGE_DQ, STAGE_TORQUE,  # what the true arm's ABA takes at the current RK4 stage
  V1, V2, V3, A0, A1, A2,  # the stages' slopes (v0 is the substep's dq; a3 is the last ABA)
@@ -64,6 +65,10 @@ ROW_COUNT = 45
  COMMAND, APPLIED, SURFACE, ETA, NEXT_ETA,  # tau (eq 41), sat(tau), s, eta used, eta of the next period
  ERROR, ERROR_RATE, INNER, EXCESS,  # controller_workspace
  BOUND, REACHABLE, UNIT, COLUMN, FORWARD,  # plausibility_workspace (with LOWER)
+ STEP, STAGE,  # k, and the RK4 stage of the period whose ABA comes next (0 .. 4 substeps - 1)
+ STEPS, PERIOD, SUBSTEPS, DELAYED,  # the run's: steps, dt [s], RK4 substeps, D
+ SCENARIO, AMPLITUDE, FREQUENCY,  # the scenario and tau_d's DisturbanceShape
+ ESTIMATE_LIMIT, ACCELERATION_LIMIT, DIVERGENCE,  # the observer's plausibility bounds; DIVERGENCE_LIMIT
  ) = range(ROW_COUNT)
 INERTIA, LOWER = range(2)  # the n x n matrices of ``squares``: M0(q) symmetrized, Cholesky's factor
 STAGES = 4  # of classical RK4
@@ -79,19 +84,27 @@ def _symmetrize_into(matrix, symmetric):
 
 
 @kernel(inline=True)
-def _period_start(k, rows, noise, scenario, dt, limit):
+def _shape(rows):
+    """The run's tau_d shape and scenario."""
+    return DisturbanceShape(rows[AMPLITUDE, 0], rows[FREQUENCY, 0]), int(rows[SCENARIO, 0])
+
+
+@kernel(inline=True)
+def _period_start(k, rows, noise):
     """Step k's start: True if the state diverged; else the state the observer and the controller
     receive (q_k, dq_k plus step k's noise, if ``noise`` has steps), d_hat_{k-1} kept, and q_d,
     dq_d, ddq_d at t_k = k dt."""
     q, dq = rows[Q], rows[DQ]
-    if _state_diverged(q, dq, limit):
+    if _state_diverged(q, dq, rows[DIVERGENCE, 0]):
         return True
     noisy = noise.shape[0] > 0
     for j in range(q.shape[0]):
         rows[SEEN_Q, j] = q[j] + noise[k, 0, j] if noisy else q[j]
         rows[SEEN_DQ, j] = dq[j] + noise[k, 1, j] if noisy else dq[j]
         rows[PREVIOUS_ESTIMATE, j] = rows[ESTIMATE, j]
-    t = k * dt
+    rows[STEP, 0], rows[STAGE, 0] = k, 0
+    t = k * rows[PERIOD, 0]
+    scenario = int(rows[SCENARIO, 0])
     if scenario == SINUSOIDS_PER_JOINT:
         joint_sinusoids_into(rows[GOAL_OFFSET], rows[GOAL_AMPLITUDE], rows[GOAL_FREQUENCY], rows[GOAL_PHASE], t,
                              rows[DESIRED_Q], rows[DESIRED_DQ], rows[DESIRED_DDQ])
@@ -101,24 +114,30 @@ def _period_start(k, rows, noise, scenario, dt, limit):
 
 
 @kernel(inline=True)
-def _substep_start(rows, start, scenario, shape):
+def _substep_start(rows, start):
     """An RK4 substep's first stage: the substep's (q, dq) and sat(tau) + tau_d(start) - tau_f(dq)."""
     for j in range(rows.shape[1]):
         rows[STAGE_Q, j] = rows[Q, j]
         rows[STAGE_DQ, j] = rows[DQ, j]
+    shape, scenario = _shape(rows)
     shaped_disturbance_into(scenario, shape, start, rows[DISTURBANCE])
     rk4_stage_torque_into(rows[DQ], rows[APPLIED], rows[DISTURBANCE], rows[VISCOUS], rows[COULOMB],
                           rows[STAGE_TORQUE])
 
 
 @kernel(inline=True)
-def _next_stage(index, acceleration, rows, t, h, substeps, scenario, shape):
-    """After the true arm's ABA ``acceleration`` at stage ``index`` of the period from t (substep
-    index // 4 of step h, stage index % 4): the next stage's state and torque, the scheme of
-    :meth:`fts_control.core.components.UrdfPlant.integrate`; after a substep's last stage the RK4
-    step into (q, dq) and the next substep's first stage. Returns whether the period ended."""
+def _next_stage(acceleration, rows):
+    """After the true arm's ABA ``acceleration`` at the period's RK4 stage ``rows[STAGE]``
+    (substep stage // 4 of step h = dt / substeps, stage % 4 of it): the next stage's state and
+    torque, the scheme of :meth:`fts_control.core.components.UrdfPlant.integrate`; after a
+    substep's last stage the RK4 step into (q, dq) and the next substep's first stage. Returns
+    whether the period ended."""
+    index, substeps, dt = int(rows[STAGE, 0]), int(rows[SUBSTEPS, 0]), rows[PERIOD, 0]
+    rows[STAGE, 0] = index + 1
+    t, h = rows[STEP, 0] * dt, dt / substeps
     substep, stage = index // STAGES, index % STAGES
     start, half = t + substep * h, 0.5 * h
+    shape, scenario = _shape(rows)
     q, dq = rows[Q], rows[DQ]
     n = q.shape[0]
     if stage == 0:
@@ -142,7 +161,7 @@ def _next_stage(index, acceleration, rows, t, h, substeps, scenario, shape):
         rk4_combine_into(q, dq, dq, rows[V1], rows[V2], rows[V3], rows[A0], rows[A1], rows[A2], acceleration, h, q, dq)
         if substep + 1 == substeps:
             return True
-        _substep_start(rows, t + (substep + 1) * h, scenario, shape)
+        _substep_start(rows, t + (substep + 1) * h)
         return False
     for j in range(n):
         rows[slope, j] = rows[STAGE_DQ, j]
@@ -152,36 +171,48 @@ def _next_stage(index, acceleration, rows, t, h, substeps, scenario, shape):
 
 
 @kernel(allocation_free=True)
-def _start(k, rows, noise, scenario, dt, limit):
+def _start(rows, noise):
     """:func:`_period_start` of the run's first step."""
-    return _period_start(k, rows, noise, scenario, dt, limit)
+    return _period_start(0, rows, noise)
 
 
 @kernel(allocation_free=True)
-def _observe(free, inertia, bias, rows, squares, gains, dt, estimate_limit, acceleration_limit):
-    """The observer's period from the nominal ABA ``free`` at the interval's start and CRBA's
+def _observe_and_control(free, inertia, bias, coriolis, gravity, rows, squares, traces, observer, controller):
+    """Step k's observer period from the nominal ABA ``free`` at the interval's start and CRBA's
     ``inertia`` and RNEA's ``bias`` at the measured state
-    (:func:`~fts_control.core.components.checked_update_into`): the first implausible joint or
-    -1. The measured state is finite (the loop stops at a diverged one), so it always starts the
-    next interval."""
+    (:func:`~fts_control.core.components.checked_update_into`), then, if its estimate is
+    plausible, :func:`_control_into`: the first implausible joint (nothing controlled) or -1. The
+    measured state is finite (the loop stops at a diverged one), so it always starts the next
+    interval."""
     _symmetrize_into(inertia, squares[INERTIA])
-    joint, _ = checked_update_into(gains, free, squares[INERTIA], bias, rows[PREVIOUS_Q], rows[PREVIOUS_DQ],
-                                   rows[SEEN_Q], rows[SEEN_DQ], dt, rows[TORQUE_LIMIT], estimate_limit,
-                                   acceleration_limit, rows[ESTIMATE], rows[EPSILON3], rows[S1],
+    joint, _ = checked_update_into(observer, free, squares[INERTIA], bias, rows[PREVIOUS_Q], rows[PREVIOUS_DQ],
+                                   rows[SEEN_Q], rows[SEEN_DQ], rows[PERIOD, 0], rows[TORQUE_LIMIT],
+                                   rows[ESTIMATE_LIMIT, 0], rows[ACCELERATION_LIMIT, 0], rows[ESTIMATE],
+                                   rows[EPSILON3], rows[S1],
                                    (rows[BOUND], rows[REACHABLE], rows[UNIT], rows[COLUMN], squares[LOWER],
                                     rows[FORWARD]))
+    if joint < 0:
+        _control_into(coriolis, gravity, rows, squares, traces, controller)
     return joint
 
 
 @kernel(allocation_free=True)
-def _control(k, inertia, coriolis, gravity, rows, squares, traces, gains, dt, delayed, scenario, shape):
+def _control(inertia, coriolis, gravity, rows, squares, traces, controller):
+    """:func:`_control_into` with CRBA's ``inertia``: at k = 0 (no observer period before it; the
+    measured state starts the observer's first interval), or after an implausible estimate."""
+    _symmetrize_into(inertia, squares[INERTIA])
+    if rows[STEP, 0] == 0:
+        store_finite_state(rows[SEEN_Q], rows[SEEN_DQ], rows[PREVIOUS_Q], rows[PREVIOUS_DQ])
+    _control_into(coriolis, gravity, rows, squares, traces, controller)
+
+
+@kernel(inline=True)
+def _control_into(coriolis, gravity, rows, squares, traces, controller):
     """Step k's control (eq 41 with M0, C0, G0 at the measured state and d_hat_{k-D}), its trace
     row but the true d, eta advanced, and the plant's first RK4 stage at t_k."""
-    _symmetrize_into(inertia, squares[INERTIA])
-    if k == 0:  # the observer's first state: its first interval's start
-        store_finite_state(rows[SEEN_Q], rows[SEEN_DQ], rows[PREVIOUS_Q], rows[PREVIOUS_DQ])
-    used = rows[PREVIOUS_ESTIMATE] if delayed else rows[ESTIMATE]
-    controller_step_into(gains, surface_alphas(gains.surface.delta), squares[INERTIA], coriolis, gravity,
+    k, dt = int(rows[STEP, 0]), rows[PERIOD, 0]
+    used = rows[PREVIOUS_ESTIMATE] if rows[DELAYED, 0] == 1.0 else rows[ESTIMATE]
+    controller_step_into(controller, surface_alphas(controller.surface.delta), squares[INERTIA], coriolis, gravity,
                          rows[SEEN_Q], rows[SEEN_DQ], rows[DESIRED_Q], rows[DESIRED_DQ], rows[DESIRED_DDQ], used,
                          rows[ETA], dt, (rows[ERROR], rows[ERROR_RATE], rows[INNER], rows[EXCESS]), rows[COMMAND],
                          rows[APPLIED], rows[SURFACE], rows[NEXT_ETA])
@@ -197,33 +228,35 @@ def _control(k, inertia, coriolis, gravity, rows, squares, traces, gains, dt, de
         traces[9, k, j] = rows[ETA, j]
         traces[10, k, j] = rows[SURFACE, j]
         rows[ETA, j] = rows[NEXT_ETA, j]
-    _substep_start(rows, k * dt, scenario, shape)
+    _substep_start(rows, k * dt)
 
 
 @kernel(allocation_free=True)
-def _first_stage(k, nominal, acceleration, rows, traces, dt, h, substeps, scenario, shape):
+def _first_stage(nominal, acceleration, rows, traces):
     """After the nominal ABA at (q_k, dq_k) under sat(tau_k) and the true one at the first RK4
     stage: d of eq 18 into the trace, the nominal one kept, and the next stage."""
+    k = int(rows[STEP, 0])
     for j in range(rows.shape[1]):
         traces[7, k, j] = acceleration[j] - nominal[j]
         rows[FREE, j] = nominal[j]
-    _next_stage(0, acceleration, rows, k * dt, h, substeps, scenario, shape)
+    _next_stage(acceleration, rows)
 
 
 @kernel(allocation_free=True)
-def _stage(index, acceleration, rows, t, h, substeps, scenario, shape):
-    """:func:`_next_stage` after the true arm's ABA at stage ``index`` of the period from t."""
-    _next_stage(index, acceleration, rows, t, h, substeps, scenario, shape)
+def _stage(acceleration, rows):
+    """:func:`_next_stage` after the true arm's ABA at one of the period's middle RK4 stages."""
+    _next_stage(acceleration, rows)
 
 
 @kernel(allocation_free=True)
-def _last_stage(k, acceleration, rows, noise, dt, h, substeps, scenario, shape, steps, limit):
+def _last_stage(acceleration, rows, noise):
     """The period's last RK4 step, then :func:`_period_start` of step k + 1 if there is one: True
     if its state diverged."""
-    _next_stage(STAGES * substeps - 1, acceleration, rows, k * dt, h, substeps, scenario, shape)
-    if k + 1 == steps:
+    _next_stage(acceleration, rows)
+    k = int(rows[STEP, 0]) + 1
+    if k == int(rows[STEPS, 0]):
         return False
-    return _period_start(k + 1, rows, noise, scenario, dt, limit)
+    return _period_start(k, rows, noise)
 
 
 def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
@@ -235,11 +268,8 @@ def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
     crba, bias_forces, aba = pinocchio.crba, pinocchio.nonLinearEffects, pinocchio.aba
     coriolis_matrix, gravity_torque = pinocchio.computeCoriolisMatrix, pinocchio.computeGeneralizedGravity
     steps = config.steps if steps is None else steps
-    n, dt, substeps, scenario, shape = (len(config.joint_names), config.control_period, config.substeps,
-                                        config.scenario, config.disturbance)
-    h, last, delayed = dt / substeps, STAGES * substeps - 1, estimate_delay(config) == 1
+    n, dt, middle = len(config.joint_names), config.control_period, STAGES * config.substeps - 2
     controller, observer = config.controller, config.observer
-    estimate_limit, acceleration_limit = observer.estimate_limit, config.observer_acceleration_limit
     nominal, true = config.arm.copy(), config.true_arm.copy()  # their own pinocchio.Data
     nominal_model, nominal_data, true_model, true_data = nominal.model, nominal.data, true.model, true.data
     rows, squares = np.zeros((ROW_COUNT, n)), np.zeros((2, n, n))
@@ -247,6 +277,12 @@ def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
     rows[VISCOUS], rows[COULOMB], rows[TORQUE_LIMIT] = true.viscous, true.coulomb, config.torque_limit
     if config.goal is not None:
         rows[GOAL_OFFSET], rows[GOAL_AMPLITUDE], rows[GOAL_FREQUENCY], rows[GOAL_PHASE] = config.goal
+    scalars = {STEPS: steps, PERIOD: dt, SUBSTEPS: config.substeps, DELAYED: estimate_delay(config),
+               SCENARIO: config.scenario, AMPLITUDE: config.disturbance.amplitude,
+               FREQUENCY: config.disturbance.frequency, ESTIMATE_LIMIT: observer.estimate_limit,
+               ACCELERATION_LIMIT: config.observer_acceleration_limit, DIVERGENCE: DIVERGENCE_LIMIT}
+    for row, value in scalars.items():
+        rows[row, 0] = value
     traces = np.zeros((len(TRACE_NAMES), steps, n))
     noise = measurement_noise(config, steps)
     noisy = noise is not None
@@ -258,17 +294,15 @@ def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
     # compiled (or loaded) for the types of the arrays Pinocchio returns, running on scratch copies
     vector, matrix = np.zeros(n), np.eye(n)
     work, work_squares, work_traces = rows.copy(), squares.copy(), traces[:, :1].copy()
-    start = entry_point(_start, 0, work, noise, scenario, dt, DIVERGENCE_LIMIT)
-    observe = entry_point(_observe, vector, matrix, vector, work, work_squares, observer, dt, estimate_limit,
-                          acceleration_limit)
-    control = entry_point(_control, 0, matrix, matrix, vector, work, work_squares, work_traces, controller, dt,
-                          delayed, scenario, shape)
-    first_stage = entry_point(_first_stage, 0, vector, vector, work, work_traces, dt, h, substeps, scenario, shape)
-    stage = entry_point(_stage, 1, vector, work, 0.0, h, substeps, scenario, shape)
-    last_stage = entry_point(_last_stage, 0, vector, work, noise, dt, h, substeps, scenario, shape, steps,
-                             DIVERGENCE_LIMIT)
+    start = entry_point(_start, work, noise)
+    observe_and_control = entry_point(_observe_and_control, vector, matrix, vector, matrix, vector, work,
+                                      work_squares, work_traces, observer, controller)
+    control = entry_point(_control, matrix, matrix, vector, work, work_squares, work_traces, controller)
+    first_stage = entry_point(_first_stage, vector, vector, work, work_traces)
+    stage = entry_point(_stage, vector, work)
+    last_stage = entry_point(_last_stage, vector, work, noise)
     restarts, since_restart = 0, np.inf  # since_restart: seconds of state intervals since the newest restart
-    diverged = start(0, rows, noise, scenario, dt, DIVERGENCE_LIMIT)
+    diverged = start(rows, noise)
     for k in range(steps):
         if diverged:
             return _trace_from(config, traces, k, restarts)
@@ -276,8 +310,10 @@ def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
         if k:
             start_free = aba(nominal_model, nominal_data, previous_q, previous_dq, applied) if noisy else free
             bias = bias_forces(nominal_model, nominal_data, seen_q, seen_dq)
-            joint = observe(start_free, inertia, bias, rows, squares, observer, dt, estimate_limit,
-                            acceleration_limit)
+            coriolis = coriolis_matrix(nominal_model, nominal_data, seen_q, seen_dq)
+            gravity = gravity_torque(nominal_model, nominal_data, seen_q)
+            joint = observe_and_control(start_free, inertia, bias, coriolis, gravity, rows, squares, traces, observer,
+                                        controller)
             since_restart += dt
             if joint >= 0:  # as DisturbanceObserver.update: projected within the hold-off, else a restart
                 projected, _ = plausible_estimate(config, estimate, squares[INERTIA], bias, since_restart)
@@ -286,16 +322,13 @@ def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
                     estimate[:], s1[:], epsilon3[:] = 0.0, 0.0, config.epsilon3_initial
                 else:
                     estimate[:] = projected
-        control(k, inertia, coriolis_matrix(nominal_model, nominal_data, seen_q, seen_dq),
-                gravity_torque(nominal_model, nominal_data, seen_q), rows, squares, traces, controller, dt, delayed,
-                scenario, shape)
-        first_stage(k, aba(nominal_model, nominal_data, q, dq, applied),
-                    aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, traces, dt, h, substeps,
-                    scenario, shape)
-        t = k * dt
-        for index in range(1, last):
-            stage(index, aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, t, h, substeps, scenario,
-                  shape)
-        diverged = last_stage(k, aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, noise, dt, h,
-                              substeps, scenario, shape, steps, DIVERGENCE_LIMIT)
+                control(inertia, coriolis, gravity, rows, squares, traces, controller)
+        else:
+            control(inertia, coriolis_matrix(nominal_model, nominal_data, seen_q, seen_dq),
+                    gravity_torque(nominal_model, nominal_data, seen_q), rows, squares, traces, controller)
+        first_stage(aba(nominal_model, nominal_data, q, dq, applied),
+                    aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, traces)
+        for _ in range(middle):
+            stage(aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows)
+        diverged = last_stage(aba(true_model, true_data, stage_q, stage_dq, stage_torque), rows, noise)
     return _trace_from(config, traces, -1, restarts)
