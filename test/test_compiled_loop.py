@@ -57,31 +57,31 @@ def _environment() -> dict[str, str]:
     return {key: value for key, value in os.environ.items() if key != "NUMBA_DISABLE_JIT"}
 
 
-# SHA-256 (first 32 hex digits) of the diverged step and every trace array of `simulate`, recorded
-# with the loop before it was rewritten to allocate nothing per period (numba 0.68, glibc 2.36,
-# x86-64), in the paper's explicit scheme. The results of sin, cos and pow are libm's, so another
-# libm may round differently.
+# SHA-256 (first 32 hex digits) of the diverged step and every trace array of `simulate`, in the
+# paper's explicit scheme (numba 0.68, glibc 2.36, x86-64). The results of sin, cos and pow are libm's,
+# so another libm may round differently. A kernel that changes its operations on purpose moves the
+# last bits: then compare the runs with those of the commit before and store the new digests.
 RECORDED = {
-    "scenario 1, controller 1": ((1, {"duration": 2.0}), "3ce9cdb6fa8d5de41ec18ee512323a8d"),
-    "scenario 2, controller 4": ((2, {"duration": 1.0, "controller.variant": 4}), "0edf5030d1eaa1567badb864e603f097"),
+    "scenario 1, controller 1": ((1, {"duration": 2.0}), "35b87fec0beb1d76b668d47c454557b5"),
+    "scenario 2, controller 4": ((2, {"duration": 1.0, "controller.variant": 4}), "6433d6ff69307a43b503c7b106822d45"),
     "scenario 1, printed law, pipelined": (
         (1, {"duration": 1.0, "compensator.law": "printed", "controller.estimate_delay": 1}),
-        "9e3b8a504ffba98c2d6d30ab3ac5f995"),
+        "506264c47f52c7a25aed6824a71ee5b4"),
     "scenario 2, boundary layers, velocity limit": (
         (2, {"duration": 1.0, "reaching.boundary_layer": 0.05, "observer.boundary_layer": 0.02,
-             "surface.velocity_limit": 3.0}), "a32b1d5701dc4c4c78b2abe272c9e8aa"),
+             "surface.velocity_limit": 3.0}), "3dc8c3ef73cb4467cfabbd0b70e87679"),
     "scenario 1, M0 = 0.65 I, printed C, controller 3": (
         (1, {"duration": 1.0, "nominal.inertia_identity": 0.65, "arm.coriolis": "printed", "controller.variant": 3}),
-        "bf96380ec589d77e46a514c8a828e7ee"),
+        "123b2d7fbf1da3b590422b3322df3e42"),
     "diverging": ((1, {"duration": 0.1, "tau_max": [1e9, 1e9], "reaching.k3": [1e7, 1e7]}),
-                  "ab54a5dd8a2707f090c7560ef4c45f30"),
+                  "ed30a3a7377d101901f5cdd24f549f2a"),
 }
 
 
 @pytest.mark.skipif(platform.machine() != "x86_64" or platform.libc_ver() != ("glibc", "2.36"),
                     reason="digests recorded with glibc 2.36's libm on x86-64")
 @pytest.mark.parametrize("name", RECORDED)
-def test_the_compiled_loop_gives_the_traces_recorded_before_its_rewrite_bit_for_bit(name):
+def test_the_compiled_loop_gives_the_recorded_traces_bit_for_bit(name):
     (number, overrides), expected = RECORDED[name]
     trace = simulate(scenario(number, **overrides, **EXPLICIT))
     digest = hashlib.sha256(np.int64(trace.diverged_step).tobytes())

@@ -9,9 +9,10 @@ import pytest
 
 from fts_control.config_files import scenario_file
 from fts_control.core.compensator import PRINTED_LAW
-from fts_control.core.functions import nonsingular_h_slope, nonsingular_h_value, saturate, sig, surface_alphas
-from fts_control.core.models import manipulator_terms
+from fts_control.core.functions import nonsingular_h, saturate, sig, surface_alphas
+from fts_control.core.models import forward_dynamics, manipulator_terms
 from fts_control.core.parameters import ParameterError, build, load_parameter_file
+from fts_control.core.surfaces import fixed_time_surface
 from fts_control.analysis.metrics import settling_time
 from fts_control.simulation.loop import simulate, simulate_stepwise
 
@@ -43,13 +44,15 @@ def test_h_is_continuous_with_continuous_slope_at_delta():
     alphas = surface_alphas(delta)
     for edge in (delta, -delta):
         inside, outside = edge * (1 - eps), edge * (1 + eps)
-        assert abs(nonsingular_h_value(inside, delta, alphas) - nonsingular_h_value(outside, delta, alphas)) < 1e-8
-        assert abs(nonsingular_h_slope(inside, delta, alphas) - nonsingular_h_slope(outside, delta, alphas)) < 1e-7
+        (inner_value, inner_slope), (outer_value, outer_slope) = (nonsingular_h(theta, delta, alphas)
+                                                                  for theta in (inside, outside))
+        assert abs(inner_value - outer_value) < 1e-8
+        assert abs(inner_slope - outer_slope) < 1e-7
 
 
 def test_h_slope_is_finite_at_zero_unlike_sig_mu2():
     # The reason for eq 12: d/de sig^mu2(e) is infinite at 0; H stays bounded.
-    slope = np.array([nonsingular_h_slope(theta, 0.3, surface_alphas(0.3)) for theta in (0.0, 1e-12, -1e-12)])
+    slope = np.array([nonsingular_h(theta, 0.3, surface_alphas(0.3))[1] for theta in (0.0, 1e-12, -1e-12)])
     assert np.all(np.isfinite(slope)) and np.all(slope < 10.0)
 
 
@@ -57,6 +60,33 @@ def test_alphas_of_eq_13_for_the_paper_delta():
     alpha1, alpha2, mu1, mu2 = surface_alphas(0.3)
     assert (mu1, mu2) == pytest.approx((1.7, 0.7))
     assert alpha1 == pytest.approx((-1 - math.log(0.3)) / (0.7 - 0.3 * math.log(0.3)))
+
+
+def test_h_and_its_slope_are_eq_12_to_15_with_their_own_powers_within_rounding():
+    # nonsingular_h takes |theta|^mu1 and |theta|^(mu2 - 1) from |theta|^mu2; the printed powers:
+    delta = 0.3
+    alpha1, alpha2, mu1, mu2 = alphas = surface_alphas(delta)
+    for theta in np.concatenate([np.linspace(-3.0, 3.0, 601), [1e-300, -1e-12, 0.3, 0.29999999]]):
+        magnitude = abs(theta)
+        if magnitude < delta:
+            value = alpha1 * magnitude**mu1 * np.sign(theta) + alpha2 * delta**magnitude * theta
+            slope = alpha1 * mu1 * magnitude ** (mu1 - 1.0) + alpha2 * delta**magnitude * (magnitude * math.log(delta) + 1.0)
+        else:
+            value, slope = magnitude**mu2 * np.sign(theta), mu2 * magnitude ** (mu2 - 1.0)
+        assert nonsingular_h(theta, delta, alphas) == pytest.approx((value, slope), rel=1e-14, abs=1e-300)
+
+
+def test_the_surface_and_its_drift_are_eq_31_and_32_within_rounding():
+    gains = build({}).controller.surface
+    alphas = surface_alphas(gains.delta)
+    c1, c2, mu3 = gains.c1[0], gains.c2[0], gains.mu3
+    for error in np.concatenate([np.linspace(-2.0, 2.0, 401), [0.0, 1e-300]]):
+        rate = 0.7 - error
+        h_value, h_slope = nonsingular_h(error, gains.delta, alphas)
+        surface = rate + c1 * h_value + c2 * abs(error) ** mu3 * np.sign(error)
+        drift = c1 * h_slope * rate + c2 * mu3 * abs(error) ** (mu3 - 1.0) * rate
+        assert fixed_time_surface(error, rate, c1, c2, gains, alphas) == pytest.approx((surface, drift), rel=1e-14,
+                                                                                        abs=1e-300)
 
 
 def test_saturation_bounds_every_input_including_nan_and_inf():
@@ -79,6 +109,23 @@ def test_inertia_is_symmetric_positive_definite(coriolis):
         inertia, _, _ = manipulator_terms(model, q, rng.normal(size=2))
         np.testing.assert_array_equal(inertia, inertia.T)
         assert np.linalg.eigvalsh(inertia).min() > 0
+
+
+def test_the_arms_terms_and_acceleration_are_eq_53_and_16_within_rounding():
+    # two_link_terms takes cos(q1 + q2) from the angle sum, forward dynamics solves the 2x2 M by its
+    # adjugate: against libm's cos of the sum and LAPACK's solve.
+    config = build({})
+    model, (m1, m2), (r1, r2) = config.model, config.values["arm.masses"], config.values["arm.lengths"]
+    g = config.values["arm.gravity"]
+    rng = np.random.default_rng(2)
+    for _ in range(500):
+        q, dq, torque = rng.uniform(-100.0, 100.0, 2), rng.normal(size=2), rng.normal(scale=50.0, size=2)
+        inertia, coriolis, gravity = manipulator_terms(model, q, dq)
+        printed = np.array([(m1 + m2) * r1 * g * np.cos(q[0]) + m2 * r2 * g * np.cos(q[0] + q[1]),
+                            m2 * r2 * g * np.cos(q[0] + q[1])])
+        np.testing.assert_allclose(gravity, printed, rtol=0, atol=1e-14 * (2.0 + np.abs(q).sum()))  # the sum's rounding
+        np.testing.assert_allclose(forward_dynamics(model, q, dq, torque),
+                                   np.linalg.solve(inertia, torque - coriolis @ dq - gravity), rtol=1e-13, atol=1e-15)
 
 
 def _skew_residual(coriolis_form: str) -> float:

@@ -51,27 +51,22 @@ def surface_alphas(delta):
 
 
 @kernel(inline=True)
-def nonsingular_h_value(theta, delta, alphas):
-    """h(theta) of eq 12-13 for one scalar (Z(theta) = [h(theta_i)]), with ``alphas`` = :func:`surface_alphas` (delta); the
-    factor theta of eq 31 in the inner branch.
+def nonsingular_h(theta, delta, alphas):
+    """(h(theta), dh/dtheta) of eq 12-15 for one scalar (Z(theta) = [h(theta_i)], H =
+    diag(dh/dtheta_i)), with ``alphas`` = :func:`surface_alphas` (delta); the factor theta of eq 31
+    in the inner branch. The slope is finite everywhere (the point of eq 12).
+
+    Both branches take their powers from one, P = |theta|^mu2: |theta|^mu1 = |theta| P (mu1 = mu2
+    + 1) and |theta|^(mu2 - 1) = P / |theta|: one pow call for both instead of two.
 
     Eq 12 prints ``alpha_2 delta^|theta|`` without the factor theta; eq 14 (its derivative) and
     eq 31 have it, and only with it is h odd and continuous at |theta| = delta.
     """
     alpha1, alpha2, mu1, mu2 = alphas
     magnitude = abs(theta)
+    power = magnitude**mu2
     if magnitude < delta:
-        return alpha1 * sig(theta, mu1) + alpha2 * delta**magnitude * theta
-    return sig(theta, mu2)
-
-
-@kernel(inline=True)
-def nonsingular_h_slope(theta, delta, alphas):
-    """dh/dtheta of eq 14-15 for one scalar (H = diag(dh/dtheta_i)); finite everywhere (the point of eq 12)."""
-    alpha1, alpha2, mu1, mu2 = alphas
-    magnitude = abs(theta)
-    if magnitude < delta:
-        return alpha1 * mu1 * magnitude ** (mu1 - 1.0) + alpha2 * delta**magnitude * (
-            magnitude * math.log(delta) + 1.0
-        )
-    return mu2 * magnitude ** (mu2 - 1.0)  # |theta| >= delta > 0: the negative power is finite
+        decay = alpha2 * delta**magnitude
+        return (alpha1 * (magnitude * power) * np.sign(theta) + decay * theta,
+                alpha1 * mu1 * power + decay * (magnitude * math.log(delta) + 1.0))
+    return power * np.sign(theta), mu2 * (power / magnitude)  # |theta| >= delta > 0

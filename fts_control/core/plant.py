@@ -66,8 +66,8 @@ def plant_step_into(model, scenario, disturbance, t, q, dq, applied_torque, dt, 
     for j in range(n):
         next_q[j], next_dq[j] = q[j], dq[j]
     h = dt / substeps
+    shaped_disturbance_into(scenario, disturbance, t, stage_disturbance)
     for i in range(substeps):
-        ts = t + i * h
         for stage in range(4):
             step = _STAGE_OFFSET[stage] * h
             for j in range(n):
@@ -77,8 +77,10 @@ def plant_step_into(model, scenario, disturbance, t, q, dq, applied_torque, dt, 
                     stage_q[j] = next_q[j] + step * velocity_slopes[stage - 1, j]
                     stage_dq[j] = next_dq[j] + step * acceleration_slopes[stage - 1, j]
                 velocity_slopes[stage, j] = stage_dq[j]
-            if stage != 2:  # stage 2 is at stage 1's time: the same tau_d
-                shaped_disturbance_into(scenario, disturbance, ts + step, stage_disturbance)
+            # tau_d at t + (i + offset) h: stage 2 is at stage 1's time, and stage 3 at the next
+            # substep's start, whose stage 0 keeps it
+            if stage == 1 or stage == 3:
+                shaped_disturbance_into(scenario, disturbance, t + (i + _STAGE_OFFSET[stage]) * h, stage_disturbance)
             for j in range(n):
                 torque[j] = applied_torque[j] + stage_disturbance[j]
             forward_dynamics_into(model, stage_q, stage_dq, torque, dynamics, acceleration_slopes[stage])

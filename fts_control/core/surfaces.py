@@ -6,7 +6,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from .functions import nonsingular_h_slope, nonsingular_h_value, sig
+from .functions import nonsingular_h, sig
 from .jit import kernel
 
 FIXED_TIME_SURFACE = 0  # eq 31 (controllers 1, 2; controller 3 with C2 = 0)
@@ -31,37 +31,27 @@ def tracking_error(q, dq, desired_position, desired_velocity):
 
 
 @kernel(inline=True)
-def fixed_time_surface_shape(error, c1, c2, gains, alphas):
-    """C1 Z(e) + C2 Sig^mu3(e) of one joint (its c1, c2), the position part of eq 31 [rad/s];
-    ``alphas`` = :func:`~fts_control.core.functions.surface_alphas` (delta)."""
-    return c1 * nonsingular_h_value(error, gains.delta, alphas) + c2 * sig(error, gains.mu3)
-
-
-@kernel(inline=True)
 def fixed_time_surface(error, error_rate, c1, c2, gains, alphas):
-    """s = de + C1 Z(e) + C2 Sig^mu3(e) (eq 31) of one joint, or de + sat_v(...) with a finite
-    velocity_limit.
+    """(s, drift) of one joint (its c1, c2) on the surface of eq 31, ``alphas`` =
+    :func:`~fts_control.core.functions.surface_alphas` (delta): s = de + C1 Z(e) + C2 Sig^mu3(e),
+    and drift = (C1 H + C2 D) de, the part of ds/dt (eq 32) that is not ddq - ddq_d, with D =
+    mu3 |e|^(mu3 - 1) = mu3 |e|^mu3 / |e| (0 at e = 0, mu3 > 1) from the power of Sig^mu3.
 
-    The saturated far field (not in the paper) makes s = 0 ask for |de| <= v: from far away the
-    error closes at the constant rate v, a motion the actuator can follow within tau_max, instead
-    of the printed surface's de = -C2 |e|^mu3 (20 000 rad/s at e = 80 rad).
+    With a finite velocity_limit v: s = de + sat_v(C1 Z(e) + C2 Sig^mu3(e)), and drift = 0 where
+    the far field is saturated (|C1 Z(e) + C2 Sig^mu3(e)| >= v). The saturated far field (not in
+    the paper) makes s = 0 ask for |de| <= v: from far away the error closes at the constant rate
+    v, a motion the actuator can follow within tau_max, instead of the printed surface's de = -C2
+    |e|^mu3 (20 000 rad/s at e = 80 rad).
     """
-    shape = fixed_time_surface_shape(error, c1, c2, gains, alphas)
-    return error_rate + np.minimum(np.maximum(shape, -gains.velocity_limit), gains.velocity_limit)
-
-
-@kernel(inline=True)
-def fixed_time_surface_drift(error, error_rate, c1, c2, gains, alphas):
-    """C1 H de + C2 D de of one joint, the part of ds/dt that is not ddq - ddq_d (eq 32); 0 where
-    the far field is saturated (|C1 Z(e) + C2 Sig^mu3(e)| >= velocity_limit)."""
-    h_slope = nonsingular_h_slope(error, gains.delta, alphas)
-    d_slope = gains.mu3 * np.abs(error) ** (gains.mu3 - 1.0)
+    h_value, h_slope = nonsingular_h(error, gains.delta, alphas)
+    magnitude = np.abs(error)
+    power = magnitude**gains.mu3
+    shape = c1 * h_value + c2 * (power * np.sign(error))  # C1 Z(e) + C2 Sig^mu3(e) [rad/s]
+    d_slope = gains.mu3 * (power / magnitude) if magnitude > 0.0 else 0.0
     drift = c1 * h_slope * error_rate + c2 * d_slope * error_rate
-    if gains.velocity_limit < np.inf:
-        shape = fixed_time_surface_shape(error, c1, c2, gains, alphas)
-        if not np.abs(shape) < gains.velocity_limit:
-            drift = 0.0
-    return drift
+    if gains.velocity_limit < np.inf and not np.abs(shape) < gains.velocity_limit:
+        drift = 0.0
+    return error_rate + np.minimum(np.maximum(shape, -gains.velocity_limit), gains.velocity_limit), drift
 
 
 @kernel(inline=True)
@@ -91,6 +81,4 @@ def sliding_surface_value(error, error_rate, joint, gains, alphas):
         k1, k2 = gains.k1[joint], gains.k2[joint]
         return (nftsm_surface(error, error_rate, k1, k2, gains),
                 nftsm_surface_drift(error, error_rate, k1, k2, gains))
-    c1, c2 = gains.c1[joint], gains.c2[joint]
-    return (fixed_time_surface(error, error_rate, c1, c2, gains, alphas),
-            fixed_time_surface_drift(error, error_rate, c1, c2, gains, alphas))
+    return fixed_time_surface(error, error_rate, gains.c1[joint], gains.c2[joint], gains, alphas)

@@ -16,10 +16,17 @@ TWO_LINK = 0
 def two_link_terms(params, q, dq, coriolis_form, inertia, coriolis, gravity):
     """Write M, C, G of eq 53 into the given arrays (the plant's RK4 calls this 16 times a
     period, so it allocates nothing). coriolis_form 0: Christoffel C (skew Mdot - 2C); 1: C as
-    printed."""
+    printed.
+
+    cos(q1 + q2) is cos q1 cos q2 - sin q1 sin q2, from the sine and cosine of each angle: two
+    sincos calls instead of a sincos and two cos (libm's calls are about half of a closed-loop
+    period's time), within an ulp or two of cos(q1 + q2) and, for large angles, closer to it than
+    libm's cos of the rounded sum."""
     m1, m2, r1, r2, j1, j2, g = params[0], params[1], params[2], params[3], params[4], params[5], params[6]
-    cos2 = math.cos(q[1])
-    coupling = m2 * r1 * r2 * math.sin(q[1])
+    sin1, cos1 = math.sin(q[0]), math.cos(q[0])
+    sin2, cos2 = math.sin(q[1]), math.cos(q[1])
+    cos12 = cos1 * cos2 - sin1 * sin2
+    coupling = m2 * r1 * r2 * sin2
     inertia[0, 0] = (m1 + m2) * r1**2 + m2 * r2**2 + j1 + 2.0 * m2 * r1 * r2 * cos2
     inertia[0, 1] = m2 * r2**2 + m2 * r1 * r2 * cos2
     inertia[1, 0] = inertia[0, 1]
@@ -34,5 +41,5 @@ def two_link_terms(params, q, dq, coriolis_form, inertia, coriolis, gravity):
         coriolis[0, 1] = -2.0 * coupling * dq[0]
         coriolis[1, 0] = 0.0
         coriolis[1, 1] = coupling * dq[1]
-    gravity[0] = (m1 + m2) * r1 * g * math.cos(q[0]) + m2 * r2 * g * math.cos(q[0] + q[1])
-    gravity[1] = m2 * r2 * g * math.cos(q[0] + q[1])
+    gravity[0] = (m1 + m2) * r1 * g * cos1 + m2 * r2 * g * cos12
+    gravity[1] = m2 * r2 * g * cos12
