@@ -12,19 +12,18 @@ def solve_spd_into(matrix, rhs, lower, forward, solution):
     """x with matrix @ x = rhs, for a symmetric positive-definite matrix (Cholesky, n x n), written
     into ``solution``, with scratch arrays ``lower`` (n x n) and ``forward`` (n).
 
-    At n = 2 (the eq 53 arm, 17 solves a period in the closed loop) the same operations run in
-    the same order unrolled, in registers, without the scratch arrays: the same bits, about a
-    quarter of the plant's time less than the loops (bench: ``fts-control bench``)."""
+    At n = 2 (the eq 53 arm, 17 solves a period in the closed loop) x is the adjugate's over the
+    determinant m00 m11 - m10^2 (the lower triangle, as Cholesky reads it), in registers without
+    the scratch arrays: two divisions side by side where Cholesky chains two square roots and five
+    divisions, each waiting for the one before, on the RK4 stages' critical path. Its forward error
+    is Cholesky's, a few ulps times the condition number (the determinant cancels exactly as
+    Cholesky's m11 - m10^2 / m00 does)."""
     n = rhs.shape[0]
     if n == 2:
-        l00 = math.sqrt(matrix[0, 0])
-        l10 = matrix[1, 0] / l00
-        l11 = math.sqrt(matrix[1, 1] - l10 * l10)
-        f0 = rhs[0] / l00
-        f1 = (rhs[1] - l10 * f0) / l11
-        x1 = f1 / l11
-        solution[1] = x1
-        solution[0] = (f0 - l10 * x1) / l00
+        determinant = matrix[0, 0] * matrix[1, 1] - matrix[1, 0] * matrix[1, 0]
+        x0 = (matrix[1, 1] * rhs[0] - matrix[1, 0] * rhs[1]) / determinant
+        x1 = (matrix[0, 0] * rhs[1] - matrix[1, 0] * rhs[0]) / determinant
+        solution[0], solution[1] = x0, x1
         return
     cholesky_into(matrix, lower)
     cholesky_solve_into(lower, rhs, forward, solution)
