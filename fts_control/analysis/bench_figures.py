@@ -53,8 +53,9 @@ def montecarlo_speed(runs: int, duration: float = 10.0, seed: int = 1, baseline_
 
 
 def pinocchio_calls_per_period(config: SystemConfig) -> dict[str, int]:
-    """How many times a period of ``simulate(config)`` (a URDF arm's stepwise loop) calls each of
-    :data:`PINOCCHIO_CALLS`, counted over a run of ``config`` by wrapping them in ``pinocchio``."""
+    """How many times a period of ``simulate(config)`` (a URDF arm's loop,
+    :mod:`fts_control.simulation.urdf_loop`) calls each of :data:`PINOCCHIO_CALLS`, counted over a
+    run of ``config`` by wrapping them in ``pinocchio``."""
     import pinocchio
 
     counts: Counter[str] = Counter()
@@ -98,13 +99,13 @@ def pinocchio_loop(config: SystemConfig, calls: dict[str, int]) -> None:
 
 
 def urdf_speed(arm: str, duration: float, rounds: int) -> dict:
-    """``simulate`` of config/``arm``.yaml (its stepwise loop: the components and Pinocchio) in µs
+    """``simulate`` of config/``arm``.yaml (its loop: Pinocchio and compiled kernels) in µs
     per period, against :func:`pinocchio_loop` with the same calls per period
     (:func:`pinocchio_calls_per_period`), interleaved rounds, medians; ratio Pinocchio / simulate
     (1: the loop costs no more than its dynamics calls)."""
     config = build(load_parameter_file(config_directory() / f"{arm}.yaml") | {"duration": duration})
     calls = pinocchio_calls_per_period(build({**config.values, "duration": 20 * config.control_period}))
-    simulate(config)  # the components' kernels loaded
+    simulate(config)  # the loop's kernels loaded
     loop, alone = [], []
     for _ in range(rounds):
         start = time.perf_counter()

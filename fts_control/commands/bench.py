@@ -5,8 +5,8 @@
   and where a period goes, part by part, with the loop's own kernels;
 * montecarlo: `fts-control montecarlo`'s runs per second with the default workers against one
   thread running the same compiled loops back to back;
-* urdf_ur5, urdf_panda: `simulate` of a URDF arm (the components' stepwise loop on Pinocchio's
-  dynamics) against a loop of Pinocchio alone making the same calls per period;
+* urdf_ur5, urdf_panda: `simulate` of a URDF arm (its loop: Pinocchio's dynamics and compiled
+  kernels between the calls) against a loop of Pinocchio alone making the same calls per period;
 * lockstep: the node graph's steps per second against the same components stepped without ROS;
 * goal_parser: the controller's 201-point goal read from its bytes against rclpy's deserializer;
 * recorder: McapRecorder's messages per second against mcap's Writer alone (and each chunk
@@ -114,7 +114,7 @@ def urdf_figure(arm: str, quick: bool, priority: int = 0) -> Figure:
     speed = urdf_speed(arm, **SIZES["urdf"][not quick])
     calls = ", ".join(f"{name} x{count}" for name, count in speed["calls_per_period"].items())
     return Figure(f"urdf_{arm}", f"`simulate`, {arm} ({speed['joints']} joints, URDF on Pinocchio, scenario 3): one "
-                  f"period of the stepwise loop, {speed['duration_s']:g} s runs", speed["simulate_us"], "µs per period",
+                  f"period of its loop, {speed['duration_s']:g} s runs", speed["simulate_us"], "µs per period",
                   speed["pinocchio_us"], f"Pinocchio alone, the same calls per period ({calls})", speed["ratio"],
                   "of the Pinocchio-only loop's speed", _command(f"urdf_{arm}", quick), speed)
 

@@ -7,9 +7,12 @@ The model chooses where M0, C0, G0 come from. The eq 53 arm (model 'two_link') c
 inside the compiled kernels (:func:`~fts_control.core.controllers.controller_step`,
 :func:`~fts_control.core.observers.observer_update`). A URDF arm (model 'urdf') computes them in
 Python with Pinocchio (:class:`~fts_control.core.urdf_model.UrdfArm`, ``config.arm``) and hands
-them to the kernels' ``*_with_*`` variants; its plant integrates the true arm
+them to the kernels' ``*_with_*`` variants (:func:`~fts_control.core.controllers.controller_step_with_terms`,
+:func:`checked_observer_update_with_terms`); its plant integrates the true arm
 (``config.true_arm``) with :class:`UrdfPlant`. Scenario 3's goal is sampled by
-:func:`~fts_control.core.references.joint_sinusoids`.
+:func:`~fts_control.core.references.joint_sinusoids`. The in-process loop of a URDF arm
+(:mod:`fts_control.simulation.urdf_loop`) runs the same inline kernels (``*_into``) in its own
+arrays.
 """
 
 from __future__ import annotations
