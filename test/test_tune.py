@@ -306,3 +306,26 @@ def test_with_no_run_settled_no_trial_is_feasible_and_the_tune_fails(tmp_path, c
     assert capsys.readouterr().err.strip().splitlines()[-1] == "fts-control tune: no trial settled every run (see the study)"
     study = optuna.load_study(study_name=STUDY_NAME, storage=StorageSpec(str(out / "study.journal")).open())
     assert [t.constraints for t in study.trials] == [{"failed_runs": 2.0}] * 3
+
+
+def test_with_no_run_settled_one_objective_fails_with_one_line_and_writes_no_tuned_file(tmp_path, capsys):
+    out = tmp_path / "out"  # 0.2 s runs: no gains settle from [1, 2] rad
+    status = main(["tune", *SHORT, "--duration", "0.2", "--trials", "3", "--limit", str(_limit_file(tmp_path)),
+                   "--out", str(out)])
+    assert status == 1
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        "fts-control tune: no trial settled any of its 2 runs within 0.2 s (nor did the configured gains' 2 of 2); "
+        "a longer --duration or another --space may")
+    assert not (out / "tuned.yaml").exists()
+
+
+def test_the_quantiles_of_runs_that_never_settled_are_none_not_nan():
+    import numpy as np
+
+    from fts_control.analysis.tuning import settled_quantile
+
+    never = np.array([np.inf, np.inf, np.inf])
+    assert settled_quantile(never, 0.5) is None and settled_quantile(never, 0.9) is None
+    assert settled_quantile(np.array([0.5, 0.7, np.inf]), 0.5) == 0.7
+    assert settled_quantile(np.array([0.5, 0.7, np.inf]), 0.9) is None
+    assert settled_quantile(np.array([]), 0.5) is None

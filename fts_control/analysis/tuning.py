@@ -420,6 +420,25 @@ def _validate_one(arguments: tuple[Sample, tuple[Dimension, ...], dict[str, floa
     return run_sample(*arguments)
 
 
+def settled_quantile(settling: np.ndarray, quantile: float) -> float | None:
+    """The ``quantile`` of the runs' settling times (inf: never settled), or None where it is a
+    run that never settled (or there are no runs)."""
+    if not settling.size:
+        return None
+    if np.all(np.isfinite(settling)):
+        return float(np.quantile(settling, quantile))
+    # numpy's interpolation gives nan next to an inf; the same linear rule, with an unsettled neighbour
+    ordered = np.sort(settling)
+    position = (ordered.size - 1) * quantile
+    low = int(math.floor(position))
+    weight = position - low
+    if weight == 0.0:
+        value = ordered[low]
+    else:
+        value = ordered[low] + weight * (ordered[low + 1] - ordered[low])
+    return float(value) if math.isfinite(value) else None
+
+
 def validate(samples: Sequence[Sample], dimensions: tuple[Dimension, ...], gains: dict[str, float] | None,
              workers: int, settle_within: float, feasible: float | None) -> dict[str, Any]:
     """The Monte Carlo summary of ``gains`` (None: the configured gains) on fresh ``samples``."""
@@ -427,12 +446,11 @@ def validate(samples: Sequence[Sample], dimensions: tuple[Dimension, ...], gains
     results = pool_map(_validate_one, items, workers) if workers > 1 else [_validate_one(i) for i in items]
     settling = np.array([math.inf if r.failed else r.settling_s for r in results])
     finite = settling[np.isfinite(settling)]
-    p90 = float(np.quantile(settling, 0.9)) if settling.size else None
     summary = {
         "runs": len(results), "failed": int(np.sum(~np.isfinite(settling))),
         f"settled_within_{settle_within:g}_s": int(np.sum(settling <= settle_within)),
-        "settling_p50_s": float(np.quantile(settling, 0.5)) if settling.size else None,
-        "settling_p90_s": p90 if p90 is not None and math.isfinite(p90) else None,
+        "settling_p50_s": settled_quantile(settling, 0.5),
+        "settling_p90_s": settled_quantile(settling, 0.9),
         "settling_max_s": float(finite.max()) if finite.size == settling.size and finite.size else None,
         "aice_mean": float(np.mean([r.aice for r in results if not r.failed])) if finite.size else None,
         "peak_torque_ratio": max((r.peak_torque_ratio for r in results if not r.failed), default=None),

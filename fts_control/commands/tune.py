@@ -192,6 +192,11 @@ def _tune(args, config, objectives, given_limit, client, threads) -> int:
         best = study.best_trial
         best_number, best_values, best_metrics = best.number, (best.value,), best.user_attrs
         gains = {d.key: best.params[d.key] for d in dimensions}
+        if best_metrics.get("failed_runs") == best_metrics.get("runs"):
+            print(f"fts-control tune: no trial settled any of its {best_metrics.get('runs')} runs within "
+                  f"{config.values['duration']:g} s (nor did the configured gains' {default_metrics['failed_runs']} "
+                  f"of {default_metrics['runs']}); a longer --duration or another --space may", file=sys.stderr)
+            return EXIT_FAILED
     else:
         reasons = {t.user_attrs.get("error") for t in study.trials if t.user_attrs.get("error")}
         what = "settled every run" if several and any(t.values for t in study.trials) else "completed"
