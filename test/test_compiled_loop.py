@@ -24,7 +24,7 @@ def scenario(number: int, **overrides):
     return build(values)
 
 
-EXPLICIT = {"discretization": "explicit"}  # the paper's scheme, the only one before the implicit existed
+EXPLICIT = {"discretization": "explicit"}  # the paper's scheme (forward Euler in its order)
 
 
 def test_the_compiled_loop_allocates_the_same_arrays_for_10_periods_as_for_5000():

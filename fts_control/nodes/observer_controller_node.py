@@ -2,7 +2,7 @@
 
 The two are the same nodes as in their own processes (names, parameters, topics, modes): the
 estimate still travels on /disturbance_estimate, delivered within the process by the
-middleware, so an estimate published by another node reaches the controller as before. One
+middleware, so an estimate published by another node reaches the controller as from another process. One
 process instead of two saves the second process's middleware threads and wake-ups per state
 (docs/topics.md, "One process for the observer and the controller").
 """

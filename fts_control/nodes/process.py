@@ -84,14 +84,14 @@ class StopRequest:
     rclpy's signal handler is never installed (``SignalHandlerOptions.NO``): it shuts the
     contexts down from a thread of its own, which, within milliseconds of an EventsExecutor's
     first ``spin_once``, races the executor registering its callbacks with the middleware and
-    aborted the process now and then (docs/topics.md, "Stopping"). Python runs this handler on
+    can abort the process (docs/topics.md, "Stopping"). Python runs this handler on
     the main thread between two bytecodes. From the spin on it only records the request:
     :func:`spin` ends its loop at the next return of ``spin_once`` (at most its 0.1 s timeout
     later) and the process tears down as after any stop. Before the spin (start-up, the wait for
     robot_description, replay's schedule) it has rclpy's default context shut down, which ends
     rclpy's waits as rclpy's handler would: from a thread of its own, since the main thread it
     interrupted may hold the context's lock (a Ctrl-C inside the EventsExecutor's constructor,
-    which registers with the context, deadlocked the process in the handler's shutdown), and
+    which registers with the context, would deadlock a shutdown on the main thread), and
     :func:`spin` waits for that thread before it builds the executor.
     """
 

@@ -83,8 +83,8 @@ class RecorderNode(Node):
                                         raw=True)
 
     def _subscribe_states_when_matched(self) -> None:
-        # once only: an expiry the executor had queued before destroy_timer still runs (a second
-        # subscription recorded every state twice in a suite run on the loaded host)
+        # once only: an expiry the executor queued before destroy_timer still runs, and a second
+        # subscription would record every state twice
         if self.state_subscription is None and all(subscription.get_publisher_count() > 0 for subscription in self.matching):
             self.destroy_timer(self.match_timer)
             self.state_subscription = self._subscribe(JOINT_STATES)
