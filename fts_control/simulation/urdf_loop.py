@@ -4,18 +4,19 @@ allocated once per run.
 
 One period k, in this order (D = ``controller.estimate_delay``):
 
-1. CRBA M0(q) and RNEA h0(q, dq) = C0 dq + G0 (``nonLinearEffects``) at the measured state, then
-   :func:`_observe`: eq 19-23 over [t_{k-1}, t_k] from the nominal arm's ABA
-   M0^-1 (tau - C0 dq - G0) at the interval's start, and both plausibility checks of d_hat_k
-   (nothing at k = 0); an implausible estimate is projected or restarts the observer in Python
-   (:func:`~fts_control.core.components.plausible_estimate`), as in the observer;
-2. C0(q, dq) and G0(q) (``computeCoriolisMatrix``, ``computeGeneralizedGravity``), then
-   :func:`_control`: eq 41 with d_hat_{k-D}, the step's trace row, and the torque of the plant's
-   first RK4 stage, sat(tau_k) + tau_d(t_k) - tau_f(dq_k);
-3. the nominal arm's ABA at (q_k, dq_k) under sat(tau_k) and the true arm's ABA at the first RK4
+1. CRBA M0(q), RNEA h0(q, dq) = C0 dq + G0 (``nonLinearEffects``; not at k = 0),
+   ``computeCoriolisMatrix`` C0(q, dq) and ``computeGeneralizedGravity`` G0(q) at the measured
+   state, then :func:`_observe_and_control`: eq 19-23 over [t_{k-1}, t_k] from the nominal arm's
+   ABA M0^-1 (tau - C0 dq - G0) at the interval's start, both plausibility checks of d_hat_k,
+   and the control: eq 41 with d_hat_{k-D}, the step's trace row, and the torque of the plant's
+   first RK4 stage, sat(tau_k) + tau_d(t_k) - tau_f(dq_k). An implausible estimate stops the
+   kernel before the control: it is projected or restarts the observer in Python
+   (:func:`~fts_control.core.components.plausible_estimate`), as in the observer, and
+   :func:`_control` controls (as at k = 0, where no observer period comes first);
+2. the nominal arm's ABA at (q_k, dq_k) under sat(tau_k) and the true arm's ABA at the first RK4
    stage, then :func:`_first_stage`: the logged true d of eq 18 (their difference) and the next
    stage;
-4. the true arm's ABA at each further RK4 stage (``integration_substeps`` x 4 stages a period),
+3. the true arm's ABA at each further RK4 stage (``integration_substeps`` x 4 stages a period),
    each followed by :func:`_stage`, which writes the next stage's state and torque, or after a
    substep's last stage the RK4 step; the period's last one, :func:`_last_stage`, starts period
    k + 1 (the divergence check, the measured state with its noise, d_hat_k kept, the goal at
@@ -259,15 +260,15 @@ def _last_stage(acceleration, rows, noise):
     return _period_start(k, rows, noise)
 
 
-def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
+def simulate_urdf(config: SystemConfig) -> Trace:
     """The closed loop of a URDF arm's ``config`` (``config.arm`` and ``config.true_arm``, with
     no friction in the nominal arm, as :func:`fts_control.core.urdf_parameters.urdf_arms` builds
-    it) for ``steps`` periods (default ``config.steps``): the module docstring's periods."""
+    it) for ``config.steps`` periods: the module docstring's periods."""
     import pinocchio  # the functions looked up per run (fts-control bench counts their calls)
 
     crba, bias_forces, aba = pinocchio.crba, pinocchio.nonLinearEffects, pinocchio.aba
     coriolis_matrix, gravity_torque = pinocchio.computeCoriolisMatrix, pinocchio.computeGeneralizedGravity
-    steps = config.steps if steps is None else steps
+    steps = config.steps
     n, dt, middle = len(config.joint_names), config.control_period, STAGES * config.substeps - 2
     controller, observer = config.controller, config.observer
     nominal, true = config.arm.copy(), config.true_arm.copy()  # their own pinocchio.Data
@@ -284,7 +285,7 @@ def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
     for row, value in scalars.items():
         rows[row, 0] = value
     traces = np.zeros((len(TRACE_NAMES), steps, n))
-    noise = measurement_noise(config, steps)
+    noise = measurement_noise(config)
     noisy = noise is not None
     noise = np.zeros((0, 2, n)) if noise is None else noise
     q, dq, seen_q, seen_dq, previous_q, previous_dq, applied, free, stage_q, stage_dq, stage_torque = (
@@ -293,7 +294,7 @@ def simulate_urdf(config: SystemConfig, steps: int | None = None) -> Trace:
     estimate, epsilon3, s1 = rows[ESTIMATE], rows[EPSILON3], rows[S1]
     # compiled (or loaded) for the types of the arrays Pinocchio returns, running on scratch copies
     vector, matrix = np.zeros(n), np.eye(n)
-    work, work_squares, work_traces = rows.copy(), squares.copy(), traces[:, :1].copy()
+    work, work_squares, work_traces = rows.copy(), squares.copy(), np.zeros((len(TRACE_NAMES), 1, n))
     start = entry_point(_start, work, noise)
     observe_and_control = entry_point(_observe_and_control, vector, matrix, vector, matrix, vector, work,
                                       work_squares, work_traces, observer, controller)
