@@ -87,7 +87,7 @@ def plot_settling_cdf(columns: Mapping[str, np.ndarray], joint_names: Sequence[s
     axes.grid(True, alpha=0.3)
     axes.legend(loc="lower right")
     axes.set_title(f"settling-time CDF, {runs} runs")
-    figure.tight_layout()
+    figure.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.92)  # fixed margins: tight_layout draws once more
     figure.savefig(path, dpi=110)
     plt.close(figure)
     return path
@@ -122,7 +122,7 @@ def plot_against(columns: Mapping[str, np.ndarray], parameter: str, joint_names:
             if row == len(quantities) - 1:
                 axes.set_xlabel(parameter)
     grid[0, 0].legend(loc="best", fontsize=7)
-    figure.tight_layout()
+    figure.subplots_adjust(left=1.0 / figure.get_figwidth(), right=0.98, bottom=0.06, top=0.96, hspace=0.12, wspace=0.3)
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return path
