@@ -5,8 +5,9 @@ so they are not judged here. What carries over to any arm is run: controllers 1-
 arm, goal and q0, at tau_max = each fraction in :data:`FRACTIONS` of the file's tau_max (a URDF
 arm's <limit effort>: tau_max may not exceed it), and controllers 1-4 under the same sampled
 uncertainty (:mod:`fts_control.analysis.robustness`; the default spec, :func:`default_spec`,
-draws the true arm's masses within +-30 % and tau_max below the limits). A URDF arm runs through
-``simulate_stepwise`` (Python), so the default counts are small.
+draws the true arm's masses within +-30 % and tau_max below the limits). A URDF arm runs its
+loop on Pinocchio (:mod:`fts_control.simulation.urdf_loop`), many times the compiled 2-link
+loop's cost a period, so the default counts are small.
 """
 
 from __future__ import annotations
