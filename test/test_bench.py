@@ -4,7 +4,9 @@ assertion on how fast the real loop is: timing is a benchmark's, not a test's.""
 
 from __future__ import annotations
 
+
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -178,6 +180,62 @@ def test_the_empty_node_has_the_replaced_nodes_topics_and_answers_each_state_wit
     finally:
         observer.destroy_node()
         controller.destroy_node()
+
+
+def test_the_empty_node_with_every_part_added_computes_and_sends_what_the_parts_say(ros_context):
+    """empty_node --adds: the controller's stand-in decodes, controls and encodes each state, adds
+    its rows to the diagnostics, and has the action server and the timers; unknown parts are refused."""
+    from fts_control.core.parameters import ParameterError
+    from fts_control.nodes.empty_node import ADDITIONS, EmptyNode
+    from fts_control.wire import codecs, topics
+
+    config = build({"controller.state_block": 4})
+    names, n = config.joint_names, len(config.joint_names)
+    states = codecs.JointStateCodec(names, config.control_period)
+    with pytest.raises(ParameterError, match="adds only"):
+        EmptyNode("controller_node", config, context=ros_context, adds=["decode", "sleep"])
+    controller = EmptyNode("controller_node", config, context=ros_context, adds=list(ADDITIONS))
+    try:
+        sent: dict[str, list[bytes]] = {}
+        for publisher in controller.publishers:
+            publisher.publish = lambda raw, topic=publisher.topic_name: sent.setdefault(topic, []).append(raw)
+        assert controller.has_parameter("controller.state_block")  # the schema declared
+        assert len(list(controller.timers)) == 4  # status, watchdog, the action's monitor, ~/controller_state
+        on_state = next(s.callback for s in controller.subscriptions if s.topic_name == topics.JOINT_STATES.name)
+        for k in range(8):
+            on_state(states.encode_at(1_797_580_000_000_000_000 + k * 1_000_000, config.initial_position + 1e-4 * k, np.zeros(n), np.zeros(n)))
+        commands = [codecs.CommandCodec(names).decode(raw) for raw in sent[topics.EFFORT_COMMAND.name]]
+        assert len(commands) == 8 and len({command.tobytes() for command in commands}) == 8  # computed per state
+        keys, rows = codecs.ControllerStateCodec(names, 4).decode(sent[topics.CONTROLLER_STATE.name][-1])
+        assert keys.tolist() == [5, 6, 7, 8] and np.array_equal(rows[-1, 2], commands[-1])
+        controller.publish_state_topic()
+        assert len(sent["/controller_node/controller_state"]) == 1
+    finally:
+        controller.destroy_node()
+
+
+def test_the_part_experiment_runs_the_node_as_it_is_and_each_part_interleaved_and_takes_medians():
+    from fts_control.analysis.bench_nodes import AS_IT_IS, empty_node_adds, part_costs
+    from fts_control.nodes.empty_node import ADDS_ENVIRONMENT
+
+    calls = []
+
+    def measure(config, priority, replaced, adds):
+        calls.append((replaced, adds))
+        us = 300.0 if replaced is None else 100.0 + 10.0 * len(adds)
+        name = "observer_node" if replaced is None else "empty_node.observer_node"
+        return {"processes": {name: {"us": us + len(calls), "threads": {"main": us}}}, "arm_rate_hz": 900.0}
+
+    costs = part_costs("observer_node", ["", "decode"], 4.0, 3, measure=measure)
+    assert calls == [(None, ""), ("observer_node", ""), ("observer_node", "decode"),
+                     ("observer_node", ""), ("observer_node", "decode"), (None, ""),
+                     ("observer_node", "decode"), (None, ""), ("observer_node", "")]
+    assert list(costs["variants"]) == [AS_IT_IS, "", "decode"]
+    assert [costs["variants"][name]["us"] for name in costs["variants"]] == [306.0, 104.0, 165.0]
+    assert costs["variants"]["decode"]["threads"] == {"main": 160.0} and costs["variants"][""]["arm_rate_hz"] == 900.0
+    with empty_node_adds("decode,compute"):
+        assert os.environ[ADDS_ENVIRONMENT] == "decode,compute"
+    assert ADDS_ENVIRONMENT not in os.environ
 
 
 def test_the_readme_speed_table_is_replaced_between_its_markers_and_refused_without_them():

@@ -11,14 +11,23 @@ CPU per state the arm published over the middle half of the run, in all and per 
 CPU per state over the node's, in the run as it is of the same round; the figure is the median
 of the rounds' ratios (1: the node costs what taking its inputs and sending its outputs costs).
 
+:func:`part_costs` is the experiment that finds what a node's CPU per state above the floor
+goes to: the empty node in the node's place plain and with one part of the node's work added at
+a time (``empty_node --adds``), beside the graph as it is, in interleaved rounds
+(``python -m fts_control.analysis.bench_nodes ROLE 'PART;PART,PART;...'``).
+
 rclpy is imported by bring-up only, when a run starts.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import statistics
+import sys
 import tempfile
-from typing import Iterable
+from contextlib import contextmanager
+from typing import Iterable, Sequence
 
 from ..core.parameters import SystemConfig, build
 from ..nodes.executables import CONTROLLER_NODE, EMPTY_NODE, MUJOCO_ARM_NODE, OBSERVER_NODE, TRAJECTORY_NODE
@@ -41,17 +50,35 @@ def round_order(round_index: int) -> list[str | None]:
     return kinds[shift:] + kinds[:shift]
 
 
-def graph_cpu(config: SystemConfig, priority: int, replaced: str | None) -> dict:
+@contextmanager
+def empty_node_adds(adds: str):
+    """The environment variable that empty_node's ``--adds`` defaults to, set to ``adds`` while
+    the block runs (bring-up's children inherit this process's environment)."""
+    from ..nodes.empty_node import ADDS_ENVIRONMENT
+
+    before = os.environ.get(ADDS_ENVIRONMENT)
+    os.environ[ADDS_ENVIRONMENT] = adds
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ[ADDS_ENVIRONMENT]
+        else:
+            os.environ[ADDS_ENVIRONMENT] = before
+
+
+def graph_cpu(config: SystemConfig, priority: int, replaced: str | None, adds: str = "") -> dict:
     """One realtime run of ``config`` against mujoco_arm_node, ``replaced`` (a role or None) run
-    as empty_node: every process's CPU per state and per thread group, the arm's rate and late
-    commands, each node's SCHED_FIFO priority, the run's failures; ``error`` if it did not run."""
+    as empty_node (with the parts ``adds`` of the node's work, comma-separated): every process's
+    CPU per state and per thread group, the arm's rate and late commands, each node's SCHED_FIFO
+    priority, the run's failures; ``error`` if it did not run."""
     from ..bringup.errors import BringupError
     from ..bringup.processes import default_domain_id
     from ..bringup.run import run_graph
     from ..process_cpu import cpu_per_state
 
     substitutes = {replaced: EMPTY_NODE} if replaced else None
-    with tempfile.TemporaryDirectory(prefix="fts_control_bench_nodes_") as folder:
+    with tempfile.TemporaryDirectory(prefix="fts_control_bench_nodes_") as folder, empty_node_adds(adds):
         try:
             result = run_graph(config, "realtime", default_domain_id(), trace=False, log_dir=folder, priority=priority,
                                plant="mujoco", sample_cpu=True, sample_threads=True, substitutes=substitutes)
@@ -125,3 +152,70 @@ def node_floor_speed(duration: float, rounds: int, priority: int = 0, rate: floa
             "failures": sorted({failure for runs in measured for run in runs.values() for failure in run.get("failures", [])}),
             "runs": [{"order": [kind or "as it is" for kind in runs], **{kind or "as it is": run for kind, run in runs.items()}}
                      for runs in measured]}
+
+
+AS_IT_IS = "as it is"  # part_costs' name of the graph as it is
+
+
+def part_costs(role: str, variants: Sequence[str], duration: float, rounds: int, priority: int = 0, rate: float = 1000.0,
+               measure=graph_cpu) -> dict:
+    """``role`` (one of :data:`ROLES`) as it is and empty_node in its place with each of
+    ``variants`` (each an ``empty_node --adds`` list, "" the plain empty node) in ``rounds``
+    interleaved rounds of ``duration`` s runs at ``rate`` Hz: per variant the medians of the
+    node's CPU per state, in all and per thread group, and of the arm's rate, with each run's
+    figures and the load average after it."""
+    kinds = [None, *variants]
+    runs: dict[str, list[dict]] = {AS_IT_IS if kind is None else kind: [] for kind in kinds}
+    config = build({"duration": duration, "driver.rate": rate})
+    for index in range(rounds):
+        shift = index % len(kinds)
+        for kind in kinds[shift:] + kinds[:shift]:
+            run = measure(config, priority, None, "") if kind is None else measure(config, priority, role, kind)
+            figures = run.get("processes", {}).get(role if kind is None else empty_process(role))
+            if figures is not None:
+                runs[AS_IT_IS if kind is None else kind].append(
+                    {"us": figures["us"], "threads": figures["threads"], "arm_rate_hz": run.get("arm_rate_hz"),
+                     "load": os.getloadavg()[0]})
+    return {"role": role, "duration_s": duration, "rate_hz": rate, "priority": priority, "rounds": rounds, "variants": {
+        name: {"us": _median(run["us"] for run in measured),
+               "threads": {group: _median(run["threads"].get(group) for run in measured)
+                           for group in sorted({group for run in measured for group in run["threads"]})},
+               "arm_rate_hz": _median(run["arm_rate_hz"] for run in measured), "runs": measured}
+        for name, measured in runs.items()}}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m fts_control.analysis.bench_nodes ROLE 'PARTS;PARTS;...'``: :func:`part_costs`'s table."""
+    import json
+
+    from ..nodes.empty_node import ADDITIONS
+
+    parser = argparse.ArgumentParser(prog="python -m fts_control.analysis.bench_nodes", description=part_costs.__doc__)
+    parser.add_argument("role", choices=ROLES)
+    parser.add_argument("variants", help="';'-separated empty_node --adds lists ('' the plain empty node) of: "
+                                         + ", ".join(ADDITIONS))
+    parser.add_argument("--duration", type=float, default=8.0, help="s per run (default 8)")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (default 3)")
+    parser.add_argument("--priority", type=int, default=0, help="SCHED_FIFO priority of the nodes (0: default scheduler)")
+    parser.add_argument("--json", metavar="PATH", help="also write the result as JSON")
+    arguments = parser.parse_args(argv)
+    result = part_costs(arguments.role, arguments.variants.split(";"), arguments.duration, arguments.rounds,
+                        arguments.priority)
+    if arguments.json:
+        with open(arguments.json, "w") as file:
+            json.dump(result, file, indent=1)
+    variants = result["variants"]
+    plain = variants.get("", {}).get("threads", {}).get("main")
+    print(f"{arguments.role}, {arguments.rounds} rounds of {arguments.duration:g} s, medians, µs CPU per state "
+          f"(load average {os.getloadavg()[0]:.1f})")
+    print("| in the node's place | runs | all | main | main - plain empty | arm Hz |\n|---|---|---|---|---|---|")
+    for name, figures in variants.items():
+        main_us = figures["threads"].get("main")
+        excess = "" if main_us is None or plain is None else f"{main_us - plain:+.1f}"
+        print(f"| {name if name != '' else 'empty_node'} | {len(figures['runs'])} | {figures['us'] or 0:.1f} | "
+              f"{main_us or 0:.1f} | {excess} | {figures['arm_rate_hz'] or 0:.0f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
