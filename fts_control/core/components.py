@@ -36,11 +36,6 @@ from .references import desired_trajectory, joint_sinusoids, shaped_disturbance
 
 Disturbance = Callable[[float], np.ndarray]  # t [s] -> tau_d(t) [N m], one value per joint
 
-# Classical RK4: where each stage is evaluated (fraction of h) and how the stages are weighted.
-_STAGE_OFFSET = (0.0, 0.5, 0.5, 1.0)
-_STAGE_WEIGHT = (1.0, 2.0, 2.0, 1.0)
-
-
 def joint_vector(values, n: int) -> np.ndarray:
     """``values`` as the float64, C-contiguous vector of n joints the kernels' entry points take."""
     vector = np.ascontiguousarray(values, dtype=np.float64)
@@ -67,57 +62,125 @@ class TrajectoryGenerator:
         return desired_trajectory(self.scenario, time)
 
 
-@kernel
-def rk4_stage_torque(dq, applied, disturbance, viscous, coulomb):
-    """applied + tau_d - tau_f(dq): what ABA takes at an RK4 stage of the true URDF arm, with its
-    friction tau_f = viscous dq + coulomb sign(dq)."""
-    result = np.empty(dq.shape[0])
-    rk4_stage_torque_into(dq, applied, disturbance, viscous, coulomb, result)
-    return result
+# The true URDF arm's RK4 over one interval, in one array (UrdfPlant's, and the first rows of the
+# URDF loop's in fts_control.simulation.urdf_loop): rows of n joints, then scalars, each in column
+# 0 of its own row; tau_d at each substep's start, middle and end are 3 rows a substep from row
+# rows[RK4_TABLE, 0] on.
+RK4_ROWS = 18
+(RK4_Q, RK4_DQ,  # the state: the interval's start, then each substep's start; after the last one its end
+ RK4_STAGE_Q, RK4_STAGE_DQ, RK4_STAGE_TORQUE,  # what ABA takes at the current stage
+ RK4_APPLIED, RK4_VISCOUS, RK4_COULOMB,  # sat(tau) held; tau_f = viscous dq + coulomb sign(dq)
+ RK4_V1, RK4_V2, RK4_V3, RK4_A0, RK4_A1, RK4_A2,  # the stages' slopes (v0 is the substep's dq)
+ RK4_H, RK4_SUBSTEPS, RK4_STAGE, RK4_TABLE,  # h, substeps, the stage whose ABA comes next, tau_d's first row
+ ) = range(RK4_ROWS)
+RK4_STAGES = 4  # classical RK4: stages at h 0, 1/2, 1/2, 1, weighted 1, 2, 2, 1
+
+
+def rk4_rows(n: int, substeps: int, first: int, count: int, viscous: np.ndarray, coulomb: np.ndarray) -> np.ndarray:
+    """``count`` rows of n joints for :func:`rk4_start` and :func:`rk4_next_stage`, their
+    :data:`RK4_ROWS` first and tau_d's 3 rows a substep from row ``first`` on (zero: no tau_d),
+    friction and substeps set."""
+    rows = np.zeros((count, n))
+    rows[RK4_VISCOUS], rows[RK4_COULOMB] = viscous, coulomb
+    rows[RK4_SUBSTEPS, 0], rows[RK4_TABLE, 0] = substeps, first
+    return rows
 
 
 @kernel(inline=True)
 def rk4_stage_torque_into(dq, applied, disturbance, viscous, coulomb, torque):
-    """:func:`rk4_stage_torque` written into ``torque``."""
+    """applied + tau_d - tau_f(dq): what ABA takes at an RK4 stage of the true URDF arm, with its
+    friction tau_f = viscous dq + coulomb sign(dq), written into ``torque``."""
     for j in range(dq.shape[0]):
         torque[j] = (applied[j] + disturbance[j]) - (viscous[j] * dq[j] + coulomb[j] * np.sign(dq[j]))
 
 
-@kernel
-def rk4_stage(q, dq, q_slope, dq_slope, step, applied, disturbance, viscous, coulomb):
-    """The state of an RK4 stage, (q + step q', dq + step dq'), and the torque ABA takes there."""
-    n = q.shape[0]
-    stage_q, stage_dq, torque = np.empty(n), np.empty(n), np.empty(n)
-    rk4_stage_into(q, dq, q_slope, dq_slope, step, stage_q, stage_dq)
-    rk4_stage_torque_into(stage_dq, applied, disturbance, viscous, coulomb, torque)
-    return stage_q, stage_dq, torque
-
-
 @kernel(inline=True)
 def rk4_stage_into(q, dq, q_slope, dq_slope, step, stage_q, stage_dq):
-    """The state of an RK4 stage written into ``stage_q``, ``stage_dq``."""
+    """The state of an RK4 stage, (q + step q', dq + step dq'), written into ``stage_q``,
+    ``stage_dq``."""
     for j in range(q.shape[0]):
         stage_q[j] = q[j] + step * q_slope[j]
         stage_dq[j] = dq[j] + step * dq_slope[j]
 
 
-@kernel
-def rk4_combine(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h):
-    """One classical RK4 step from the four stages' slopes: x + h/6 (k0 + 2 k1 + 2 k2 + k3)."""
-    n = q.shape[0]
-    next_q, next_dq = np.empty(n), np.empty(n)
-    rk4_combine_into(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h, next_q, next_dq)
-    return next_q, next_dq
-
-
 @kernel(inline=True)
 def rk4_combine_into(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h, next_q, next_dq):
-    """:func:`rk4_combine` written into ``next_q``, ``next_dq``; they may be ``q`` and ``dq``
-    themselves (each joint's values are read before they are written)."""
+    """One classical RK4 step from the four stages' slopes, x + h/6 (k0 + 2 k1 + 2 k2 + k3),
+    written into ``next_q``, ``next_dq``; they may be ``q`` and ``dq`` themselves (each joint's
+    values are read before they are written)."""
     for j in range(q.shape[0]):
         position = q[j] + (h / 6.0) * (v0[j] + 2.0 * v1[j] + 2.0 * v2[j] + v3[j])
         velocity = dq[j] + (h / 6.0) * (a0[j] + 2.0 * a1[j] + 2.0 * a2[j] + a3[j])
         next_q[j], next_dq[j] = position, velocity
+
+
+@kernel(inline=True)
+def rk4_substep_start_into(rows, substep):
+    """A substep's first stage: its (q, dq) and sat(tau) + tau_d(start) - tau_f(dq)."""
+    for j in range(rows.shape[1]):
+        rows[RK4_STAGE_Q, j] = rows[RK4_Q, j]
+        rows[RK4_STAGE_DQ, j] = rows[RK4_DQ, j]
+    rk4_stage_torque_into(rows[RK4_DQ], rows[RK4_APPLIED], rows[int(rows[RK4_TABLE, 0]) + 3 * substep],
+                          rows[RK4_VISCOUS], rows[RK4_COULOMB], rows[RK4_STAGE_TORQUE])
+
+
+@kernel(inline=True)
+def rk4_next_stage_into(acceleration, rows):
+    """After ABA's ``acceleration`` at the interval's stage rows[RK4_STAGE] (substep stage // 4,
+    stage % 4 of it): the next stage's state and torque; after a substep's last stage the RK4 step
+    into (q, dq) and the next substep's first stage. Returns whether the interval ended."""
+    index, substeps, h = int(rows[RK4_STAGE, 0]), int(rows[RK4_SUBSTEPS, 0]), rows[RK4_H, 0]
+    rows[RK4_STAGE, 0] = index + 1
+    substep, stage = index // RK4_STAGES, index % RK4_STAGES
+    middle = int(rows[RK4_TABLE, 0]) + 3 * substep + 1  # tau_d's row at the substep's middle; + 1: its end
+    q, dq = rows[RK4_Q], rows[RK4_DQ]
+    n = q.shape[0]
+    if stage == 0:
+        for j in range(n):
+            rows[RK4_A0, j] = acceleration[j]
+        rk4_stage_into(q, dq, dq, rows[RK4_A0], 0.5 * h, rows[RK4_STAGE_Q], rows[RK4_STAGE_DQ])
+        slope, disturbance = RK4_V1, middle
+    elif stage == 1:
+        for j in range(n):
+            rows[RK4_A1, j] = acceleration[j]
+        rk4_stage_into(q, dq, rows[RK4_V1], rows[RK4_A1], 0.5 * h, rows[RK4_STAGE_Q], rows[RK4_STAGE_DQ])
+        slope, disturbance = RK4_V2, middle
+    elif stage == 2:
+        for j in range(n):
+            rows[RK4_A2, j] = acceleration[j]
+        rk4_stage_into(q, dq, rows[RK4_V2], rows[RK4_A2], h, rows[RK4_STAGE_Q], rows[RK4_STAGE_DQ])
+        slope, disturbance = RK4_V3, middle + 1
+    else:
+        rk4_combine_into(q, dq, dq, rows[RK4_V1], rows[RK4_V2], rows[RK4_V3], rows[RK4_A0], rows[RK4_A1],
+                         rows[RK4_A2], acceleration, h, q, dq)
+        if substep + 1 == substeps:
+            return True
+        rk4_substep_start_into(rows, substep + 1)
+        return False
+    for j in range(n):
+        rows[slope, j] = rows[RK4_STAGE_DQ, j]
+    rk4_stage_torque_into(rows[RK4_STAGE_DQ], rows[RK4_APPLIED], rows[disturbance], rows[RK4_VISCOUS],
+                          rows[RK4_COULOMB], rows[RK4_STAGE_TORQUE])
+    return False
+
+
+@kernel(inline=True)
+def rk4_start_into(rows):
+    """The interval's first stage (:func:`rk4_substep_start_into`)."""
+    rows[RK4_STAGE, 0] = 0
+    rk4_substep_start_into(rows, 0)
+
+
+@kernel(allocation_free=True)
+def rk4_start(rows):
+    """:func:`rk4_start_into`."""
+    rk4_start_into(rows)
+
+
+@kernel(allocation_free=True)
+def rk4_next_stage(acceleration, rows):
+    """:func:`rk4_next_stage_into`: True once the interval ended."""
+    return rk4_next_stage_into(acceleration, rows)
 
 
 class UrdfPlant:
@@ -156,11 +219,11 @@ class UrdfPlant:
         self.position = np.zeros(n) if position is None else arm.joint_vector(position, "position").copy()
         self.velocity = np.zeros(n) if velocity is None else arm.joint_vector(velocity, "velocity").copy()
         self.applied_torque = np.zeros(n)  # held over [t_{k-1}, t_k]; 0 before k = 0
-        zeros = np.zeros(n)
-        self._no_disturbance = zeros
-        self._stage_torque = entry_point(rk4_stage_torque, zeros, zeros, zeros, arm.viscous, arm.coulomb)
-        self._stage = entry_point(rk4_stage, *[zeros] * 4, 0.0, zeros, zeros, arm.viscous, arm.coulomb)
-        self._combine = entry_point(rk4_combine, *[zeros] * 10, 0.0)
+        # the interval's arrays, tau_d's rows zero without a disturbance
+        self._rows = rk4_rows(n, self.substeps, RK4_ROWS, RK4_ROWS + 3 * self.substeps, arm.viscous, arm.coulomb)
+        scratch = self._rows.copy()  # what the entry points' compilations run on
+        self._start = entry_point(rk4_start, scratch)
+        self._next_stage = entry_point(rk4_next_stage, np.zeros(n), scratch)
 
     @property
     def time(self) -> float:
@@ -185,33 +248,25 @@ class UrdfPlant:
     def integrate(self, t: float, q: np.ndarray, dq: np.ndarray, applied: np.ndarray,
                   interval: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(q, dq) at t + ``interval`` (default: dt) from (q, dq) at t, holding ``applied`` (already
-        saturated): RK4 in ``substeps`` equal steps, ABA at each stage (:func:`rk4_stage`,
-        :func:`rk4_combine`). A pure function of its arguments."""
-        arm = self.arm
-        viscous, coulomb, aba = arm.viscous, arm.coulomb, arm.aba
-        stage, stage_torque, combine = self._stage, self._stage_torque, self._combine
-        q, dq = joint_vector(q, arm.n), joint_vector(dq, arm.n)
-        applied = joint_vector(applied, arm.n)
+        saturated): RK4 in ``substeps`` equal steps h, ABA at each stage, tau_d at each step's
+        start, middle and end (:func:`rk4_start`, :func:`rk4_next_stage`). A pure function of its
+        arguments."""
+        arm, rows = self.arm, self._rows
+        rows[RK4_Q], rows[RK4_DQ] = joint_vector(q, arm.n), joint_vector(dq, arm.n)
+        rows[RK4_APPLIED] = joint_vector(applied, arm.n)
         h = (self.dt if interval is None else interval) / self.substeps
-        half = _STAGE_OFFSET[1] * h
-        for i in range(self.substeps):
-            start = t + i * h
-            if self.disturbance is None:
-                begin = middle = end = self._no_disturbance
-            else:
-                begin = joint_vector(self.disturbance(start), arm.n)
-                middle = joint_vector(self.disturbance(start + half), arm.n)
-                end = joint_vector(self.disturbance(start + h), arm.n)
-            # ABA returns a fresh contiguous float64 vector: what the entry points take
-            v0, a0 = dq, aba(q, dq, stage_torque(dq, applied, begin, viscous, coulomb))
-            q1, v1, torque = stage(q, dq, v0, a0, half, applied, middle, viscous, coulomb)
-            a1 = aba(q1, v1, torque)
-            q2, v2, torque = stage(q, dq, v1, a1, half, applied, middle, viscous, coulomb)
-            a2 = aba(q2, v2, torque)
-            q3, v3, torque = stage(q, dq, v2, a2, h, applied, end, viscous, coulomb)
-            a3 = aba(q3, v3, torque)
-            q, dq = combine(q, dq, v0, v1, v2, v3, a0, a1, a2, a3, h)
-        return q, dq
+        rows[RK4_H, 0] = h
+        if self.disturbance is not None:
+            for i in range(self.substeps):
+                start = t + i * h
+                for row, time in enumerate((start, start + 0.5 * h, start + h), start=RK4_ROWS + 3 * i):
+                    rows[row] = joint_vector(self.disturbance(time), arm.n)
+        self._start(rows)
+        aba, next_stage, stage_q, stage_dq, stage_torque = (arm.aba, self._next_stage, rows[RK4_STAGE_Q],
+                                                            rows[RK4_STAGE_DQ], rows[RK4_STAGE_TORQUE])
+        while not next_stage(aba(stage_q, stage_dq, stage_torque), rows):
+            pass
+        return rows[RK4_Q].copy(), rows[RK4_DQ].copy()
 
     def apply(self, command: Sequence[float]) -> None:
         """Hold sat(command) over one period (eq 11) and advance to the next step."""

@@ -8,19 +8,20 @@ One period k, in this order (D = ``controller.estimate_delay``):
    ``computeCoriolisMatrix`` C0(q, dq) and ``computeGeneralizedGravity`` G0(q) at the measured
    state, then :func:`_observe_and_control`: eq 19-23 over [t_{k-1}, t_k] from the nominal arm's
    ABA M0^-1 (tau - C0 dq - G0) at the interval's start, both plausibility checks of d_hat_k,
-   and the control: eq 41 with d_hat_{k-D}, the step's trace row, and the torque of the plant's
-   first RK4 stage, sat(tau_k) + tau_d(t_k) - tau_f(dq_k). An implausible estimate stops the
-   kernel before the control: it is projected or restarts the observer in Python
+   and the control: eq 41 with d_hat_{k-D}, the step's trace row, the period's tau_d at each
+   RK4 substep's start, middle and end, and the plant's first RK4 stage. An implausible estimate
+   stops the kernel before the control: it is projected or restarts the observer in Python
    (:func:`~fts_control.core.components.plausible_estimate`), as in the observer, and
    :func:`_control` controls (as at k = 0, where no observer period comes first);
 2. the nominal arm's ABA at (q_k, dq_k) under sat(tau_k) and the true arm's ABA at the first RK4
    stage, then :func:`_first_stage`: the logged true d of eq 18 (their difference) and the next
    stage;
 3. the true arm's ABA at each further RK4 stage (``integration_substeps`` x 4 stages a period),
-   each followed by :func:`_stage`, which writes the next stage's state and torque, or after a
-   substep's last stage the RK4 step; the period's last one, :func:`_last_stage`, starts period
-   k + 1 (the divergence check, the measured state with its noise, d_hat_k kept, the goal at
-   t_{k+1}).
+   each followed by :func:`~fts_control.core.components.rk4_next_stage` (the RK4 of
+   :class:`~fts_control.core.components.UrdfPlant`, on the first rows of the loop's array),
+   which writes the next stage's state and torque, or after a substep's last stage the RK4
+   step; the period's last one, :func:`_last_stage`, starts period k + 1 (the divergence check,
+   the measured state with its noise, d_hat_k kept, the goal at t_{k+1}).
 
 The kernels run the inline kernels of the node-facing components
 (:mod:`fts_control.core.components`) on the same numbers, and each Pinocchio call has the
@@ -37,8 +38,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.components import (
-    checked_update_into, plausible_estimate, rk4_combine_into, rk4_stage_into, rk4_stage_torque_into,
-    store_finite_state,
+    RK4_APPLIED, RK4_DQ, RK4_H, RK4_Q, RK4_ROWS, RK4_STAGE_DQ, RK4_STAGE_Q, RK4_STAGE_TORQUE, RK4_STAGES, RK4_SUBSTEPS,
+    RK4_TABLE, checked_update_into, plausible_estimate, rk4_next_stage, rk4_next_stage_into, rk4_rows,
+    rk4_start_into, store_finite_state,
 )
 from ..core.controllers import controller_step_into
 from ..core.functions import surface_alphas
@@ -50,29 +52,25 @@ from ..core.references import (
 from .loop import _state_diverged, _trace_from, estimate_delay, measurement_noise
 from .trace import DIVERGENCE_LIMIT, TRACE_NAMES, Trace
 
-# The run's vectors, one row each of ``rows`` (n joints), then its scalars, each in column 0 of
-# its own row (so that a kernel takes ``rows`` and little else):
-ROW_COUNT = 57
-(Q, DQ,  # the true arm's state: q_k, dq_k at a period's start, then each RK4 substep's start
- STAGE_Q, STAGE_DQ, STAGE_TORQUE,  # what the true arm's ABA takes at the current RK4 stage
- V1, V2, V3, A0, A1, A2,  # the stages' slopes (v0 is the substep's dq; a3 is the last ABA)
- DISTURBANCE, VISCOUS, COULOMB, TORQUE_LIMIT,  # tau_d at the stage's time; tau_f's coefficients; tau_max
+# The run's arrays in one: the true arm's RK4 rows (RK4_ROWS, fts_control.core.components), then
+# the loop's vectors, one row each (n joints), and scalars, each in column 0 of its own row (so
+# that a kernel takes ``rows`` and little else), then the period's tau_d (3 rows a substep).
+LOOP_ROWS = 40
+(TORQUE_LIMIT,  # tau_max
  SEEN_Q, SEEN_DQ,  # the state the observer and the controller receive (with the noise)
  PREVIOUS_Q, PREVIOUS_DQ,  # the observer's interval start
  ESTIMATE, PREVIOUS_ESTIMATE, EPSILON3, S1,  # d_hat_k, d_hat_{k-1}, eps3_hat, s1
  FREE,  # the nominal ABA at (q_k, dq_k) under sat(tau_k)
  DESIRED_Q, DESIRED_DQ, DESIRED_DDQ,
  GOAL_OFFSET, GOAL_AMPLITUDE, GOAL_FREQUENCY, GOAL_PHASE,  # scenario 3's sinusoids
- COMMAND, APPLIED, SURFACE, ETA, NEXT_ETA,  # tau (eq 41), sat(tau), s, eta used, eta of the next period
+ COMMAND, SURFACE, ETA, NEXT_ETA,  # tau (eq 41), s, eta used, eta of the next period (sat(tau): RK4_APPLIED)
  ERROR, ERROR_RATE, INNER, EXCESS,  # controller_workspace
  BOUND, REACHABLE, UNIT, COLUMN, FORWARD,  # plausibility_workspace (with LOWER)
- STEP, STAGE,  # k, and the RK4 stage of the period whose ABA comes next (0 .. 4 substeps - 1)
- STEPS, PERIOD, SUBSTEPS, DELAYED,  # the run's: steps, dt [s], RK4 substeps, D
+ STEP, STEPS, PERIOD, DELAYED,  # k; the run's steps, dt [s] and D
  SCENARIO, AMPLITUDE, FREQUENCY,  # the scenario and tau_d's DisturbanceShape
  ESTIMATE_LIMIT, ACCELERATION_LIMIT, DIVERGENCE,  # the observer's plausibility bounds; DIVERGENCE_LIMIT
- ) = range(ROW_COUNT)
+ ) = range(RK4_ROWS, RK4_ROWS + LOOP_ROWS)
 INERTIA, LOWER = range(2)  # the n x n matrices of ``squares``: M0(q) symmetrized, Cholesky's factor
-STAGES = 4  # of classical RK4
 
 
 @kernel(inline=True)
@@ -85,17 +83,11 @@ def _symmetrize_into(matrix, symmetric):
 
 
 @kernel(inline=True)
-def _shape(rows):
-    """The run's tau_d shape and scenario."""
-    return DisturbanceShape(rows[AMPLITUDE, 0], rows[FREQUENCY, 0]), int(rows[SCENARIO, 0])
-
-
-@kernel(inline=True)
 def _period_start(k, rows, noise):
     """Step k's start: True if the state diverged; else the state the observer and the controller
     receive (q_k, dq_k plus step k's noise, if ``noise`` has steps), d_hat_{k-1} kept, and q_d,
     dq_d, ddq_d at t_k = k dt."""
-    q, dq = rows[Q], rows[DQ]
+    q, dq = rows[RK4_Q], rows[RK4_DQ]
     if _state_diverged(q, dq, rows[DIVERGENCE, 0]):
         return True
     noisy = noise.shape[0] > 0
@@ -103,7 +95,7 @@ def _period_start(k, rows, noise):
         rows[SEEN_Q, j] = q[j] + noise[k, 0, j] if noisy else q[j]
         rows[SEEN_DQ, j] = dq[j] + noise[k, 1, j] if noisy else dq[j]
         rows[PREVIOUS_ESTIMATE, j] = rows[ESTIMATE, j]
-    rows[STEP, 0], rows[STAGE, 0] = k, 0
+    rows[STEP, 0] = k
     t = k * rows[PERIOD, 0]
     scenario = int(rows[SCENARIO, 0])
     if scenario == SINUSOIDS_PER_JOINT:
@@ -115,60 +107,16 @@ def _period_start(k, rows, noise):
 
 
 @kernel(inline=True)
-def _substep_start(rows, start):
-    """An RK4 substep's first stage: the substep's (q, dq) and sat(tau) + tau_d(start) - tau_f(dq)."""
-    for j in range(rows.shape[1]):
-        rows[STAGE_Q, j] = rows[Q, j]
-        rows[STAGE_DQ, j] = rows[DQ, j]
-    shape, scenario = _shape(rows)
-    shaped_disturbance_into(scenario, shape, start, rows[DISTURBANCE])
-    rk4_stage_torque_into(rows[DQ], rows[APPLIED], rows[DISTURBANCE], rows[VISCOUS], rows[COULOMB],
-                          rows[STAGE_TORQUE])
-
-
-@kernel(inline=True)
-def _next_stage(acceleration, rows):
-    """After the true arm's ABA ``acceleration`` at the period's RK4 stage ``rows[STAGE]``
-    (substep stage // 4 of step h = dt / substeps, stage % 4 of it): the next stage's state and
-    torque, the scheme of :meth:`fts_control.core.components.UrdfPlant.integrate`; after a
-    substep's last stage the RK4 step into (q, dq) and the next substep's first stage. Returns
-    whether the period ended."""
-    index, substeps, dt = int(rows[STAGE, 0]), int(rows[SUBSTEPS, 0]), rows[PERIOD, 0]
-    rows[STAGE, 0] = index + 1
-    t, h = rows[STEP, 0] * dt, dt / substeps
-    substep, stage = index // STAGES, index % STAGES
-    start, half = t + substep * h, 0.5 * h
-    shape, scenario = _shape(rows)
-    q, dq = rows[Q], rows[DQ]
-    n = q.shape[0]
-    if stage == 0:
-        for j in range(n):
-            rows[A0, j] = acceleration[j]
-        rk4_stage_into(q, dq, dq, rows[A0], half, rows[STAGE_Q], rows[STAGE_DQ])
-        shaped_disturbance_into(scenario, shape, start + half, rows[DISTURBANCE])
-        slope = V1
-    elif stage == 1:  # tau_d at the same middle time
-        for j in range(n):
-            rows[A1, j] = acceleration[j]
-        rk4_stage_into(q, dq, rows[V1], rows[A1], half, rows[STAGE_Q], rows[STAGE_DQ])
-        slope = V2
-    elif stage == 2:
-        for j in range(n):
-            rows[A2, j] = acceleration[j]
-        rk4_stage_into(q, dq, rows[V2], rows[A2], h, rows[STAGE_Q], rows[STAGE_DQ])
-        shaped_disturbance_into(scenario, shape, start + h, rows[DISTURBANCE])
-        slope = V3
-    else:
-        rk4_combine_into(q, dq, dq, rows[V1], rows[V2], rows[V3], rows[A0], rows[A1], rows[A2], acceleration, h, q, dq)
-        if substep + 1 == substeps:
-            return True
-        _substep_start(rows, t + (substep + 1) * h)
-        return False
-    for j in range(n):
-        rows[slope, j] = rows[STAGE_DQ, j]
-    rk4_stage_torque_into(rows[STAGE_DQ], rows[APPLIED], rows[DISTURBANCE], rows[VISCOUS], rows[COULOMB],
-                          rows[STAGE_TORQUE])
-    return False
+def _period_disturbance_into(rows, t):
+    """tau_d at each RK4 substep's start, middle and end of the period from t, into its rows (as
+    :meth:`~fts_control.core.components.UrdfPlant.integrate` evaluates it)."""
+    shape, scenario = DisturbanceShape(rows[AMPLITUDE, 0], rows[FREQUENCY, 0]), int(rows[SCENARIO, 0])
+    h, first = rows[RK4_H, 0], int(rows[RK4_TABLE, 0])
+    for i in range(int(rows[RK4_SUBSTEPS, 0])):
+        start = t + i * h
+        shaped_disturbance_into(scenario, shape, start, rows[first + 3 * i])
+        shaped_disturbance_into(scenario, shape, start + 0.5 * h, rows[first + 3 * i + 1])
+        shaped_disturbance_into(scenario, shape, start + h, rows[first + 3 * i + 2])
 
 
 @kernel(allocation_free=True)
@@ -216,20 +164,21 @@ def _control_into(coriolis, gravity, rows, squares, traces, controller):
     controller_step_into(controller, surface_alphas(controller.surface.delta), squares[INERTIA], coriolis, gravity,
                          rows[SEEN_Q], rows[SEEN_DQ], rows[DESIRED_Q], rows[DESIRED_DQ], rows[DESIRED_DDQ], used,
                          rows[ETA], dt, (rows[ERROR], rows[ERROR_RATE], rows[INNER], rows[EXCESS]), rows[COMMAND],
-                         rows[APPLIED], rows[SURFACE], rows[NEXT_ETA])
+                         rows[RK4_APPLIED], rows[SURFACE], rows[NEXT_ETA])
     for j in range(rows.shape[1]):  # the rows of TRACE_NAMES; 7, the true d, after the first RK4 stage
-        traces[0, k, j] = rows[Q, j]
-        traces[1, k, j] = rows[DQ, j]
+        traces[0, k, j] = rows[RK4_Q, j]
+        traces[1, k, j] = rows[RK4_DQ, j]
         traces[2, k, j] = rows[DESIRED_Q, j]
         traces[3, k, j] = rows[DESIRED_DQ, j]
         traces[4, k, j] = rows[COMMAND, j]
-        traces[5, k, j] = rows[APPLIED, j]
+        traces[5, k, j] = rows[RK4_APPLIED, j]
         traces[6, k, j] = used[j]
         traces[8, k, j] = rows[EPSILON3, j]
         traces[9, k, j] = rows[ETA, j]
         traces[10, k, j] = rows[SURFACE, j]
         rows[ETA, j] = rows[NEXT_ETA, j]
-    _substep_start(rows, k * dt)
+    _period_disturbance_into(rows, k * dt)
+    rk4_start_into(rows)
 
 
 @kernel(allocation_free=True)
@@ -240,20 +189,14 @@ def _first_stage(nominal, acceleration, rows, traces):
     for j in range(rows.shape[1]):
         traces[7, k, j] = acceleration[j] - nominal[j]
         rows[FREE, j] = nominal[j]
-    _next_stage(acceleration, rows)
-
-
-@kernel(allocation_free=True)
-def _stage(acceleration, rows):
-    """:func:`_next_stage` after the true arm's ABA at one of the period's middle RK4 stages."""
-    _next_stage(acceleration, rows)
+    rk4_next_stage_into(acceleration, rows)
 
 
 @kernel(allocation_free=True)
 def _last_stage(acceleration, rows, noise):
     """The period's last RK4 step, then :func:`_period_start` of step k + 1 if there is one: True
     if its state diverged."""
-    _next_stage(acceleration, rows)
+    rk4_next_stage_into(acceleration, rows)
     k = int(rows[STEP, 0]) + 1
     if k == int(rows[STEPS, 0]):
         return False
@@ -269,16 +212,19 @@ def simulate_urdf(config: SystemConfig) -> Trace:
     crba, bias_forces, aba = pinocchio.crba, pinocchio.nonLinearEffects, pinocchio.aba
     coriolis_matrix, gravity_torque = pinocchio.computeCoriolisMatrix, pinocchio.computeGeneralizedGravity
     steps = config.steps
-    n, dt, middle = len(config.joint_names), config.control_period, STAGES * config.substeps - 2
+    n, dt, substeps = len(config.joint_names), config.control_period, config.substeps
+    middle = RK4_STAGES * substeps - 2  # the RK4 stages between the period's first and last
     controller, observer = config.controller, config.observer
     nominal, true = config.arm.copy(), config.true_arm.copy()  # their own pinocchio.Data
     nominal_model, nominal_data, true_model, true_data = nominal.model, nominal.data, true.model, true.data
-    rows, squares = np.zeros((ROW_COUNT, n)), np.zeros((2, n, n))
-    rows[Q], rows[DQ], rows[EPSILON3] = config.initial_position, config.initial_velocity, config.epsilon3_initial
-    rows[VISCOUS], rows[COULOMB], rows[TORQUE_LIMIT] = true.viscous, true.coulomb, config.torque_limit
+    disturbance = RK4_ROWS + LOOP_ROWS  # the period's tau_d from this row on
+    rows = rk4_rows(n, substeps, disturbance, disturbance + 3 * substeps, true.viscous, true.coulomb)
+    squares = np.zeros((2, n, n))
+    rows[RK4_Q], rows[RK4_DQ], rows[EPSILON3] = config.initial_position, config.initial_velocity, config.epsilon3_initial
+    rows[TORQUE_LIMIT], rows[RK4_H, 0] = config.torque_limit, dt / substeps
     if config.goal is not None:
         rows[GOAL_OFFSET], rows[GOAL_AMPLITUDE], rows[GOAL_FREQUENCY], rows[GOAL_PHASE] = config.goal
-    scalars = {STEPS: steps, PERIOD: dt, SUBSTEPS: config.substeps, DELAYED: estimate_delay(config),
+    scalars = {STEPS: steps, PERIOD: dt, DELAYED: estimate_delay(config),
                SCENARIO: config.scenario, AMPLITUDE: config.disturbance.amplitude,
                FREQUENCY: config.disturbance.frequency, ESTIMATE_LIMIT: observer.estimate_limit,
                ACCELERATION_LIMIT: config.observer_acceleration_limit, DIVERGENCE: DIVERGENCE_LIMIT}
@@ -289,8 +235,8 @@ def simulate_urdf(config: SystemConfig) -> Trace:
     noisy = noise is not None
     noise = np.zeros((0, 2, n)) if noise is None else noise
     q, dq, seen_q, seen_dq, previous_q, previous_dq, applied, free, stage_q, stage_dq, stage_torque = (
-        rows[Q], rows[DQ], rows[SEEN_Q], rows[SEEN_DQ], rows[PREVIOUS_Q], rows[PREVIOUS_DQ], rows[APPLIED],
-        rows[FREE], rows[STAGE_Q], rows[STAGE_DQ], rows[STAGE_TORQUE])
+        rows[RK4_Q], rows[RK4_DQ], rows[SEEN_Q], rows[SEEN_DQ], rows[PREVIOUS_Q], rows[PREVIOUS_DQ],
+        rows[RK4_APPLIED], rows[FREE], rows[RK4_STAGE_Q], rows[RK4_STAGE_DQ], rows[RK4_STAGE_TORQUE])
     estimate, epsilon3, s1 = rows[ESTIMATE], rows[EPSILON3], rows[S1]
     # compiled (or loaded) for the types of the arrays Pinocchio returns, running on scratch copies
     vector, matrix = np.zeros(n), np.eye(n)
@@ -300,7 +246,7 @@ def simulate_urdf(config: SystemConfig) -> Trace:
                                       work_squares, work_traces, observer, controller)
     control = entry_point(_control, matrix, matrix, vector, work, work_squares, work_traces, controller)
     first_stage = entry_point(_first_stage, vector, vector, work, work_traces)
-    stage = entry_point(_stage, vector, work)
+    stage = entry_point(rk4_next_stage, vector, work)
     last_stage = entry_point(_last_stage, vector, work, noise)
     restarts, since_restart = 0, np.inf  # since_restart: seconds of state intervals since the newest restart
     diverged = start(rows, noise)
