@@ -332,3 +332,36 @@ def test_urdf_plant_is_deterministic_and_adds_the_disturbance(ur5):
     for _ in range(10):
         shifted.apply(np.full(6, 3.0))
     assert np.allclose(constant[0], shifted.position, rtol=0.0, atol=1e-14)
+
+
+def test_urdf_plant_steps_classical_rk4_with_tau_d_at_each_stage_time_bit_for_bit(ur5):
+    """RK4 of forward_dynamics (friction included) under the held torque plus tau_d at each
+    stage's time, written out in numpy: the plant's compiled stages give the same bits."""
+    true = ur5.scaled(1.1, viscous=0.5, coulomb=1.0)
+    q, dq = next(random_states(true, 1, seed=8))
+    applied = np.random.default_rng(9).uniform(-20.0, 20.0, 6)
+
+    def disturbance(t):
+        return 1.0 + 0.5 * np.sin(2.0 * np.pi * np.arange(1, 7) * t)
+
+    t, interval, substeps = 0.37, 0.003, 3
+    plant = UrdfPlant(true, interval, substeps, disturbance=disturbance)
+    expected_q, expected_dq = q, dq
+    h = interval / substeps
+    for i in range(substeps):
+        start = t + i * h
+
+        def slope(time, position, velocity):
+            return true.forward_dynamics(position, velocity, applied + disturbance(time))
+
+        v0, a0 = expected_dq, slope(start, expected_q, expected_dq)
+        v1 = expected_dq + 0.5 * h * a0
+        a1 = slope(start + 0.5 * h, expected_q + 0.5 * h * v0, v1)
+        v2 = expected_dq + 0.5 * h * a1
+        a2 = slope(start + 0.5 * h, expected_q + 0.5 * h * v1, v2)
+        v3 = expected_dq + h * a2
+        a3 = slope(start + h, expected_q + h * v2, v3)
+        expected_q = expected_q + (h / 6.0) * (v0 + 2.0 * v1 + 2.0 * v2 + v3)
+        expected_dq = expected_dq + (h / 6.0) * (a0 + 2.0 * a1 + 2.0 * a2 + a3)
+    position, velocity = plant.integrate(t, q, dq, applied)
+    assert np.array_equal(position, expected_q) and np.array_equal(velocity, expected_dq)

@@ -158,7 +158,7 @@ def _control(inertia, coriolis, gravity, rows, squares, traces, controller):
 @kernel(inline=True)
 def _control_into(coriolis, gravity, rows, squares, traces, controller):
     """Step k's control (eq 41 with M0, C0, G0 at the measured state and d_hat_{k-D}), its trace
-    row but the true d, eta advanced, and the plant's first RK4 stage at t_k."""
+    row but the true d, eta advanced, the period's tau_d and the plant's first RK4 stage at t_k."""
     k, dt = int(rows[STEP, 0]), rows[PERIOD, 0]
     used = rows[PREVIOUS_ESTIMATE] if rows[DELAYED, 0] == 1.0 else rows[ESTIMATE]
     controller_step_into(controller, surface_alphas(controller.surface.delta), squares[INERTIA], coriolis, gravity,
