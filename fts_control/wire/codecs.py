@@ -261,6 +261,7 @@ class StampedArrayCodec(_LayoutReader):
         n = len(joint_names)
         self._template = Float64MultiArrayTemplate(stamped_layout(topic, joint_names, block_steps), HEADER_LENGTH,
                                                    HEADER_LENGTH + (block_steps or 1) * len(topic.fields) * n)
+        self._rows = self._template.data[HEADER_LENGTH:].reshape(-1, n)  # one step's rows (encode)
         super().__init__()
         # decode's fast path, for a one-step layout one message has passed every check with:
         self._fast_layout: MultiArray | None = None  # the reader's first message of that layout
@@ -282,7 +283,10 @@ class StampedArrayCodec(_LayoutReader):
         if self.block_steps is not None:
             raise ValueError(f"this {self.topic.name} codec writes blocks of {self.block_steps} steps: use encode_block")
         self._check_rows(rows)
-        return self._template.encode((float(step), step_time(step, self.period) if time is None else time), *rows)
+        data = self._template.data
+        data[0], data[1] = step, step_time(step, self.period) if time is None else time
+        self._rows[:] = rows
+        return self._template.message()
 
     def encode_block(self, first_step: int, steps: Sequence[Sequence[np.ndarray]]) -> bytes:
         """``data = [k0, t_k0, *rows of k0, *rows of k0 + 1, ...]`` for ``block_steps`` steps."""
@@ -384,7 +388,10 @@ class CommandCodec:
         self._reader = Float64MultiArrayReader()
 
     def encode(self, command: np.ndarray) -> bytes:
-        return self._template.encode(command)
+        if len(command) != self.size:
+            raise ValueError(f"Float64MultiArray data of {len(command)} values, expected {self.size}")
+        self._template.data[:] = command
+        return self._template.message()
 
     def decode(self, raw: bytes) -> np.ndarray:
         """The n torques; MessageError on any fault."""
