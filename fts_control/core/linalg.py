@@ -20,13 +20,18 @@ def solve_spd_into(matrix, rhs, lower, forward, solution):
     Cholesky's m11 - m10^2 / m00 does)."""
     n = rhs.shape[0]
     if n == 2:
-        determinant = matrix[0, 0] * matrix[1, 1] - matrix[1, 0] * matrix[1, 0]
-        x0 = (matrix[1, 1] * rhs[0] - matrix[1, 0] * rhs[1]) / determinant
-        x1 = (matrix[0, 0] * rhs[1] - matrix[1, 0] * rhs[0]) / determinant
-        solution[0], solution[1] = x0, x1
+        solution[0], solution[1] = spd_2x2_solve(matrix[0, 0], matrix[1, 0], matrix[1, 1], rhs[0], rhs[1])
         return
     cholesky_into(matrix, lower)
     cholesky_solve_into(lower, rhs, forward, solution)
+
+
+@kernel(inline=True)
+def spd_2x2_solve(m00, m10, m11, r0, r1):
+    """(x0, x1) with [[m00, m10], [m10, m11]] x = (r0, r1), by the adjugate (:func:`solve_spd_into`'s
+    n = 2 case, on scalars)."""
+    determinant = m00 * m11 - m10 * m10
+    return (m11 * r0 - m10 * r1) / determinant, (m00 * r1 - m10 * r0) / determinant
 
 
 @kernel(inline=True)

@@ -13,8 +13,8 @@ from collections import namedtuple
 import numpy as np
 
 from .jit import kernel
-from .linalg import solve_spd_into
-from .two_link import TWO_LINK, two_link_terms
+from .linalg import solve_spd_into, spd_2x2_solve
+from .two_link import TWO_LINK, two_link_entries, two_link_terms
 
 # coriolis_form: which C(q, dq) a model returns.
 CORIOLIS_CHRISTOFFEL = 0  # textbook Christoffel symbols: satisfies Property 2.3.2
@@ -118,9 +118,13 @@ def dynamics_workspace(n):
 @kernel(inline=True)
 def forward_dynamics_into(model, q, dq, torque, workspace, acceleration):
     """Allocation-free :func:`forward_dynamics`: writes ddq into ``acceleration``."""
+    n = q.shape[0]
+    if n == 2:
+        acceleration[0], acceleration[1] = two_joint_forward_dynamics(model, q[0], q[1], dq[0], dq[1], torque[0],
+                                                                      torque[1])
+        return
     inertia, coriolis, gravity, residual, lower, forward = workspace
     manipulator_terms_into(model, q, dq, inertia, coriolis, gravity)
-    n = q.shape[0]
     for i in range(n):
         total = torque[i] - gravity[i]
         for j in range(n):
@@ -129,6 +133,27 @@ def forward_dynamics_into(model, q, dq, torque, workspace, acceleration):
             total -= model.viscous[i] * dq[i] + model.coulomb[i] * np.sign(dq[i])
         residual[i] = total
     solve_spd_into(inertia, residual, lower, forward, acceleration)
+
+
+@kernel(inline=True)
+def two_joint_forward_dynamics(model, q0, q1, dq0, dq1, torque0, torque1):
+    """:func:`forward_dynamics_into` of a two-joint model (the eq 53 arm) on scalars: the same
+    operations in the same order, the same bits, in registers instead of the M, C, G and residual
+    arrays, whose stores and loads sat on the RK4 stages' critical path."""
+    if model.model_id != TWO_LINK:
+        raise ValueError("unknown model id")
+    m00, m01, m11, c00, c01, c10, c11, g0, g1 = two_link_entries(model.params, q0, q1, dq0, dq1, model.coriolis_form)
+    total0 = torque0 - g0
+    total0 -= c00 * dq0
+    total0 -= c01 * dq1
+    if model.viscous[0] != 0.0 or model.coulomb[0] != 0.0:
+        total0 -= model.viscous[0] * dq0 + model.coulomb[0] * np.sign(dq0)
+    total1 = torque1 - g1
+    total1 -= c10 * dq0
+    total1 -= c11 * dq1
+    if model.viscous[1] != 0.0 or model.coulomb[1] != 0.0:
+        total1 -= model.viscous[1] * dq1 + model.coulomb[1] * np.sign(dq1)
+    return spd_2x2_solve(m00, m01, m11, total0, total1)
 
 
 @kernel
