@@ -281,3 +281,11 @@ def test_the_controllers_predictor_keeps_no_command_per_state_without_a_latency_
             predictor.predict(time, position, velocity, estimate)
             predictor.sent(time, np.zeros(2))
         assert len(predictor._sent) == kept, latency
+
+
+def test_only_given_several_times_selects_every_figure_named_in_the_benchmarks_order():
+    from fts_control.commands.bench import _selected
+
+    assert _selected(["urdf_panda", "simulate,urdf_ur5"]) == ["simulate", "urdf_ur5", "urdf_panda"]
+    assert _selected(None) == list(FIGURES)
+    assert _selected(["simulate", "warp"]).startswith("--only simulate,warp: no figure warp")

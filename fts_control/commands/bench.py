@@ -65,7 +65,8 @@ def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("bench", help="every headline speed figure against a baseline beside it",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="short runs of every figure (under 2 minutes)")
-    parser.add_argument("--only", metavar="NAMES", help=f"comma-separated figures of {', '.join(FIGURES)} (default: all)")
+    parser.add_argument("--only", metavar="NAMES", action="append",
+                        help=f"comma-separated figures of {', '.join(FIGURES)}, also given several times (default: all)")
     parser.add_argument("--json", type=Path, metavar="PATH", help="write the figures as one JSON document")
     parser.add_argument("--against", type=Path, metavar="OLD.json",
                         help="print every figure against this earlier document, marking ratios moved by > 15 %%")
@@ -256,10 +257,11 @@ FIGURES = {"simulate": simulate_figure, "montecarlo": montecarlo_figure,
            "gc": gc_figure, "analyze": analyze_figure, "nodes": node_figures}
 
 
-def _selected(only: str | None) -> list[str] | str:
-    """The figures of ``--only`` in :data:`FIGURES` order, or the refusal's message."""
+def _selected(only: list[str] | None) -> list[str] | str:
+    """The figures of every ``--only`` in :data:`FIGURES` order, or the refusal's message."""
     if not only:
         return list(FIGURES)
+    only = ",".join(only)
     names = [name.strip() for name in only.split(",") if name.strip()]
     unknown = [name for name in names if name not in FIGURES]
     if unknown:
