@@ -123,7 +123,7 @@ def test_a_limit_file_of_this_arm_is_taken_instead_of_solving_it(tmp_path):
     out = tmp_path / "out"  # no lower bound, as a URDF arm's limit
     assert main(["tune", *SHORT, "--trials", "1", "--limit", str(path), "--out", str(out)]) == 0
     assert json.loads((out / "tune.json").read_text())["limit"] == {"feasible_time_s": 0.369, "lower_bound_s": None}
-    assert "feasible minimum time 0.369 s, lower bound - s (none for a URDF arm" in (out / "report.md").read_text()
+    assert "feasible minimum time 0.369 s, no lower bound (none for a URDF arm: docs/limit.md)." in (out / "report.md").read_text()
 
 
 def _trials(directory):

@@ -510,8 +510,9 @@ def report_markdown(document: dict[str, Any], points: Sequence[Point] = ()) -> s
     lines = [f"# fts-control tune: {document['trials']} trials, objective {document['objective']}", "",
              f"Tuned on {document['samples']} sampled runs ({document['spec']}); validated on "
              f"{document['validate']} fresh ones. Limit: "
-             + (f"feasible minimum time {feasible:.3f} s, lower bound {_cell(limit.get('lower_bound_s'))} s"
-                f"{'' if limit.get('lower_bound_s') is not None else ' (none for a URDF arm: docs/limit.md)'}."
+             + (f"feasible minimum time {feasible:.3f} s, "
+                + (f"lower bound {limit['lower_bound_s']:.3f} s." if limit.get("lower_bound_s") is not None
+                   else "no lower bound (none for a URDF arm: docs/limit.md).")
                 if feasible else f"none ({limit.get('error', 'not computed')})."), "",
              "| gains | nominal arm settling [s] | / feasible | validation failed | p50 [s] | p90 [s] | p90 / feasible "
              "| max [s] | AICE mean | peak tau / tau_max |", "|---|---|---|---|---|---|---|---|---|---|"]
