@@ -108,7 +108,8 @@ ADDITIONS = {
     "state_topic": "controller: ~/controller_state built and published at state_publish_rate",
     "decode": "each input decoded by the node's codecs",
     "compute": "decode, and the component's step per state (controller: on the newest estimate)",
-    "encode": "the per-state message encoded from the computed array (with compute) instead of prebuilt",
+    "encode": "the per-state message encoded by the node's codec (from the computed arrays with compute, else from "
+              "the prebuilt message's) instead of the prebuilt bytes",
     "diagnostics": "controller: each state's row added to the /controller/state block",
 }
 
@@ -145,6 +146,7 @@ class EmptyNode(Node):
             self.estimate = EstimateTemplate(config)
             self.estimate_codec = StampedArrayCodec(DISTURBANCE_ESTIMATE, names, period)
             self.observer = DisturbanceObserver(config) if "compute" in self.adds else None
+            self.zero_rows = (self._zeros,) * len(DISTURBANCE_ESTIMATE.fields)
             self.estimates = self._publisher(DISTURBANCE_ESTIMATE)
             if config.values["observer.torque_source"] == "command":
                 self._subscribe(EFFORT_COMMAND, ignore)
@@ -191,17 +193,17 @@ class EmptyNode(Node):
 
     def on_observer_state(self, raw: bytes) -> None:
         self.states += 1
+        rows = self.zero_rows
         if "decode" in self.adds:
             state = self.state_codec.decode(raw, require_effort=False)
             if self.observer is not None:
                 rows = (self.observer.update(state.position, state.velocity, state.effort, self.config.control_period),
                         self.observer.epsilon3, self.observer.sliding_variable)
-                if "encode" in self.adds:
-                    self.estimates.publish(self.estimate_codec.encode(stamp_key(state.stamp_ns), rows,
-                                                                      state.stamp_ns / NANOSECONDS))
-                    self.outputs += 1
-                    return
-        self.estimates.publish(self.estimate.for_state(raw))
+        if "encode" in self.adds:
+            stamp_ns = joint_state_stamp_ns(raw)
+            self.estimates.publish(self.estimate_codec.encode(stamp_key(stamp_ns), rows, stamp_ns / NANOSECONDS))
+        else:
+            self.estimates.publish(self.estimate.for_state(raw))
         self.outputs += 1
 
     def on_estimate(self, raw: bytes) -> None:
@@ -219,8 +221,8 @@ class EmptyNode(Node):
                 out = self.controller.step(state.position, state.velocity, self.config.initial_position, zeros, zeros,
                                            self.newest_estimate, self.config.control_period)
                 command = out.saturated
-                if "encode" in self.adds:
-                    raw_command = self.command_codec.encode(command)
+        if "encode" in self.adds:
+            raw_command = self.command_codec.encode(command)
         self.commands.publish(raw_command)
         self.outputs += 1
         if "diagnostics" in self.adds:
