@@ -163,7 +163,7 @@ def part_costs(role: str, variants: Sequence[str], duration: float, rounds: int,
     ``variants`` (each an ``empty_node --adds`` list, "" the plain empty node) in ``rounds``
     interleaved rounds of ``duration`` s runs at ``rate`` Hz: per variant the medians of the
     node's CPU per state, in all and per thread group, and of the arm's rate, with each run's
-    figures and the load average after it."""
+    figures and the host's one-minute load after it."""
     kinds = [None, *variants]
     runs: dict[str, list[dict]] = {AS_IT_IS if kind is None else kind: [] for kind in kinds}
     config = build({"duration": duration, "driver.rate": rate})
