@@ -13,7 +13,7 @@ from mcap.reader import make_reader
 from fts_control.analysis.campaign import CampaignRun, campaign_run, campaign_table, case_summary
 from fts_control.cli import main
 from fts_control.core.parameters import ParameterError
-from fts_control.commands.campaign import parse_case
+from fts_control.commands.campaign import parse_case, parse_cases
 
 
 def run_of(index: int, error: float | None, safe: int = 0, restarts: int = 0, failures=()) -> CampaignRun:
@@ -62,6 +62,13 @@ def test_a_case_names_its_file_and_rate():
     assert parse_case("config/panda.yaml@250")[::2] == ("panda@250", 250.0)
     name, file, rate = parse_case("scenario1@1000")
     assert (name, rate) == ("scenario1@1000", 1000.0) and Path(file).name == "scenario1.yaml"
+
+
+def test_two_files_of_one_name_are_told_apart_by_their_paths_and_a_case_given_twice_is_refused():
+    cases = parse_cases(["a/tuned.yaml@500", "b/tuned.yaml@500", "config/panda.yaml@250", "b/tuned.yaml@250"])
+    assert [name for name, _, _ in cases] == ["a/tuned.yaml@500", "b/tuned.yaml@500", "panda@250", "tuned@250"]
+    with pytest.raises(ParameterError, match="--case config/panda.yaml@250 given more than once"):
+        parse_cases(["config/panda.yaml@250", "config/panda.yaml@250"])
 
 
 @pytest.mark.ros

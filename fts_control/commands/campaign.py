@@ -107,14 +107,27 @@ def run_case(config, name: str, busy: int, args: argparse.Namespace) -> list[Cam
     return runs
 
 
+def parse_cases(texts: list[str]) -> list[tuple[str, str, float]]:
+    """Every --case's (name, file, rate) (:func:`parse_case`); where two files share a name (two
+    tuned.yaml of other directories) each is named by its path as given. ParameterError for a
+    case given twice."""
+    cases = [parse_case(text) for text in texts]
+    names = [name for name, _, _ in cases]
+    cases = [(f"{text.rpartition('@')[0]}@{rate:g}" if names.count(name) > 1 else name, file, rate)
+             for text, (name, file, rate) in zip(texts, cases)]
+    repeated = sorted({name for name, _, _ in cases if [n for n, _, _ in cases].count(name) > 1})
+    if repeated:
+        raise ParameterError(f"--case {', '.join(repeated)} given more than once")
+    return cases
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         if args.runs < 1 or args.busy < 0 or not args.duration > args.settled_after:
             raise ParameterError(f"--runs {args.runs} must be >= 1, --busy {args.busy} >= 0 and --duration "
                                  f"{args.duration} above --settled-after {args.settled_after}")
         cases = []
-        for text in args.case:
-            name, file, rate = parse_case(text)
+        for name, file, rate in parse_cases(args.case):
             values = load_parameter_file(file) | {"duration": args.duration, "driver.rate": rate}
             cases.append((name, build(values)))
     except (ParameterError, FileNotFoundError) as error:
