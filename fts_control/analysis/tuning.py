@@ -434,6 +434,8 @@ def settled_quantile(settling: np.ndarray, quantile: float) -> float | None:
     weight = position - low
     if weight == 0.0:
         value = ordered[low]
+    elif not np.isfinite(ordered[low + 1]):
+        return None
     else:
         value = ordered[low] + weight * (ordered[low + 1] - ordered[low])
     return float(value) if math.isfinite(value) else None
