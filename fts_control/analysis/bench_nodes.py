@@ -54,17 +54,11 @@ def round_order(round_index: int) -> list[str | None]:
 def empty_node_adds(adds: str):
     """The environment variable that empty_node's ``--adds`` defaults to, set to ``adds`` while
     the block runs (bring-up's children inherit this process's environment)."""
+    from ..bringup.monitor import environment_variable
     from ..nodes.empty_node import ADDS_ENVIRONMENT
 
-    before = os.environ.get(ADDS_ENVIRONMENT)
-    os.environ[ADDS_ENVIRONMENT] = adds
-    try:
+    with environment_variable(ADDS_ENVIRONMENT, adds):
         yield
-    finally:
-        if before is None:
-            del os.environ[ADDS_ENVIRONMENT]
-        else:
-            os.environ[ADDS_ENVIRONMENT] = before
 
 
 def graph_cpu(config: SystemConfig, priority: int, replaced: str | None, adds: str = "") -> dict:

@@ -31,18 +31,26 @@ def discovery_range(value: str | None) -> Iterator[None]:
     no init option for it; so it is set around that call and the caller's environment is left
     as it was. Not for use while another thread of the process initialises a ROS context.
     """
+    with environment_variable(DISCOVERY_RANGE, value):
+        yield
+
+
+@contextmanager
+def environment_variable(name: str, value: str | None) -> Iterator[None]:
+    """``name=value`` in this process's environment (which child processes inherit) for the
+    block only (``None``: unchanged), restored afterwards."""
     if value is None:
         yield
         return
-    previous = os.environ.get(DISCOVERY_RANGE)
-    os.environ[DISCOVERY_RANGE] = value
+    previous = os.environ.get(name)
+    os.environ[name] = value
     try:
         yield
     finally:
         if previous is None:
-            del os.environ[DISCOVERY_RANGE]
+            del os.environ[name]
         else:
-            os.environ[DISCOVERY_RANGE] = previous
+            os.environ[name] = previous
 
 
 class GraphMonitor:
