@@ -16,6 +16,7 @@ import json
 import shutil
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 from ..analysis.benchmark_verdict import judge_realtime
@@ -112,10 +113,10 @@ def parse_cases(texts: list[str]) -> list[tuple[str, str, float]]:
     tuned.yaml of other directories) each is named by its path as given. ParameterError for a
     case given twice."""
     cases = [parse_case(text) for text in texts]
-    names = [name for name, _, _ in cases]
-    cases = [(f"{text.rpartition('@')[0]}@{rate:g}" if names.count(name) > 1 else name, file, rate)
+    shared = Counter(name for name, _, _ in cases)
+    cases = [(f"{text.rpartition('@')[0]}@{rate:g}" if shared[name] > 1 else name, file, rate)
              for text, (name, file, rate) in zip(texts, cases)]
-    repeated = sorted({name for name, _, _ in cases if [n for n, _, _ in cases].count(name) > 1})
+    repeated = sorted(name for name, count in Counter(name for name, _, _ in cases).items() if count > 1)
     if repeated:
         raise ParameterError(f"--case {', '.join(repeated)} given more than once")
     return cases
